@@ -155,7 +155,7 @@ def main() -> int:
     print(f"DDS: {rmw}, {dds}; planner_node log {node.log_path}")
     print(f"request {len(serialize_message(request))} B, response "
           f"{len(serialize_message(response))} B ({response.needle.name}, "
-          f"{len(response.trajectory.needle_poses)} trajectory samples)")
+          f"{len(response.trajectory.time_from_start)} trajectory samples)")
     print(f"normalisation cache: warm in every timed call ({args.warmup} untimed calls first, "
           f"in the node and in-process alike); first call to the node (cold) {cold * 1e3:.1f} ms")
     p50, p95, p99 = percentiles_ms(round_trip, (50, 95, 99))

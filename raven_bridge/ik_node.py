@@ -19,12 +19,7 @@ from suture_msgs.srv import SolveTrajectoryIK
 from raven_bridge.bimanual import BimanualOptions, InstrumentTargets, solve_bimanual
 from raven_bridge.joints import ARMS
 from raven_bridge.kinematics import RavenArm
-from suture_planner.conversions import (
-    joint_trajectory_msg,
-    matrices_from_poses,
-    pose_to_matrix,
-    seconds,
-)
+from suture_planner.conversions import joint_trajectory_msg, pose_to_matrix, trajectory_from_msg
 from suture_planner.errors import InvalidInputError
 from suture_planner.ros_env import declare_validated_parameters, run_node
 from suture_planner.trajectory import Phase
@@ -82,41 +77,28 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
                   ) -> SolveTrajectoryIK.Response:
     """Answer one request; bad requests and unreachable poses become success=False."""
     response = SolveTrajectoryIK.Response(failed_index=-1)
-    trajectory = request.trajectory
     driver = request.driver_arm or config.driver_arm
-    n = len(trajectory.needle_poses)
     problems = []
     if driver not in ARMS:
         problems.append(f"driver_arm: must be one of {ARMS} or empty, got {driver!r}")
-    if trajectory.header.frame_id not in ("", config.robot_frame):
+    frame_id = request.trajectory.header.frame_id
+    if frame_id not in ("", config.robot_frame):
         problems.append(f"trajectory.header.frame_id: must be {config.robot_frame!r} (no tf "
-                        f"lookup here), got {trajectory.header.frame_id!r}")
-    if n < 2:
-        problems.append(f"trajectory: needs at least 2 samples, got {n}")
-    for field in ("time_from_start", "phase", "driver_grasp_poses", "receiver_grasp_poses",
-                  "driver_grasping", "receiver_grasping"):
-        if len(getattr(trajectory, field)) != n:
-            problems.append(f"trajectory.{field}: has {len(getattr(trajectory, field))} "
-                            f"entries for {n} needle poses")
+                        f"lookup here), got {frame_id!r}")
+    try:
+        trajectory = trajectory_from_msg(request.trajectory)
+    except InvalidInputError as error:
+        problems.append(str(error))
     if problems:
         response.message = "; ".join(problems)
         return response
-    try:
-        targets = {
-            driver: InstrumentTargets(
-                matrices_from_poses(trajectory.driver_grasp_poses, "driver_grasp_poses"),
-                np.array(trajectory.driver_grasping, dtype=bool)),
-            next(a for a in ARMS if a != driver): InstrumentTargets(
-                matrices_from_poses(trajectory.receiver_grasp_poses, "receiver_grasp_poses"),
-                np.array(trajectory.receiver_grasping, dtype=bool)),
-        }
-    except InvalidInputError as error:
-        response.message = f"trajectory.{error}"
-        return response
-    nominal = np.array([seconds(t) for t in trajectory.time_from_start])
-    if np.any(np.diff(nominal) <= 0):
-        response.message = "trajectory.time_from_start: must strictly increase"
-        return response
+    n = len(trajectory)
+    receiver = next(a for a in ARMS if a != driver)
+    targets = {
+        driver: InstrumentTargets(trajectory.driver_grasp_poses, trajectory.driver_grasping),
+        receiver: InstrumentTargets(trajectory.receiver_grasp_poses, trajectory.receiver_grasping),
+    }
+    nominal = trajectory.times
     result = solve_bimanual(config.arms, targets, nominal, config.options)
     if not result.success:
         index = result.failed_index
@@ -125,10 +107,10 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
         response.failed_arm = result.failed_arm
         response.message = (
             f"{result.failed_arm} arm ({role}) cannot reach sample {index} (phase "
-            f"{Phase(trajectory.phase[index]).name}, t = {nominal[index]:.2f} s): "
+            f"{Phase(int(trajectory.phase[index])).name}, t = {nominal[index]:.2f} s): "
             f"{result.reason}")
         return response
-    header = trajectory.header
+    header = request.trajectory.header
     header.frame_id = config.robot_frame
     response.left = joint_trajectory_msg(header, config.arms["left"].joint_names, result.times,
                                      result.q["left"])

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,12 @@ from suture_planner import conversions
 from suture_planner.cli import Problem, add_problem_arguments, problem_from_args
 from suture_planner.errors import InvalidInputError
 from suture_planner.model import PARAMETER_NAMES, PARAMETER_UNITS, SutureParameters
-from suture_planner.ros_env import argument_parser, ensure_localhost_discovery, parse_node_arguments
+from suture_planner.ros_env import (
+    argument_parser,
+    call_with_retries,
+    ensure_localhost_discovery,
+    parse_node_arguments,
+)
 from suture_planner.workcell import ROBOT_FRAME, default_wound_pose
 
 EXIT_REFUSED, EXIT_INVALID, EXIT_TIMEOUT = 1, 2, 3
@@ -88,7 +94,7 @@ def format_response(response: PlanSuture.Response, problem: Problem) -> str:
     for alternative, cost in zip(response.alternatives[:5], response.alternative_costs[:5],
                                  strict=True):
         lines.append(f"  {alternative.name:<36} cost {cost:.4f}")
-    lines.append(f"Trajectory: {len(response.trajectory.needle_poses)} poses in "
+    lines.append(f"Trajectory: {len(response.trajectory.time_from_start)} samples in "
                  f"{response.trajectory.header.frame_id!r}")
     return "\n".join(lines)
 
@@ -131,12 +137,17 @@ def main(argv: list[str] | None = None) -> int:
                   f"(is planner_node running, on ROS_DOMAIN_ID and discovery range?)",
                   file=sys.stderr)
             return EXIT_TIMEOUT
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-        if not future.done():
+
+        def spin_until(done, seconds: float) -> bool:
+            deadline = time.monotonic() + seconds
+            while not done() and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=min(0.05, seconds))
+            return done()
+
+        response = call_with_retries(client, request, spin_until, args.timeout)
+        if response is None:
             print(f"suture_console: no answer within {args.timeout:g} s", file=sys.stderr)
             return EXIT_TIMEOUT
-        response = future.result()
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

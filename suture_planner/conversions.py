@@ -8,7 +8,9 @@ Errors raised while reading a message name the message field (``tissue.wound_wid
 from __future__ import annotations
 
 import contextlib
+from array import array
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -80,9 +82,36 @@ def poses_from_matrices(matrices: np.ndarray) -> list[Pose]:
     return poses
 
 
-def matrices_from_poses(poses: list[Pose], field: str = "poses") -> np.ndarray:
-    """geometry_msgs/Pose messages (m) as (N, 4, 4) transforms (m)."""
-    return np.array([pose_to_matrix(pose, f"{field}[{i}]") for i, pose in enumerate(poses)])
+def pack_poses(matrices: np.ndarray) -> array:
+    """(N, 4, 4) transforms (m) as a packed pose array: x y z qx qy qz qw per sample."""
+    matrices = np.asarray(matrices, dtype=float).reshape(-1, 4, 4)
+    packed = np.hstack([matrices[:, :3, 3], Rotation.from_matrix(matrices[:, :3, :3]).as_quat()])
+    return array("d", packed.tobytes())
+
+
+def unpack_poses(packed, field: str = "poses") -> np.ndarray:
+    """A packed pose array (x y z qx qy qz qw per sample, m) as (N, 4, 4) transforms (m).
+
+    Rejects a length that is not a multiple of 7, non-finite values and zero quaternions,
+    naming the first bad sample (``needle_poses[12]``).
+    """
+    values = np.asarray(packed, dtype=float)
+    size = NeedleTrajectoryMsg.POSE_SIZE
+    if values.ndim != 1 or values.size % size:
+        raise InvalidInputError(field, f"must hold {size} values per pose (x y z qx qy qz qw), "
+                                       f"got {values.size} values")
+    rows = values.reshape(-1, size)
+    norms = np.linalg.norm(rows[:, 3:], axis=1)
+    bad = np.flatnonzero(~np.all(np.isfinite(rows), axis=1) | ~(norms >= 1e-9))
+    if bad.size:
+        k = int(bad[0])
+        raise InvalidInputError(f"{field}[{k}]", "must be a finite position and a non-zero "
+                                                 f"finite quaternion, got {rows[k].tolist()}")
+    matrices = np.zeros((len(rows), 4, 4))
+    matrices[:, :3, :3] = Rotation.from_quat(rows[:, 3:] / norms[:, None]).as_matrix()
+    matrices[:, :3, 3] = rows[:, :3]
+    matrices[:, 3, 3] = 1.0
+    return matrices
 
 
 def to_mm_transform(transform_m: np.ndarray) -> np.ndarray:
@@ -233,20 +262,77 @@ def trajectory_to_msg(
     trajectory: NeedleTrajectory, wound_pose_m: np.ndarray, header
 ) -> NeedleTrajectoryMsg:
     """A wound-frame trajectory (mm) as a NeedleTrajectory message in the wound's parent (m)."""
-    parent_from_wound = wound_pose_m
 
-    def in_parent(poses_mm: np.ndarray) -> list[Pose]:
-        return poses_from_matrices(parent_from_wound @ to_m_transform(poses_mm))
+    def in_parent(poses_mm: np.ndarray) -> array:
+        return pack_poses(wound_pose_m @ to_m_transform(poses_mm))
 
     msg = NeedleTrajectoryMsg()
     msg.header = header
     msg.wound_pose = poses_from_matrices(wound_pose_m)[0]
-    msg.time_from_start = [duration(t) for t in trajectory.times]
-    msg.rotation_angle = trajectory.rotation_angle.astype(float).tolist()
-    msg.phase = [int(p) for p in trajectory.phase]
+    msg.time_from_start = array("d", np.asarray(trajectory.times, dtype=float).tobytes())
+    msg.rotation_angle = array("d", np.asarray(trajectory.rotation_angle, dtype=float).tobytes())
+    msg.phase = array("B", np.asarray(trajectory.phase, dtype=np.uint8).tobytes())
+    msg.driver_grasping = np.asarray(trajectory.driver_grasping, dtype=bool).tolist()
+    msg.receiver_grasping = np.asarray(trajectory.receiver_grasping, dtype=bool).tolist()
     msg.needle_poses = in_parent(trajectory.needle_poses)
     msg.driver_grasp_poses = in_parent(trajectory.driver_grasp_poses)
     msg.receiver_grasp_poses = in_parent(trajectory.receiver_grasp_poses)
-    msg.driver_grasping = [bool(flag) for flag in trajectory.driver_grasping]
-    msg.receiver_grasping = [bool(flag) for flag in trajectory.receiver_grasping]
     return msg
+
+
+@dataclass(frozen=True)
+class NeedleTrajectoryArrays:
+    """A NeedleTrajectory message as arrays: SI units, poses (N, 4, 4) in ``frame_id``."""
+
+    frame_id: str
+    wound_pose: np.ndarray
+    times: np.ndarray
+    rotation_angle: np.ndarray
+    phase: np.ndarray
+    driver_grasping: np.ndarray
+    receiver_grasping: np.ndarray
+    needle_poses: np.ndarray
+    driver_grasp_poses: np.ndarray
+    receiver_grasp_poses: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+
+def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
+                        ) -> NeedleTrajectoryArrays:
+    """Read a NeedleTrajectory message; every per-sample array must have the same N >= 2.
+
+    Raises InvalidInputError naming the field (``trajectory.phase``) on a length mismatch, a bad
+    pose or times that do not strictly increase.
+    """
+    with field_prefix(field):
+        needle_poses = unpack_poses(msg.needle_poses, "needle_poses")
+        n = len(needle_poses)
+        if n < 2:
+            raise InvalidInputError("needle_poses", f"needs at least 2 samples, got {n}")
+        for name in ("time_from_start", "rotation_angle", "phase", "driver_grasping",
+                     "receiver_grasping"):
+            if len(getattr(msg, name)) != n:
+                raise InvalidInputError(name, f"has {len(getattr(msg, name))} entries for {n} "
+                                              "needle poses")
+        times = np.asarray(msg.time_from_start, dtype=float)
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise InvalidInputError("time_from_start", "must be finite and strictly increase")
+        arrays = NeedleTrajectoryArrays(
+            frame_id=msg.header.frame_id,
+            wound_pose=pose_to_matrix(msg.wound_pose, "wound_pose"),
+            times=times,
+            rotation_angle=np.asarray(msg.rotation_angle, dtype=float),
+            phase=np.asarray(msg.phase, dtype=np.uint8),
+            driver_grasping=np.asarray(msg.driver_grasping, dtype=bool),
+            receiver_grasping=np.asarray(msg.receiver_grasping, dtype=bool),
+            needle_poses=needle_poses,
+            driver_grasp_poses=unpack_poses(msg.driver_grasp_poses, "driver_grasp_poses"),
+            receiver_grasp_poses=unpack_poses(msg.receiver_grasp_poses, "receiver_grasp_poses"),
+        )
+        for name in ("driver_grasp_poses", "receiver_grasp_poses"):
+            if len(getattr(arrays, name)) != n:
+                raise InvalidInputError(name, f"has {len(getattr(arrays, name))} poses for {n} "
+                                              "needle poses")
+    return arrays

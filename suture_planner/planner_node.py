@@ -2,12 +2,15 @@
 
 A thin adapter: ROS parameters become :class:`PlannerSettings`, requests are answered by
 :func:`answer_plan_request`, and the latest plan is published latched (transient local) as the
-needle tip's nav_msgs/Path and a visualization_msgs/MarkerArray.
+needle tip's nav_msgs/Path and a visualization_msgs/MarkerArray. Building and sending those takes
+~25 ms in rclpy, so it waits until the service has been idle for a moment (at most a second
+under a stream of requests): RViz output never delays the next plan.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -28,7 +31,10 @@ from suture_planner.visualization import plan_markers, tip_path
 SERVICE = "plan_suture"
 TIP_PATH_TOPIC = "planned_tip_path"
 MARKERS_TOPIC = "plan_markers"
-VISUALISATION_PERIOD_S = 0.05
+#: RViz output goes out once no request has arrived for IDLE_S, or MAX_DELAY_S after its plan.
+VISUALISATION_IDLE_S = 0.05
+VISUALISATION_MAX_DELAY_S = 1.0
+VISUALISATION_CHECK_S = 0.025
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
 
@@ -45,7 +51,8 @@ class PlannerNode(Node):
         self.create_service(PlanSuture, SERVICE, self._serve)
         # RViz output is built after the response has gone out, not on the request's clock.
         self._unpublished: tuple[PlanOutcome, Header] | None = None
-        self.create_timer(VISUALISATION_PERIOD_S, self._publish_latest_plan)
+        self._first_unpublished = self._last_request = time.monotonic()
+        self.create_timer(VISUALISATION_CHECK_S, self._publish_latest_plan)
         self.get_logger().info(
             f"serving /{SERVICE} with {len(self.settings.catalog)} catalogue needles")
 
@@ -53,17 +60,25 @@ class PlannerNode(Node):
         self.settings = settings
 
     def _serve(self, request: PlanSuture.Request, _response) -> PlanSuture.Response:
+        self._last_request = time.monotonic()
         stamp = self.get_clock().now().to_msg()
         answer, outcome = answer_plan_request(request, self.settings, stamp)
         if outcome is None:
             self.get_logger().warning(f"plan request refused: {answer.message}")
             return answer
         self.get_logger().info(answer.message)
+        if self._unpublished is None:
+            self._first_unpublished = time.monotonic()
         self._unpublished = (outcome, Header(stamp=stamp, frame_id=outcome.frame_id))
         return answer
 
     def _publish_latest_plan(self) -> None:
+        """Publish the latest plan's RViz output once the service is idle (or it is overdue)."""
         if self._unpublished is None:
+            return
+        now = time.monotonic()
+        if (now - self._last_request < VISUALISATION_IDLE_S
+                and now - self._first_unpublished < VISUALISATION_MAX_DELAY_S):
             return
         outcome, header = self._unpublished
         self._unpublished = None

@@ -82,6 +82,23 @@ def run_node(prog: str, description: str, make_node: Callable[[], Any],
     return 0
 
 
+def call_with_retries(client: Any, request: Any, spin_until: Callable[[Callable[[], bool], float],
+                      bool], timeout: float, attempts: int = 3) -> Any | None:
+    """Call an idempotent service, asking again when no answer comes; None if none came.
+
+    A service can see a new client's request before its own reply can reach that client (DDS
+    discovery is not symmetric) and the reply is then dropped ("failed to send response"): a
+    repeated request gets through. ``spin_until(done, seconds)`` spins the client's executor
+    until done() (True) or the time is up (False); the attempts share ``timeout``.
+    """
+    for _ in range(attempts):
+        future = client.call_async(request)
+        if spin_until(future.done, timeout / attempts):
+            return future.result()
+        client.remove_pending_request(future)
+    return None
+
+
 def declare_validated_parameters(node: Any, defaults: Mapping[str, Any],
                                  build: Callable[[dict[str, Any]], Any],
                                  apply: Callable[[Any], None]) -> Any:

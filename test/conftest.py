@@ -129,18 +129,12 @@ class RosSession:
         self.executor.add_node(self.node)
 
     def call(self, client, request, timeout: float = 30.0, attempts: int = 3):
-        """Call a service and wait for its response (None if none came).
+        """Call a service and wait for its response (None if none came), asking again when no
+        answer comes, as the package's clients do (``ros_env.call_with_retries``)."""
+        from suture_planner.ros_env import call_with_retries
 
-        Asks again when no answer comes: a fresh client's first request can reach a service
-        before the service's reply can reach the client, and that reply is dropped by DDS.
-        """
-        for _ in range(attempts):
-            future = client.call_async(request)
-            self.executor.spin_until_future_complete(future, timeout_sec=timeout / attempts)
-            if future.done():
-                return future.result()
-            client.remove_pending_request(future)
-        return None
+        return call_with_retries(client, request, lambda done, seconds: self.spin_until(
+            done, timeout=seconds), timeout, attempts)
 
     def spin_until(self, predicate, timeout: float = 30.0) -> bool:
         """Spin until predicate() is true or the timeout passes."""

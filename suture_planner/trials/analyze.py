@@ -43,7 +43,7 @@ from suture_msgs.msg import TrialMarker
 
 from raven_bridge import joints
 from suture_planner import conversions
-from suture_planner.errors import SuturePlannerError
+from suture_planner.errors import InvalidInputError, SuturePlannerError
 from suture_planner.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.model import SutureParameters, TissueGeometry
 from suture_planner.ros_env import argument_parser, ensure_localhost_discovery
@@ -72,26 +72,22 @@ class AnalysisError(SuturePlannerError):
 
 @dataclass(frozen=True)
 class PlannedMotion:
-    """A planned needle trajectory as arrays: poses (N, 4, 4) in the robot base frame, m."""
+    """A recorded plan: its needle trajectory (robot base frame, m) and the needle's radius."""
 
-    wound_pose: np.ndarray
-    needle_poses: np.ndarray
-    driver_grasp_poses: np.ndarray
-    receiver_grasp_poses: np.ndarray
-    driver_grasping: np.ndarray
-    receiver_grasping: np.ndarray
+    trajectory: conversions.NeedleTrajectoryArrays
     needle_radius_mm: float
 
     def grasp_to_needle(self, driver: bool) -> np.ndarray:
         """Pose of the needle in an instrument's grasp frame, constant while it grasps."""
-        grasping = self.driver_grasping if driver else self.receiver_grasping
-        poses = self.driver_grasp_poses if driver else self.receiver_grasp_poses
+        t = self.trajectory
+        grasping = t.driver_grasping if driver else t.receiver_grasping
+        poses = t.driver_grasp_poses if driver else t.receiver_grasp_poses
         held = np.flatnonzero(grasping)
         if held.size == 0:
             raise AnalysisError(f"the plan's {'driver' if driver else 'receiver'} never grasps "
                                 "the needle")
         k = held[0]
-        return np.linalg.inv(poses[k]) @ self.needle_poses[k]
+        return np.linalg.inv(poses[k]) @ t.needle_poses[k]
 
 
 def tip_and_center(needle_poses_m: np.ndarray, wound_pose_m: np.ndarray, radius_mm: float
@@ -113,11 +109,11 @@ def measured_tip_path(planned: PlannedMotion, driver_grasp_m: np.ndarray,
     ``sample_index`` (M,) is the planned sample of each measurement: the driver carries the
     needle where the plan has it grasping, the receiver elsewhere.
     """
-    by_driver = planned.driver_grasping[np.asarray(sample_index)]
+    by_driver = planned.trajectory.driver_grasping[np.asarray(sample_index)]
     needle = np.where(by_driver[:, None, None],
                       driver_grasp_m @ planned.grasp_to_needle(driver=True),
                       receiver_grasp_m @ planned.grasp_to_needle(driver=False))
-    return tip_and_center(needle, planned.wound_pose, planned.needle_radius_mm)
+    return tip_and_center(needle, planned.trajectory.wound_pose, planned.needle_radius_mm)
 
 
 def match_samples(measured_q: np.ndarray, planned_q: np.ndarray, scale: np.ndarray
@@ -290,20 +286,13 @@ class TrialResult:
     error: str = ""
 
 
-def planned_motion(response) -> PlannedMotion:
+def planned_motion(response, label: str = "plan response") -> PlannedMotion:
     """The planned trajectory of a PlanSuture response as arrays (robot base frame, m)."""
-    trajectory = response.trajectory
-    return PlannedMotion(
-        wound_pose=conversions.pose_to_matrix(trajectory.wound_pose, "trajectory.wound_pose"),
-        needle_poses=conversions.matrices_from_poses(trajectory.needle_poses, "needle_poses"),
-        driver_grasp_poses=conversions.matrices_from_poses(trajectory.driver_grasp_poses,
-                                                           "driver_grasp_poses"),
-        receiver_grasp_poses=conversions.matrices_from_poses(trajectory.receiver_grasp_poses,
-                                                             "receiver_grasp_poses"),
-        driver_grasping=np.array(trajectory.driver_grasping, dtype=bool),
-        receiver_grasping=np.array(trajectory.receiver_grasping, dtype=bool),
-        needle_radius_mm=0.5 * conversions.mm(response.needle.diameter),
-    )
+    try:
+        trajectory = conversions.trajectory_from_msg(response.trajectory)
+    except InvalidInputError as error:
+        raise AnalysisError(f"{label}: {error}") from error
+    return PlannedMotion(trajectory, 0.5 * conversions.mm(response.needle.diameter))
 
 
 def _ik_positions(trajectory, arm: str, samples: int, label: str) -> np.ndarray:
@@ -327,8 +316,8 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
     if not record.response.success:
         raise AnalysisError(f"{label}: the recorded plan failed: {record.response.message}")
     tissue, _ = conversions.tissue_from_msg(record.request.tissue)
-    planned = planned_motion(record.response)
-    samples = len(planned.needle_poses)
+    planned = planned_motion(record.response, label)
+    samples = len(planned.trajectory)
     receiver_arm = next(arm for arm in ARMS if arm != record.driver_arm)
     roles = (record.driver_arm, receiver_arm)
     planned_q = np.hstack([_ik_positions(getattr(record.ik, arm), arm, samples, label)
@@ -343,8 +332,8 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
     index = match_samples(np.hstack([driver_q, receiver_q]), planned_q, scale)
     tip, center = measured_tip_path(planned, kinematics(record.driver_arm, driver_q),
                                     kinematics(receiver_arm, receiver_q), index)
-    planned_tip, _ = tip_and_center(planned.needle_poses, planned.wound_pose,
-                                    planned.needle_radius_mm)
+    planned_tip, _ = tip_and_center(planned.trajectory.needle_poses,
+                                    planned.trajectory.wound_pose, planned.needle_radius_mm)
     common = dict(label=label, tissue=tissue,
                   simulation=conversions.parameters_from_msg(record.response.predicted),
                   planned_tip_path=planned_tip, tip_path=tip)

@@ -39,7 +39,11 @@ from raven_bridge.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner import conversions
 from suture_planner.errors import SuturePlannerError
 from suture_planner.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
-from suture_planner.ros_env import argument_parser, ensure_localhost_discovery
+from suture_planner.ros_env import (
+    argument_parser,
+    call_with_retries,
+    ensure_localhost_discovery,
+)
 from suture_planner.trials.analyze import analyze_bags, write_outputs
 from suture_planner.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
 from suture_planner.trials.progress import Progress
@@ -199,19 +203,15 @@ class TrialSession:
         return True
 
     def call(self, client, request, what: str, timeout: float = 60.0, attempts: int = 4):
-        """Call a service; ask again if the answer does not come (the services are idempotent).
-
-        A service can see a new client's request before its own reply can reach that client
-        (DDS discovery is not symmetric), and the reply is then dropped ("failed to send
-        response"): a repeated request gets through.
-        """
+        """Call a service, asking again if the answer does not come (the services are
+        idempotent; see :func:`ros_env.call_with_retries`)."""
         self.spin_until(lambda: client.service_is_ready(), timeout, f"waiting for {what}")
-        for _ in range(attempts):
-            future = client.call_async(request)
-            if self.spin_while_waiting(future.done, timeout / attempts, what):
-                return future.result()
-            client.remove_pending_request(future)
-        raise TrialFailedError(f"{what}: no answer to {attempts} requests in {timeout:g} s")
+        response = call_with_retries(
+            client, request, lambda done, seconds: self.spin_while_waiting(done, seconds, what),
+            timeout, attempts)
+        if response is None:
+            raise TrialFailedError(f"{what}: no answer to {attempts} requests in {timeout:g} s")
+        return response
 
     def begin_recording(self, bag: Path, storage: Storage) -> None:
         """Open the trial's bag; its recorder spins in a thread of its own, so that 2 kHz of

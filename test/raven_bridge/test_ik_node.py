@@ -9,7 +9,7 @@ import pytest
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 
 from raven_bridge.kinematics import RavenArm
-from suture_planner.conversions import matrices_from_poses, poses_from_matrices
+from suture_planner.conversions import poses_from_matrices, unpack_poses
 from suture_planner.workcell import ROBOT_FRAME, default_wound_pose
 
 
@@ -46,9 +46,9 @@ def test_planned_trajectory_is_solved_for_both_arms(nodes, ros):
     response = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=trajectory))
     assert response.success, response.message
     assert response.failed_index == -1
-    n = len(trajectory.needle_poses)
-    targets = {"right": matrices_from_poses(trajectory.driver_grasp_poses),
-               "left": matrices_from_poses(trajectory.receiver_grasp_poses)}
+    n = len(trajectory.time_from_start)
+    targets = {"right": unpack_poses(trajectory.driver_grasp_poses),
+               "left": unpack_poses(trajectory.receiver_grasp_poses)}
     for arm_name, joint_trajectory in (("left", response.left), ("right", response.right)):
         arm = RavenArm(arm_name)
         assert joint_trajectory.joint_names == list(arm.joint_names)

@@ -37,7 +37,8 @@ def test_paper_case_report_and_saved_response(planner, tmp_path):
     response = json.loads(saved.read_text())
     assert response["success"] is True
     assert response["needle"]["name"] == PAPER_NEEDLE
-    assert len(response["trajectory"]["needle_poses"]) > 100
+    samples = len(response["trajectory"]["time_from_start"])
+    assert samples > 100 and len(response["trajectory"]["needle_poses"]) == 7 * samples
     assert response["predicted"]["grasp_length"] == pytest.approx(0.010, abs=1e-4)
 
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import itertools
 import math
 import threading
+import time
 
+import numpy as np
 import pytest
 from nav_msgs.msg import Path
 from rcl_interfaces.srv import SetParameters
@@ -59,21 +61,21 @@ def test_paper_case_returns_ctx_and_a_full_trajectory(planner, ros):
     assert response is not None, node.output()
     assert_paper_plan(response)
     trajectory = response.trajectory
-    n = len(trajectory.needle_poses)
+    n = len(trajectory.time_from_start)
     assert n > 100
     assert trajectory.header.frame_id == "raven_base"
-    for field in ("time_from_start", "rotation_angle", "phase", "driver_grasp_poses",
-                  "receiver_grasp_poses", "driver_grasping", "receiver_grasping"):
+    for field in ("rotation_angle", "phase", "driver_grasping", "receiver_grasping"):
         assert len(getattr(trajectory, field)) == n, field
+    for field in ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses"):
+        assert len(getattr(trajectory, field)) == NeedleTrajectory.POSE_SIZE * n, field
     assert set(trajectory.phase) == set(range(6))
     assert list(trajectory.phase) == sorted(trajectory.phase)
-    times = [t.sec + 1e-9 * t.nanosec for t in trajectory.time_from_start]
-    assert all(b > a for a, b in itertools.pairwise(times))
+    assert all(b > a for a, b in itertools.pairwise(trajectory.time_from_start))
     # The needle centre stays fixed during the rotation phases, in the robot frame (m).
+    needle = np.reshape(trajectory.needle_poses, (n, NeedleTrajectory.POSE_SIZE))
     rotating = [i for i, p in enumerate(trajectory.phase)
                 if p in (NeedleTrajectory.PHASE_DRIVE, NeedleTrajectory.PHASE_EXTRACTION)]
-    centres = {(round(trajectory.needle_poses[i].position.x, 9),
-                round(trajectory.needle_poses[i].position.z, 9)) for i in rotating}
+    centres = {(round(needle[i, 0], 9), round(needle[i, 2], 9)) for i in rotating}
     assert centres == {(round(response.center.x, 9), round(0.05 + response.center.z, 9))}
 
 
@@ -161,9 +163,23 @@ def test_latched_path_and_markers_reach_a_late_subscriber(planner, ros):
     assert ros.spin_until(done.is_set, timeout=30.0), received.keys()
     path, markers = received["path"], received["markers"]
     assert path.header.frame_id == "raven_base"
-    assert len(path.poses) == len(response.trajectory.needle_poses)
+    assert len(path.poses) == len(response.trajectory.time_from_start)
     assert len(markers.markers) >= 6
     assert all(m.header.frame_id == "raven_base" for m in markers.markers)
+
+
+def test_a_stream_of_requests_does_not_hold_back_the_rviz_output(planner, ros):
+    """RViz output waits for an idle service, but at most about a second."""
+    _, client = planner
+    paths = []
+    ros.node.create_subscription(Path, "/planned_tip_path", paths.append, QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    deadline = time.monotonic() + 3.0
+    calls = 0
+    while time.monotonic() < deadline:  # back to back: the node is never idle for 50 ms
+        assert ros.call(client, paper_request()).success
+        calls += 1
+    assert paths, f"no tip path published during {calls} back-to-back calls over 3 s"
 
 
 def test_invalid_parameters_are_refused_with_a_reason(start_process, ros):

@@ -13,6 +13,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 from suture_msgs.msg import TrialMarker
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -54,14 +55,8 @@ def values(parameters) -> np.ndarray:
 def planned_motion_of(result, angle_step: float) -> PlannedMotion:
     """The plan's trajectory in the base frame (m), as the analysis reads it from a bag."""
     trajectory = generate_needle_trajectory(result, TrajectoryOptions(angle_step=angle_step))
-
-    def in_base(poses_mm):
-        return WOUND_POSE_M @ conversions.to_m_transform(poses_mm)
-
-    return PlannedMotion(WOUND_POSE_M, in_base(trajectory.needle_poses),
-                         in_base(trajectory.driver_grasp_poses),
-                         in_base(trajectory.receiver_grasp_poses), trajectory.driver_grasping,
-                         trajectory.receiver_grasping, result.needle.radius_mm)
+    msg = conversions.trajectory_to_msg(trajectory, WOUND_POSE_M, Header(frame_id="raven_base"))
+    return PlannedMotion(conversions.trajectory_from_msg(msg), result.needle.radius_mm)
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +70,8 @@ def fine_motion(paper_plan):
 
 
 def measured(motion: PlannedMotion, driver=None, receiver=None):
-    driver = motion.driver_grasp_poses if driver is None else driver
-    receiver = motion.receiver_grasp_poses if receiver is None else receiver
+    driver = motion.trajectory.driver_grasp_poses if driver is None else driver
+    receiver = motion.trajectory.receiver_grasp_poses if receiver is None else receiver
     tip, centre = measured_tip_path(motion, driver, receiver, np.arange(len(driver)))
     return measure(PAPER, tip, centre)
 
@@ -90,8 +85,8 @@ def test_planned_poses_as_measured_give_the_plan(paper_plan, fine_motion):
 def test_a_shift_across_the_wound_is_measured_in_mm(paper_plan, fine_motion):
     shift = np.eye(4)
     shift[:3, 3] = WOUND_POSE_M[:3, :3] @ [0.001, 0.0, 0.0]  # 1 mm along x_W, in metres
-    m = measured(fine_motion, shift @ fine_motion.driver_grasp_poses,
-                 shift @ fine_motion.receiver_grasp_poses)
+    m = measured(fine_motion, shift @ fine_motion.trajectory.driver_grasp_poses,
+                 shift @ fine_motion.trajectory.receiver_grasp_poses)
     s0, l0 = paper_plan.center_mm
     ev = evaluate(PAPER, PlanningConstraints(), s0 + 1.0, l0, paper_plan.needle.diameter_mm,
                   paper_plan.needle.shape)
@@ -104,15 +99,16 @@ def test_a_shift_across_the_wound_is_measured_in_mm(paper_plan, fine_motion):
 def test_the_needle_follows_the_instrument_that_holds_it(paper_plan, fine_motion):
     away = np.eye(4)
     away[:3, 3] = [0.05, 0.05, 0.05]  # 5 cm off: an arm that does not hold the needle
-    by_driver = fine_motion.driver_grasping[:, None, None]
-    driver = np.where(by_driver, fine_motion.driver_grasp_poses,
-                      away @ fine_motion.driver_grasp_poses)
-    receiver = np.where(by_driver, away @ fine_motion.receiver_grasp_poses,
-                        fine_motion.receiver_grasp_poses)
+    by_driver = fine_motion.trajectory.driver_grasping[:, None, None]
+    driver = np.where(by_driver, fine_motion.trajectory.driver_grasp_poses,
+                      away @ fine_motion.trajectory.driver_grasp_poses)
+    receiver = np.where(by_driver, away @ fine_motion.trajectory.receiver_grasp_poses,
+                        fine_motion.trajectory.receiver_grasp_poses)
     samples = np.arange(len(driver))
     tip, centre = measured_tip_path(fine_motion, driver, receiver, samples)
     planned_tip, planned_centre = tip_and_center(
-        fine_motion.needle_poses, fine_motion.wound_pose, paper_plan.needle.radius_mm)
+        fine_motion.trajectory.needle_poses, fine_motion.trajectory.wound_pose,
+        paper_plan.needle.radius_mm)
     np.testing.assert_allclose(tip, planned_tip, atol=1e-9)  # drive and extraction alike
     np.testing.assert_allclose(centre, planned_centre, atol=1e-9)
     m = measure(PAPER, tip, centre)
@@ -211,8 +207,8 @@ def recorded(tmp_path_factory):
                                       Time())
     assert response.success, response.message
     motion = analyze_module.planned_motion(response)
-    driver_q = pose_as_joints(motion.driver_grasp_poses)
-    receiver_q = pose_as_joints(motion.receiver_grasp_poses)
+    driver_q = pose_as_joints(motion.trajectory.driver_grasp_poses)
+    receiver_q = pose_as_joints(motion.trajectory.receiver_grasp_poses)
     shift = WOUND_POSE_M[:3, :3] @ [0.0005, 0.0, 0.0]
     path = tmp_path_factory.mktemp("bags") / "trials"
     with BagWriter(path) as writer:
@@ -264,7 +260,7 @@ def test_missing_bag_and_missing_driver_are_reported(recorded, tmp_path, capsys)
     assert "suture_analyze:" in capsys.readouterr().err
     _, response = recorded
     request = plan_request()
-    q = pose_as_joints(analyze_module.planned_motion(response).driver_grasp_poses)
+    q = pose_as_joints(analyze_module.planned_motion(response).trajectory.driver_grasp_poses)
     with BagWriter(tmp_path / "nodriver") as writer:
         write_trial(writer, 0, 1.0, request, response, q, q, 0.0, note="")
     with pytest.raises(AnalysisError, match="driver_arm"):

@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from builtin_interfaces.msg import Duration
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
 from mcap.records import Message
@@ -47,7 +46,8 @@ def plan_response(index: int) -> PlanSuture.Response:
     response.alternative_costs = [1.0, 2.5]
     response.center.z = 0.004 * index
     response.trajectory.header.frame_id = "raven_base"
-    response.trajectory.time_from_start = [Duration(sec=0, nanosec=10), Duration(sec=1, nanosec=0)]
+    response.trajectory.time_from_start = [1e-8, 1.0]
+    response.trajectory.needle_poses = [0.01 * index, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0] * 2
     response.trajectory.rotation_angle = [0.0, 3.14]
     response.trajectory.phase = [1, 2]
     response.trajectory.driver_grasping = [True, False]
@@ -121,7 +121,8 @@ def test_mcap_bag_decodes_with_the_mcap_library(tmp_path):
         else:
             assert got.message == expected.message and got.cost == expected.cost
             assert got.needle.name == "CTX" and [n.name for n in got.alternatives] == ["SH", "CT-1"]
-            assert got.trajectory.time_from_start[1].sec == 1
+            assert list(got.trajectory.time_from_start) == [1e-8, 1.0]
+            assert list(got.trajectory.needle_poses) == list(expected.trajectory.needle_poses)
             assert list(got.trajectory.rotation_angle) == [0.0, 3.14]
             assert list(got.trajectory.driver_grasping) == [True, False]
 

@@ -86,7 +86,8 @@ def test_trial_bag_reads_back_with_an_independent_mcap_reader(ideal_trial):
     (ours_response,) = recorded(ideal_trial, PLAN_RESPONSE)
     assert plan_response.needle.name == ours_response.needle.name
     assert plan_response.cost == ours_response.cost
-    assert len(plan_response.trajectory.needle_poses) == len(ours_response.trajectory.needle_poses)
+    theirs, ours_poses = plan_response.trajectory, ours_response.trajectory
+    assert list(theirs.needle_poses) == list(ours_poses.needle_poses)
 
 
 def spread(bags) -> float:
