@@ -14,6 +14,15 @@ closes the bag. Against a hard kill (SIGKILL, power loss of the process) the wri
 to the OS every `flush_interval_s` (MCAP: closes the pending chunk; sqlite3: commits). Such a bag
 lacks metadata.yaml and, for MCAP, the summary: the .db3 file still opens with `BagReader`, the
 .mcap file with a streaming reader (mcap's StreamReader, `mcap recover`).
+
+Bulk reading: `BagReader.batches` hands over all messages of some topics as arrays (the bag
+timestamps, the CDR payloads in one buffer), so that a decoder can read a field of 40 000
+messages in one numpy operation. From a bag stored as one MCAP file with a summary (as rosbags
+and rosbag2 write them) it reads them through the chunk and message indexes (`IndexedMcap`: a
+seek per chunk, no Python per message, and no rosbags open, which parses metadata.yaml and
+every channel's QoS with a pure-Python YAML parser, ~0.1 s a bag); from any other bag (sqlite3;
+MCAP split into several files, compressed as files or per message, or without summary) it
+collects rosbags' messages into the same arrays.
 """
 
 from __future__ import annotations
@@ -21,14 +30,17 @@ from __future__ import annotations
 import importlib
 import re
 import signal
+import struct
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from enum import Enum
-from pathlib import Path
+from enum import Enum, IntEnum
+from pathlib import Path, PurePath
 from types import FrameType, TracebackType
-from typing import Any
+from typing import Any, BinaryIO
 
+import numpy as np
+import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from rclpy.duration import Duration
 from rclpy.qos import (
@@ -50,8 +62,8 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.storage_mcap import McapWriter, decompress
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
@@ -433,13 +445,365 @@ class BagMessage:
     message: Any
 
 
+def byte_rows(buffer: np.ndarray, starts: np.ndarray, length: int) -> np.ndarray:
+    """Bytes ``[start, start + length)`` of ``buffer`` for each start: a (K, length) uint8 copy."""
+    if len(starts) == 0:
+        return np.zeros((0, length), np.uint8)
+    return np.lib.stride_tricks.sliding_window_view(buffer, length)[starts]
+
+
+@dataclass(frozen=True)
+class MessageBatch:
+    """All stored messages of one topic as arrays, in the order of `BagReader.raw_messages`.
+
+    Message ``i`` has the bag timestamp ``timestamps_ns[i]`` and the CDR payload
+    ``buffer[offsets[i]:offsets[i] + sizes[i]]``: messages of one layout can be decoded together
+    with numpy (`leading_bytes`), any other one by one (`payload`).
+    """
+
+    topic: str
+    msgtype: str
+    timestamps_ns: np.ndarray  # (N,) int64
+    offsets: np.ndarray  # (N,) int64, into buffer
+    sizes: np.ndarray  # (N,) int64
+    buffer: np.ndarray  # (B,) uint8, shared by the batches read together
+
+    def __len__(self) -> int:
+        return len(self.timestamps_ns)
+
+    def payload(self, index: int) -> bytes:
+        """The CDR bytes of one message."""
+        start = int(self.offsets[index])
+        return self.buffer[start:start + int(self.sizes[index])].tobytes()
+
+    def leading_bytes(self, indices: np.ndarray, length: int) -> np.ndarray:
+        """The first ``length`` bytes (K, length) of the messages ``indices``, each that long."""
+        if np.any(self.sizes[indices] < length):
+            raise ValueError(f"{self.topic}: a message is shorter than {length} bytes")
+        return byte_rows(self.buffer, self.offsets[indices], length)
+
+    def raw_messages(self) -> Iterator[RawBagMessage]:
+        """The messages one by one."""
+        for index in range(len(self)):
+            yield RawBagMessage(self.topic, self.msgtype, int(self.timestamps_ns[index]),
+                                self.payload(index))
+
+    @classmethod
+    def from_messages(cls, topic: str, msgtype: str, timestamps_ns: Sequence[int],
+                      payloads: Sequence[bytes]) -> MessageBatch:
+        """A batch of messages that were read one by one."""
+        sizes = np.fromiter(map(len, payloads), np.int64, len(payloads))
+        offsets = np.cumsum(sizes) - sizes
+        return cls(topic, msgtype, np.array(timestamps_ns, dtype=np.int64), offsets, sizes,
+                   np.frombuffer(b"".join(payloads), np.uint8))
+
+
+class McapOp(IntEnum):
+    """Opcodes of the MCAP records that `IndexedMcap` reads."""
+
+    FOOTER = 0x02
+    SCHEMA = 0x03
+    CHANNEL = 0x04
+    MESSAGE = 0x05
+    CHUNK = 0x06
+    MESSAGE_INDEX = 0x07
+    CHUNK_INDEX = 0x08
+    STATISTICS = 0x0B
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_RECORD_HEAD = 1 + 8  # opcode, content length
+_FOOTER = 20  # footer content: summary start, summary offset start, summary CRC
+_MESSAGE_FIELDS = 2 + 4 + 8 + 8  # message record: channel, sequence, log time, publish time
+_UINT16, _UINT32, _UINT64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+
+
+class _Fields:
+    """The little-endian fields of one MCAP record's content, read in order."""
+
+    def __init__(self, content: bytes | memoryview, where: str) -> None:
+        self.content, self.where, self.position = content, where, 0
+
+    def _take(self, size: int) -> int:
+        start = self.position
+        self.position += size
+        if self.position > len(self.content):
+            raise BagError(f"{self.where}: record ends inside a field")
+        return start
+
+    def _unpack(self, layout: struct.Struct) -> int:
+        return layout.unpack_from(self.content, self._take(layout.size))[0]
+
+    def uint16(self) -> int:
+        return self._unpack(_UINT16)
+
+    def uint32(self) -> int:
+        return self._unpack(_UINT32)
+
+    def uint64(self) -> int:
+        return self._unpack(_UINT64)
+
+    def data(self, length: int) -> memoryview:
+        start = self._take(length)
+        return memoryview(self.content)[start:self.position]
+
+    def string(self) -> str:
+        return bytes(self.data(self.uint32())).decode()
+
+    def uint16_to_uint64(self) -> dict[int, int]:
+        """A map<uint16, uint64> (channel id to an offset or a count)."""
+        pairs = self.data(self.uint32())
+        return {key: value for key, value in struct.iter_unpack("<HQ", pairs)}
+
+
+def _records(data: bytes | memoryview, where: str) -> Iterator[tuple[int, memoryview]]:
+    """Opcode and content of each of the MCAP records that fill ``data``."""
+    view, position = memoryview(data), 0
+    while position < len(view):
+        fields = _Fields(view[position:position + _RECORD_HEAD], f"{where}, byte {position}")
+        opcode, length = fields.data(1)[0], fields.uint64()
+        start = position + _RECORD_HEAD
+        position = start + length
+        if position > len(view):
+            raise BagError(f"{where}: record at byte {start - _RECORD_HEAD} is cut short")
+        yield opcode, view[start:position]
+
+
+@dataclass(frozen=True)
+class McapChannel:
+    """A channel of an MCAP file: its topic and message type (the schema's name)."""
+
+    topic: str
+    msgtype: str
+
+
+@dataclass(frozen=True)
+class McapChunk:
+    """Where one chunk and its message indexes are in the file (its chunk index record)."""
+
+    start: int  # file offset of the chunk record
+    length: int  # of the chunk record, opcode and length field included
+    message_indexes: dict[int, int]  # channel id -> file offset of its message index record
+    message_index_length: int  # bytes of message index records right after the chunk
+
+
+@dataclass(frozen=True)
+class McapSummary:
+    """What `IndexedMcap` needs from a summary: channels, chunks, and the message counts."""
+
+    channels: dict[int, McapChannel]
+    chunks: tuple[McapChunk, ...]  # in file order
+    message_counts: dict[int, int] | None  # per channel id, from the statistics record
+
+
+def read_mcap_summary(stream: BinaryIO, where: str) -> McapSummary | None:
+    """The summary of an MCAP file; None if it has none or keeps messages outside indexed chunks.
+
+    A file without footer (its writer was killed) has no summary; one without chunk indexes is
+    read message by message. Both are left to rosbags.
+    """
+    size = stream.seek(0, 2)
+    footer_start = size - _RECORD_HEAD - _FOOTER - len(MCAP_MAGIC)
+    if footer_start < len(MCAP_MAGIC):
+        return None
+    stream.seek(0)
+    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        return None
+    stream.seek(footer_start)
+    footer = stream.read()
+    expected_head = bytes([McapOp.FOOTER]) + _UINT64.pack(_FOOTER)
+    if footer[:_RECORD_HEAD] != expected_head or footer[-len(MCAP_MAGIC):] != MCAP_MAGIC:
+        return None
+    fields = _Fields(footer[_RECORD_HEAD:], f"{where}: footer")
+    summary_start, summary_offset_start = fields.uint64(), fields.uint64()
+    summary_end = summary_offset_start or footer_start
+    if not summary_start:
+        return None
+    if not len(MCAP_MAGIC) <= summary_start <= summary_end <= footer_start:
+        raise BagError(f"{where}: the footer points outside the file")
+    stream.seek(summary_start)
+    schemas: dict[int, str] = {}
+    channels: dict[int, McapChannel] = {}
+    chunks: list[McapChunk] = []
+    message_counts: dict[int, int] | None = None
+    message_count = 0
+    for opcode, content in _records(stream.read(summary_end - summary_start), where):
+        fields = _Fields(content, f"{where}: summary record {opcode:#04x}")
+        if opcode == McapOp.SCHEMA:
+            schema = fields.uint16()
+            schemas[schema] = fields.string()
+        elif opcode == McapOp.CHANNEL:
+            channel, schema = fields.uint16(), fields.uint16()
+            channels[channel] = McapChannel(fields.string(), schemas.get(schema, ""))
+        elif opcode == McapOp.CHUNK_INDEX:
+            _start_time, _end_time = fields.uint64(), fields.uint64()
+            start, length = fields.uint64(), fields.uint64()
+            chunks.append(McapChunk(start, length, fields.uint16_to_uint64(), fields.uint64()))
+        elif opcode == McapOp.STATISTICS:
+            message_count = fields.uint64()
+            fields.data(2 + 4 * 4 + 8 * 2)  # counts of schemas ... chunks, start and end time
+            message_counts = fields.uint16_to_uint64()
+    if not chunks and message_count:
+        return None
+    return McapSummary(channels, tuple(sorted(chunks, key=lambda chunk: chunk.start)),
+                       message_counts)
+
+
+class IndexedMcap:
+    """Reads whole topics of an MCAP file through its chunk and message indexes.
+
+    The message indexes give every message's log time and place in its chunk, so a topic is
+    read with one seek per chunk that holds it and a few numpy operations, not record by record.
+    Messages come in the order rosbags gives them: by log time, then by place in the file.
+    """
+
+    def __init__(self, path: Path, stream: BinaryIO, summary: McapSummary) -> None:
+        self.path, self.summary = path, summary
+        self._stream = stream
+
+    @classmethod
+    def open(cls, path: Path) -> IndexedMcap | None:
+        """The file read through its summary, or None if it has none (see `read_mcap_summary`)."""
+        stream = path.open("rb")
+        try:
+            summary = read_mcap_summary(stream, str(path))
+        except BaseException:
+            stream.close()
+            raise
+        if summary is None:
+            stream.close()
+            return None
+        return cls(path, stream, summary)
+
+    def close(self) -> None:
+        self._stream.close()
+
+    def batches(self, topics: Iterable[str]) -> dict[str, MessageBatch]:
+        """All messages of each of ``topics`` that the file has, one batch per topic."""
+        wanted = set(topics)
+        channels = {cid: c for cid, c in self.summary.channels.items() if c.topic in wanted}
+        pieces: list[np.ndarray] = []  # the records of the chunks read, back to back
+        entries: dict[int, list[np.ndarray]] = {cid: [] for cid in channels}
+        base = 0
+        for chunk in self.summary.chunks:
+            present = [cid for cid in channels if cid in chunk.message_indexes]
+            if present:
+                records = self._read_chunk(chunk, present, base, entries)
+                pieces.append(np.frombuffer(records, np.uint8))
+                base += len(records)
+        buffer = np.concatenate(pieces) if pieces else np.zeros(0, np.uint8)
+        batches: dict[str, MessageBatch] = {}
+        for topic in sorted({channel.topic for channel in channels.values()}):
+            ids = [cid for cid, channel in channels.items() if channel.topic == topic]
+            msgtypes = {channels[cid].msgtype for cid in ids}
+            if len(msgtypes) != 1:
+                raise BagError(f"{self.path}: topic {topic!r} has several types {sorted(msgtypes)}")
+            found = [entry for cid in ids for entry in entries[cid]]
+            batch = self._batch(topic, msgtypes.pop(),
+                                np.concatenate(found) if found else np.zeros((0, 4), np.int64),
+                                buffer)
+            counts = self.summary.message_counts
+            if counts is not None and len(batch) != sum(counts.get(cid, 0) for cid in ids):
+                raise BagError(f"{self.path}: the message indexes of {topic!r} list {len(batch)} "
+                               f"messages, the statistics {sum(counts.get(c, 0) for c in ids)}")
+            batches[topic] = batch
+        return batches
+
+    def _read_chunk(self, chunk: McapChunk, present: list[int], base: int,
+                    entries: dict[int, list[np.ndarray]]) -> bytes | memoryview:
+        """The chunk's records, decompressed; adds the message index entries of ``present``.
+
+        An entry is (channel id, log time, offset of the message record in the chunks read,
+        end of its chunk there); ``base`` is where this chunk's records start.
+        """
+        where = f"{self.path}: chunk at byte {chunk.start}"
+        self._stream.seek(chunk.start)
+        data = memoryview(self._stream.read(chunk.length + chunk.message_index_length))
+        if len(data) != chunk.length + chunk.message_index_length:
+            raise BagError(f"{where}: the file ends inside the chunk or its message indexes")
+        opcode, content = next(_records(data[:chunk.length], where))
+        if opcode != McapOp.CHUNK:
+            raise BagError(f"{where}: not a chunk record (opcode {opcode:#04x})")
+        fields = _Fields(content, where)
+        _start_time, _end_time = fields.uint64(), fields.uint64()
+        uncompressed_size, crc, compression = fields.uint64(), fields.uint32(), fields.string()
+        try:
+            records = decompress(fields.data(fields.uint64()), compression, uncompressed_size, crc)
+        except ReaderError as error:
+            raise BagError(f"{where}: {error}") from error
+        for cid in present:
+            offset = chunk.message_indexes[cid] - chunk.start
+            if not chunk.length <= offset < len(data):
+                raise BagError(f"{where}: the message index of channel {cid} is not after it")
+            opcode, content = next(_records(data[offset:], where))
+            index = _Fields(content, f"{where}: message index")
+            if opcode != McapOp.MESSAGE_INDEX or index.uint16() != cid:
+                raise BagError(f"{where}: no message index of channel {cid} where it should be")
+            times, offsets = np.frombuffer(index.data(index.uint32()), "<u8").reshape(-1, 2).T
+            entries[cid].append(np.column_stack([
+                np.full(len(times), cid), times.astype(np.int64), offsets.astype(np.int64) + base,
+                np.full(len(times), base + len(records))]))
+        return records
+
+    def _batch(self, topic: str, msgtype: str, entries: np.ndarray,
+               buffer: np.ndarray) -> MessageBatch:
+        """A topic's messages from its index entries, each checked against its record."""
+        channels, times, records, chunk_ends = entries.T
+
+        def field(offset: int, dtype: str) -> np.ndarray:
+            """One field of every message record."""
+            return byte_rows(buffer, records + offset, np.dtype(dtype).itemsize).view(dtype)[:, 0]
+
+        if np.any(records + _RECORD_HEAD + _MESSAGE_FIELDS > chunk_ends):
+            raise BagError(f"{self.path}: a message index of {topic!r} points past its chunk")
+        lengths = field(1, "<u8").astype(np.int64)
+        if not np.all((buffer[records] == McapOp.MESSAGE) & (field(9, "<u2") == channels)
+                      & (field(15, "<u8").astype(np.int64) == times)
+                      & (lengths >= _MESSAGE_FIELDS)
+                      & (records + _RECORD_HEAD + lengths <= chunk_ends)):
+            raise BagError(f"{self.path}: a message index of {topic!r} does not match its record")
+        order = np.lexsort((records, times))
+        return MessageBatch(topic, msgtype, times[order],
+                            (records + _RECORD_HEAD + _MESSAGE_FIELDS)[order],
+                            (lengths - _MESSAGE_FIELDS)[order], buffer)
+
+
+def indexed_mcap_file(path: Path) -> Path | None:
+    """The MCAP file of a bag stored as one uncompressed MCAP file, else None.
+
+    A bag directory names its files in metadata.yaml (read with libyaml where PyYAML has it).
+    """
+    if path.is_file():
+        return path if path.suffix == ".mcap" else None
+    metadata = path / "metadata.yaml"
+    if not metadata.is_file():
+        return None
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    try:
+        info = yaml.load(metadata.read_text(), Loader=loader)["rosbag2_bagfile_information"]
+        files, storage = info["relative_file_paths"], info["storage_identifier"]
+        compression = str(info.get("compression_mode") or "").lower()
+    except (yaml.YAMLError, KeyError, TypeError):
+        return None  # rosbags says what is wrong
+    if storage != Storage.MCAP.value or compression not in ("", "none") or len(files) != 1:
+        return None
+    file = path / PurePath(files[0]).name
+    return file if file.suffix == ".mcap" and file.is_file() else None
+
+
 class BagReader:
-    """Reads a rosbag2 bag (directory, or a bare .mcap/.db3 file) in timestamp order."""
+    """Reads a rosbag2 bag (directory, or a bare .mcap/.db3 file) in timestamp order.
+
+    An MCAP bag with a summary is opened through its indexes (`IndexedMcap`), rosbags' reader
+    only when something else than `batches` is asked for.
+    """
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
         self._reader = Reader(self.path)
         self._classes: dict[str, type] = {}
+        self._indexed: IndexedMcap | None = None
+        self._is_open = False
 
     def __enter__(self) -> BagReader:
         self.open()
@@ -454,10 +818,31 @@ class BagReader:
         self.close()
 
     def open(self) -> None:
-        self._reader.open()
+        file = indexed_mcap_file(self.path)
+        self._indexed = None if file is None else IndexedMcap.open(file)
+        if self._indexed is None:
+            self._reader.open()
+        self._is_open = True
 
     def close(self) -> None:
-        self._reader.close()
+        self._is_open = False
+        indexed, self._indexed = self._indexed, None
+        if indexed is not None:
+            indexed.close()
+        if self._reader.is_open:
+            self._reader.close()
+
+    def _check_open(self) -> None:
+        if not self._is_open:
+            raise BagError(f"bag {self.path} is not open")
+
+    @property
+    def _rosbags(self) -> Reader:
+        """rosbags' reader of the bag, opened on first use."""
+        self._check_open()
+        if not self._reader.is_open:
+            self._reader.open()
+        return self._reader
 
     @property
     def storage(self) -> Storage:
@@ -467,7 +852,8 @@ class BagReader:
     def summary(self) -> BagSummary:
         """Topics with their types, counts and QoS, and the span of the timestamps."""
         topics = []
-        for name, info in sorted(self._reader.topics.items()):
+        reader = self._rosbags
+        for name, info in sorted(reader.topics.items()):
             qos = tuple(
                 rclpy_qos(profile)
                 for connection in info.connections
@@ -475,22 +861,23 @@ class BagReader:
                 for profile in connection.ext.offered_qos_profiles
             )
             topics.append(TopicSummary(name, info.msgtype or "", info.msgcount, qos))
-        count = self._reader.message_count
+        count = reader.message_count
         return BagSummary(
             path=self.path,
             storage=self.storage,
-            start_ns=self._reader.start_time if count else 0,
-            end_ns=self._reader.end_time - 1 if count else 0,
+            start_ns=reader.start_time if count else 0,
+            end_ns=reader.end_time - 1 if count else 0,
             topics=tuple(topics),
         )
 
     def raw_messages(self, topics: Iterable[str] | None = None) -> Iterator[RawBagMessage]:
         """The stored messages, optionally of some topics only, in timestamp order."""
         wanted = None if topics is None else set(topics)
-        connections = [c for c in self._reader.connections if wanted is None or c.topic in wanted]
+        reader = self._rosbags
+        connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
         if not connections:
             return
-        for connection, timestamp, data in self._reader.messages(connections=connections):
+        for connection, timestamp, data in reader.messages(connections=connections):
             yield RawBagMessage(connection.topic, connection.msgtype, timestamp, data)
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
@@ -501,3 +888,19 @@ class BagReader:
             cls = self._classes[raw.msgtype]
             yield BagMessage(raw.topic, raw.msgtype, raw.timestamp_ns,
                              deserialize_message(raw.data, cls))
+
+    def batches(self, topics: Iterable[str]) -> dict[str, MessageBatch]:
+        """All messages of each of ``topics`` that the bag has, one batch per topic."""
+        self._check_open()
+        if self._indexed is not None:
+            return self._indexed.batches(topics)
+        collected: dict[str, tuple[str, list[int], list[bytes]]] = {}
+        for raw in self.raw_messages(topics):
+            msgtype, timestamps, payloads = collected.setdefault(raw.topic, (raw.msgtype, [], []))
+            if raw.msgtype != msgtype:
+                raise BagError(f"{self.path}: topic {raw.topic!r} has several types "
+                               f"{sorted({msgtype, raw.msgtype})}")
+            timestamps.append(raw.timestamp_ns)
+            payloads.append(raw.data)
+        return {topic: MessageBatch.from_messages(topic, *lists)
+                for topic, lists in sorted(collected.items())}

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from rclpy.serialization import deserialize_message
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
@@ -31,6 +32,7 @@ from suture_planner.trajectory import TrajectoryOptions, generate_needle_traject
 from suture_planner.trials import analyze as analyze_module
 from suture_planner.trials.analyze import (
     AnalysisError,
+    JointStateDecoder,
     PlannedMotion,
     analyze,
     match_samples,
@@ -38,7 +40,7 @@ from suture_planner.trials.analyze import (
     read_trials,
     tip_and_center,
 )
-from suture_planner.trials.bag import BagWriter
+from suture_planner.trials.bag import BagReader, BagWriter, Storage
 
 PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
 # Wound frame in the robot base frame (m): turned and tilted, 5-10 cm from the origin.
@@ -203,24 +205,29 @@ def write_trial(writer, index, start_s, request, response, driver_q, receiver_q,
     return start_s + end + 1.0
 
 
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    """A bag of three trials (right arm drives): exact, aborted, shifted 0.5 mm along x_W."""
+def write_three_trials(path, response, storage=Storage.MCAP) -> None:
+    """Three trials (right arm drives): exact, aborted, shifted 0.5 mm along x_W."""
     request = plan_request()
-    response, _ = answer_plan_request(request, settings_from_parameters(PARAMETER_DEFAULTS),
-                                      Time())
-    assert response.success, response.message
     motion = analyze_module.planned_motion(response)
     driver_q = pose_as_joints(motion.driver_grasp_poses)
     receiver_q = pose_as_joints(motion.receiver_grasp_poses)
     shift = WOUND_POSE_M[:3, :3] @ [0.0005, 0.0, 0.0]
-    path = tmp_path_factory.mktemp("bags") / "trials"
-    with BagWriter(path) as writer:
+    with BagWriter(path, storage=storage) as writer:
         t = 100.0
         t = write_trial(writer, 0, t, request, response, driver_q, receiver_q, 0.0)
         t = write_trial(writer, 1, t, request, response, driver_q, receiver_q, 0.0,
                         end_event=TrialMarker.EVENT_ABORTED)
         write_trial(writer, 2, t, request, response, driver_q, receiver_q, shift)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A bag of three trials (see `write_three_trials`), and the plan they executed."""
+    response, _ = answer_plan_request(plan_request(),
+                                      settings_from_parameters(PARAMETER_DEFAULTS), Time())
+    assert response.success, response.message
+    path = tmp_path_factory.mktemp("bags") / "trials"
+    write_three_trials(path, response)
     return path, response
 
 
@@ -247,6 +254,21 @@ def test_bag_trials_give_table_one(recorded):
     np.testing.assert_allclose(values(table.experiment_std), np.abs(exact - shifted) / math.sqrt(2))
 
 
+def test_a_sqlite3_bag_gives_the_trials_of_the_mcap_bag(recorded, tmp_path):
+    path, response = recorded
+    write_three_trials(tmp_path / "trials", response, Storage.SQLITE3)
+    (mcap_trials, mcap_skipped), (sqlite_trials, sqlite_skipped) = (
+        read_trials(bag) for bag in (path, tmp_path / "trials"))
+    assert sqlite_skipped == mcap_skipped
+    assert [t.label for t in sqlite_trials] == [t.label for t in mcap_trials] == [
+        "trials#0", "trials#2"]
+    for ours, theirs in zip(sqlite_trials, mcap_trials, strict=True):
+        assert ours.response == theirs.response and ours.ik == theirs.ik
+        for arm in ("left", "right"):
+            for got, expected in zip(ours.joints[arm], theirs.joints[arm], strict=True):
+                assert got.tobytes() == expected.tobytes() and len(got) > 100
+
+
 def test_suture_analyze_writes_the_table_and_figures(recorded, tmp_path, monkeypatch, capsys):
     path, _ = recorded
     monkeypatch.setattr(analyze_module, "raven_kinematics", joints_as_pose)
@@ -269,3 +291,66 @@ def test_missing_bag_and_missing_driver_are_reported(recorded, tmp_path, capsys)
         write_trial(writer, 0, 1.0, request, response, q, q, 0.0, note="")
     with pytest.raises(AnalysisError, match="driver_arm"):
         read_trials(tmp_path / "nodriver")
+
+
+def deserialized_joints(payloads, arm: str) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps (s) and positions in arm joint order, each message deserialized in full."""
+    times, positions = [], []
+    for data in payloads:
+        message = deserialize_message(data, JointState)
+        times.append(message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec)
+        order = [list(message.name).index(name) for name in joint_names(arm)]
+        positions.append(np.asarray(message.position)[order])
+    return np.array(times), np.array(positions)
+
+
+def other_layouts(q: np.ndarray, stamp_ns: int) -> dict[str, JointState]:
+    """JointStates of the left arm that another driver could send: another frame, the joints in
+    arm order, one joint more, velocities (a longer message, positions where they were)."""
+    framed = joint_state("left", q, stamp_ns)
+    framed.header.frame_id = "raven_base"
+    in_order = JointState(name=list(joint_names("left")), position=q.tolist())
+    in_order.header.stamp = joint_state("left", q, stamp_ns).header.stamp
+    more = joint_state("left", q, stamp_ns)
+    more.name = ["left_extra", *more.name]
+    more.position = [9.0, *more.position]
+    moving = joint_state("left", q, stamp_ns)
+    moving.velocity = [0.5] * 7
+    return {"framed": framed, "in_order": in_order, "more": more, "moving": moving}
+
+
+@pytest.mark.parametrize(("first", "deserialized"), [("common", 3), ("framed", 118)])
+def test_joint_states_of_other_layouts_decode_as_deserialized(tmp_path, first, deserialized):
+    """The layout of the first message is read in place, every other one deserialized: the same
+    stamps and positions, bit for bit. Velocities make a message longer, not another layout."""
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-2.0, 2.0, (120, 7)) * 10.0 ** rng.integers(-12, 3, (120, 7))
+    stamps = 1_700_000_000 * 10**9 + np.cumsum(rng.integers(1, 2 * 10**9, 120))
+    states = [joint_state("left", q[k], int(stamps[k])) for k in range(120)]
+    odd = {37: "framed", 38: "in_order", 90: "more", 91: "moving"}
+    if first != "common":
+        odd[0] = first
+    for k, layout in odd.items():
+        states[k] = other_layouts(q[k], int(stamps[k]))[layout]
+    with BagWriter(tmp_path / "bag") as writer:
+        for state, stamp in zip(states, stamps, strict=True):
+            writer.write("/left/measured_js", state, int(stamp))
+    with BagReader(tmp_path / "bag") as reader:
+        (batch,) = reader.batches(["/left/measured_js"]).values()
+    record = JointStateDecoder("left", "test").decode(batch)
+    times, positions = deserialized_joints([batch.payload(i) for i in range(len(batch))], "left")
+    assert record.times.tobytes() == times.tobytes()
+    assert record.positions.tobytes() == positions.tobytes()
+    assert record.deserialized == deserialized
+
+
+def test_missing_joints_are_reported_for_any_message(tmp_path):
+    states = [joint_state("left", np.zeros(7), 10**9 + k) for k in range(5)]
+    states[3] = JointState(name=["left_shoulder"], position=[0.0])
+    with BagWriter(tmp_path / "bag") as writer:
+        for k, state in enumerate(states):
+            writer.write("/left/measured_js", state, 10**9 + k)
+    with BagReader(tmp_path / "bag") as reader:
+        (batch,) = reader.batches(["/left/measured_js"]).values()
+    with pytest.raises(AnalysisError, match=r"test: joints \['left_elbow'"):
+        JointStateDecoder("left", "test").decode(batch)

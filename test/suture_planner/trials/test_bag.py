@@ -19,7 +19,8 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from sensor_msgs.msg import JointState
 from suture_msgs.action import ExecuteTrajectory
 from suture_msgs.msg import Needle, TrialMarker
@@ -29,6 +30,7 @@ from suture_planner.trials.bag import (
     BagError,
     BagReader,
     BagWriter,
+    IndexedMcap,
     StopSignals,
     Storage,
     TypeRegistry,
@@ -162,6 +164,62 @@ def test_metadata_and_own_reader_round_trip(tmp_path, storage):
     (marker,) = [t for t in summary.topics if t.topic == "/trial_marker"]
     assert marker.msgtype == TYPES["/trial_marker"]
     assert [q.durability for q in marker.qos] == [DurabilityPolicy.TRANSIENT_LOCAL]
+
+
+def batches_and_raw_messages(bag: Path, topics: list[str]) -> tuple[dict, dict]:
+    """``BagReader.batches`` of a bag, and per topic what ``raw_messages`` gives."""
+    with BagReader(bag) as reader:
+        batches = reader.batches(topics)
+        raw = {topic: [m for m in reader.raw_messages(topics) if m.topic == topic]
+               for topic in topics}
+    return batches, {topic: messages for topic, messages in raw.items() if messages}
+
+
+@pytest.mark.parametrize("storage", list(Storage))
+def test_batches_hold_the_messages_in_the_order_of_raw_messages(tmp_path, storage):
+    """Timestamps that repeat within and across chunks, and go back (a latched message recorded
+    late): batches keep rosbags' order, by timestamp, then by place in the file."""
+    bag = tmp_path / "bag"
+    with BagWriter(bag, storage=storage, flush_interval_s=3600) as writer:
+        for k in range(60):
+            writer.write("/raven/joint_states", joint_state(k), 1_000 + 10 * (k % 15))
+            if k % 7 == 0:
+                writer.write("/trial_marker", trial_marker(TrialMarker.EVENT_START, k), 5_000 - k)
+            if k % 20 == 19:
+                writer.flush()  # MCAP: a new chunk
+    topics = ["/raven/joint_states", "/trial_marker", "/not/recorded"]
+    batches, expected = batches_and_raw_messages(bag, topics)
+    assert sorted(batches) == sorted(expected) == topics[:2]
+    for topic, messages in expected.items():
+        batch = batches[topic]
+        assert batch.msgtype == TYPES.get(topic, "suture_msgs/msg/TrialMarker")
+        assert list(batch.raw_messages()) == messages
+        assert batch.timestamps_ns.tolist() == [m.timestamp_ns for m in messages]
+    if storage is Storage.MCAP:  # read through the indexes, not rosbags
+        indexed = IndexedMcap.open(bag / "bag.mcap")
+        assert indexed is not None and len(indexed.summary.chunks) == 3
+        assert {t: list(b.raw_messages()) for t, b in indexed.batches(topics).items()} == expected
+        indexed.close()
+
+
+def test_compressed_mcap_chunks_read_in_bulk(tmp_path):
+    """zstd chunks (rosbags' storage compression, more than one) give what rosbags reads."""
+    bag = tmp_path / "bag"
+    writer = Writer(bag, version=Writer.VERSION_LATEST, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    writer.open()
+    msgtype = TYPES["/raven/joint_states"]
+    msgdef, rihs01 = TypeRegistry().definition(msgtype)
+    connection = writer.add_connection("/raven/joint_states", msgtype, msgdef=msgdef,
+                                       rihs01=rihs01)
+    for k in range(12_000):
+        writer.write(connection, 1_000 + k, serialize_message(joint_state(k)))
+    writer.close()
+    indexed = IndexedMcap.open(bag / "bag.mcap")
+    assert indexed is not None and len(indexed.summary.chunks) >= 2
+    indexed.close()
+    batches, expected = batches_and_raw_messages(bag, ["/raven/joint_states"])
+    assert list(batches["/raven/joint_states"].raw_messages()) == expected["/raven/joint_states"]
 
 
 def test_type_hashes_match_the_installed_rosidl_hashes():

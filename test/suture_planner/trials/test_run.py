@@ -18,10 +18,12 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 
 from raven_bridge.kinematics import RavenArm
 from suture_planner.model import PARAMETER_NAMES
-from suture_planner.trials.analyze import analyze_bags
+from suture_planner.trials.analyze import JOINT_TOPICS, JointStateDecoder, analyze_bags
 from suture_planner.trials.bag import BagReader
 from suture_planner.trials.progress import Progress
 from suture_planner.trials.run import IK_RESPONSE, PLAN_RESPONSE, TrialOptions, run_trials
@@ -87,6 +89,26 @@ def test_trial_bag_reads_back_with_an_independent_mcap_reader(ideal_trial):
     assert plan_response.needle.name == ours_response.needle.name
     assert plan_response.cost == ours_response.cost
     assert len(plan_response.trajectory.needle_poses) == len(ours_response.trajectory.needle_poses)
+
+
+def test_recorded_joint_states_read_in_place_as_deserialized(ideal_trial):
+    """The driver's measured_js, read in bulk from the bag's indexes and decoded in place, are bit
+    for bit what rosbags' reader and full deserialization give."""
+    with BagReader(ideal_trial) as reader:
+        batches = reader.batches(JOINT_TOPICS.values())
+        raw = {topic: list(reader.raw_messages([topic])) for topic in JOINT_TOPICS.values()}
+    for arm, topic in JOINT_TOPICS.items():
+        batch = batches[topic]
+        assert list(batch.raw_messages()) == raw[topic]
+        record = JointStateDecoder(arm, topic).decode(batch)
+        assert record.deserialized == 0  # all of the driver's layout
+        messages = [deserialize_message(m.data, JointState) for m in raw[topic]]
+        times = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in messages])
+        order = [list(messages[0].name).index(name) for name in RavenArm(arm).joint_names]
+        positions = np.array([np.asarray(m.position)[order] for m in messages])
+        assert len(messages) > 1000
+        assert record.times.tobytes() == times.tobytes()
+        assert record.positions.tobytes() == positions.tobytes()
 
 
 def spread(bags) -> float:
