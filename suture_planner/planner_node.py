@@ -52,7 +52,10 @@ class PlannerNode(Node):
         # RViz output is built after the response has gone out, not on the request's clock.
         self._unpublished: tuple[PlanOutcome, Header] | None = None
         self._first_unpublished = self._last_request = time.monotonic()
-        self.create_timer(VISUALISATION_CHECK_S, self._publish_latest_plan)
+        # Runs only while a plan waits for its RViz output: an idle node does not wake up.
+        self._visualisation_timer = self.create_timer(VISUALISATION_CHECK_S,
+                                                      self._publish_latest_plan)
+        self._visualisation_timer.cancel()
         self.get_logger().info(
             f"serving /{SERVICE} with {len(self.settings.catalog)} catalogue needles")
 
@@ -69,19 +72,19 @@ class PlannerNode(Node):
         self.get_logger().info(answer.message)
         if self._unpublished is None:
             self._first_unpublished = time.monotonic()
+            self._visualisation_timer.reset()
         self._unpublished = (outcome, Header(stamp=stamp, frame_id=outcome.frame_id))
         return answer
 
     def _publish_latest_plan(self) -> None:
         """Publish the latest plan's RViz output once the service is idle (or it is overdue)."""
-        if self._unpublished is None:
-            return
         now = time.monotonic()
         if (now - self._last_request < VISUALISATION_IDLE_S
                 and now - self._first_unpublished < VISUALISATION_MAX_DELAY_S):
             return
         outcome, header = self._unpublished
         self._unpublished = None
+        self._visualisation_timer.cancel()  # until the next plan
         self.path_publisher.publish(tip_path(outcome, header))
         self.marker_publisher.publish(plan_markers(outcome, header))
 

@@ -47,7 +47,8 @@ from suture_planner.errors import InvalidInputError, SuturePlannerError
 from suture_planner.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.model import SutureParameters, TissueGeometry
 from suture_planner.ros_env import argument_parser, ensure_localhost_discovery
-from suture_planner.trials.bag import BagError, BagReader, MessageBatch, message_class
+from suture_planner.trials.bag import BagError, BagReader, message_class
+from suture_planner.trials.bag_types import MessageBatch
 from suture_planner.trials.table import TableI, TipPath, plot_distributions, plot_tip_paths
 
 ARMS = ("left", "right")

@@ -29,13 +29,13 @@ from suture_planner.trials.bag import (
     BagError,
     BagReader,
     BagWriter,
-    IndexedMcap,
     StopSignals,
     Storage,
     TypeRegistry,
     message_class,
     message_type_name,
 )
+from suture_planner.trials.mcap_index import IndexedMcap
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
