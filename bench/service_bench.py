@@ -8,7 +8,10 @@ in-process: ``planner_service.answer_plan_request`` with the node's default sett
 what the node computes per request, trajectory included) and ``plan(PAPER_TISSUE)`` alone.
 Both sides are timed with the planner's normalisation cache warm (``--warmup`` calls first).
 Overhead = round-trip p50 − answer_plan_request p50; target <= 5 ms. Exits 0 unless
-``--strict`` and FAIL. The overhead is broken down with in-process stand-ins of what the node and
+``--strict`` and FAIL. The client calls as ``suture_console`` does (``call_with_retries`` with a
+plain spin_once loop, ``ros_env.spin_until``); the same calls with rclpy's
+``spin_until_future_complete`` are timed beside for comparison (it adds ~3 ms per call). The
+overhead is broken down with in-process stand-ins of what the node and
 the client add: the response converted to CDR (``serialize_message``, as rclpy does to send it)
 and back to Python on the client (``deserialize_message``); the rest is DDS, executors and
 logging. The node's RViz outputs are published after the response, outside the round trip.
@@ -43,7 +46,7 @@ from suture_planner.planner_service import (
     answer_plan_request,
     settings_from_parameters,
 )
-from suture_planner.ros_env import ensure_localhost_discovery
+from suture_planner.ros_env import call_with_retries, ensure_localhost_discovery, spin_until
 from suture_planner.trials.run import TrialOptions, plan_request
 from suture_planner.trials.system import start_node
 
@@ -95,9 +98,20 @@ class PlanClient:
         return self.client.wait_for_service(timeout_sec=timeout)
 
     def call(self, request: PlanSuture.Request) -> PlanSuture.Response:
+        """As suture_console calls: ``call_with_retries`` spinning with ``ros_env.spin_until``."""
+        response = call_with_retries(
+            self.client, request, lambda done, seconds: spin_until(self.executor, done, seconds),
+            SERVICE_TIMEOUT_S, attempts=1)
+        return self._checked(response)
+
+    def call_with_future_spin(self, request: PlanSuture.Request) -> PlanSuture.Response:
+        """With rclpy's ``spin_until_future_complete`` instead, for comparison."""
         future = self.client.call_async(request)
         self.executor.spin_until_future_complete(future, timeout_sec=SERVICE_TIMEOUT_S)
-        response = future.result()
+        return self._checked(future.result())
+
+    @staticmethod
+    def _checked(response: PlanSuture.Response | None) -> PlanSuture.Response:
         if response is None or not response.success:
             raise RuntimeError(f"/plan_suture failed: {response and response.message}")
         return response
@@ -134,6 +148,7 @@ def main() -> int:
         cold = time.perf_counter() - started
         timed(lambda: client.call(request), args.warmup - 1)
         round_trip = timed(lambda: client.call(request), args.calls)
+        future_spin = timed(lambda: client.call_with_future_spin(request), args.calls)
         rmw = get_rmw_implementation_identifier()
     finally:
         client.close()
@@ -161,6 +176,9 @@ def main() -> int:
     p50, p95, p99 = percentiles_ms(round_trip, (50, 95, 99))
     print(f"round trip /plan_suture, {args.calls} calls: p50 {p50:.2f}  p95 {p95:.2f}  "
           f"p99 {p99:.2f}  max {max(round_trip) * 1e3:.2f} ms")
+    f50, f95 = percentiles_ms(future_spin, (50, 95))
+    print(f"  the same with rclpy's spin_until_future_complete in the client: p50 {f50:.2f}  "
+          f"p95 {f95:.2f} ms (+{f50 - p50:.2f} ms of rclpy's own)")
     a50, a95 = percentiles_ms(answer, (50, 95))
     print(f"in-process answer_plan_request (plan + trajectory): p50 {a50:.2f}  p95 {a95:.2f} ms")
     c50, c95 = percentiles_ms(core, (50, 95))

@@ -17,8 +17,10 @@ of its own, and reports:
   stamp without its measured_js is a measured_js the driver sent and the bag lacks (an exact
   check on every 10th tick), while a gap > 1.5 ms whose state ticks are all there is the
   driver's own (compare its late count: ``loop: N iterations, M late`` in
-  OUT/logs/mock_raven_node.log, one line per trial). Also: messages, stamp span, expected at
-  1 kHz, stamps one arm has and the other lacks.
+  OUT/logs/mock_raven_node.log, one line per trial). Losses are counted up to the trial's END
+  marker: the runner closes the bag once every driver stream is recorded past it, and what the
+  driver publishes while the bag closes (the tail) is shown apart. Also: messages, stamp span,
+  expected at 1 kHz, stamps one arm has and the other lacks.
 
 Usage: ``python bench/trial_bench.py [--trials K | --quick] [--out DIR]`` (DIR must not exist).
 """
@@ -148,6 +150,9 @@ def accounting(facts: BagFacts, arm: str, other: str) -> dict[str, float]:
     ticks = facts.stamps[SETPOINT_TOPICS[arm]]
     ticks = ticks[ticks >= stamps[0]]
     missing = ticks[~np.isin(ticks, distinct)]
+    # The runner closes the bag once every driver stream is recorded past the END marker; what
+    # the driver publishes while the bag closes is the recording's tail, in it or not.
+    end = facts.end_ns if facts.end_ns is not None else int(ticks[-1])
     return {
         "recorded": len(stamps),
         "distinct": len(distinct),
@@ -159,7 +164,8 @@ def accounting(facts: BagFacts, arm: str, other: str) -> dict[str, float]:
         "one_sided": int(np.setdiff1d(both, other_stamps).size),
         "ticks": len(ticks),
         "lost_inside": int(np.sum(missing <= stamps[-1])),
-        "lost_after": int(np.sum(missing > stamps[-1])),
+        "lost_after": int(np.sum((missing > stamps[-1]) & (missing <= end))),
+        "tail_missing": int(np.sum(missing > max(end, int(stamps[-1])))),
         "tail_s": max(int(ticks[-1] - stamps[-1]), 0) * 1e-9,
         "before_end_s": max((facts.end_ns or 0) - int(stamps[-1]), 0) * 1e-9,
         "per_tick": len(distinct) / max(int(np.sum(ticks <= stamps[-1])), 1),
@@ -219,7 +225,8 @@ def print_joint_states(out: Path, facts: list[BagFacts], summaries: list[BagSumm
           f"{taken.reliability.name} {taken.history.name}; state ticks = setpoint_js stamps "
           "from the first measured_js on")
     print("  bag      arm   recorded distinct  span s expected  gaps ticks-in-gaps max-gap-ms "
-          "one-sided | state ticks  js lost: in span  after  tail s  END-last js s | "
+          "one-sided | state ticks  js lost: in span  to END | tail after END: no js  s | "
+          "END-last js s | "
           "driver: iterations   late")
     lost = {"lost_inside": 0, "lost_after": 0, "one_sided": 0, "duplicates": 0}
     estimate = uncovered = 0.0
@@ -231,8 +238,8 @@ def print_joint_states(out: Path, facts: list[BagFacts], summaries: list[BagSumm
             print(f"  trial_{i:02d} {arm:<5} {r['recorded']:8d} {r['distinct']:8d} "
                   f"{r['span_s']:7.2f} {r['expected']:8d} {r['gaps']:5d} {r['gap_ticks']:13d} "
                   f"{r['max_gap_ms']:10.1f} {r['one_sided']:9d} | {r['ticks']:11d} "
-                  f"{r['lost_inside']:16d} {r['lost_after']:6d} {r['tail_s']:7.2f} "
-                  f"{r['before_end_s']:14.2f} | "
+                  f"{r['lost_inside']:16d} {r['lost_after']:6d} | {r['tail_missing']:20d} "
+                  f"{r['tail_s']:4.2f} | {r['before_end_s']:13.2f} | "
                   f"{iterations:18d} {late:6d}")
             for key in ("lost_inside", "lost_after", "one_sided"):
                 lost[key] += r[key]
@@ -248,11 +255,16 @@ def print_joint_states(out: Path, facts: list[BagFacts], summaries: list[BagSumm
     else:
         print(f"  measured_js LOST between driver and bag (both arms, all trials): "
               f"{lost['lost_inside']} state ticks without their measured_js within the recorded "
-              f"span and {lost['lost_after']} after the last recorded one (the driver kept "
-              "publishing: its setpoint_js of those ticks is in the bag, see 'tail s'); about "
+              f"span and {lost['lost_after']} after the last recorded one and before the END "
+              "marker (the driver kept publishing: its setpoint_js of those ticks is in the "
+              "bag); about "
               f"{estimate:.0f} measured_js in all (lost state ticks x measured_js per state "
               f"tick); {lost['one_sided']} stamps on one arm only, {lost['duplicates']} "
               "duplicates")
+    tail = sum(accounting(fact, arm, other)["tail_missing"] for fact in facts
+               for arm, other in zip(ARMS, reversed(ARMS), strict=True))
+    print(f"  tail after the END marker, published while the bag was closing: {tail} state "
+          "ticks with their setpoint_js in the bag and not their measured_js (not counted lost)")
     if uncovered > 0.0:
         print(f"  the last recorded measured_js precedes the trial's END marker by up to "
               f"{uncovered:.2f} s: the analysis has no measured joints for the end of the stitch")

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
 import yaml
 from geometry_msgs.msg import Pose
+from rclpy.executors import SingleThreadedExecutor
 from suture_msgs.srv import PlanSuture
 
 from suture_planner import conversions
@@ -29,6 +29,7 @@ from suture_planner.ros_env import (
     call_with_retries,
     ensure_localhost_discovery,
     parse_node_arguments,
+    spin_until,
 )
 from suture_planner.workcell import ROBOT_FRAME, default_wound_pose
 
@@ -137,14 +138,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"(is planner_node running, on ROS_DOMAIN_ID and discovery range?)",
                   file=sys.stderr)
             return EXIT_TIMEOUT
-
-        def spin_until(done, seconds: float) -> bool:
-            deadline = time.monotonic() + seconds
-            while not done() and time.monotonic() < deadline:
-                rclpy.spin_once(node, timeout_sec=min(0.05, seconds))
-            return done()
-
-        response = call_with_retries(client, request, spin_until, args.timeout)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        response = call_with_retries(
+            client, request, lambda done, seconds: spin_until(executor, done, seconds),
+            args.timeout)
         if response is None:
             print(f"suture_console: no answer within {args.timeout:g} s", file=sys.stderr)
             return EXIT_TIMEOUT

@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 import textwrap
+import time
 from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from typing import Any
 
@@ -80,6 +81,22 @@ def run_node(prog: str, description: str, make_node: Callable[[], Any],
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def spin_until(executor: Any, done: Callable[[], bool], timeout: float, step: float = 0.05
+               ) -> bool:
+    """Spin ``executor`` until done() (True) or ``timeout`` seconds have passed (False).
+
+    A plain spin_once loop: rclpy's ``spin_until_future_complete`` adds ~3 ms to every service
+    call here (its done callback runs as an executor task of its own).
+    """
+    deadline = time.monotonic() + timeout
+    while not done():
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        executor.spin_once(timeout_sec=min(step, left))
+    return True
 
 
 def call_with_retries(client: Any, request: Any, spin_until: Callable[[Callable[[], bool], float],

@@ -138,14 +138,9 @@ class RosSession:
 
     def spin_until(self, predicate, timeout: float = 30.0) -> bool:
         """Spin until predicate() is true or the timeout passes."""
-        import time
+        from suture_planner.ros_env import spin_until
 
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.05)
-        return True
+        return spin_until(self.executor, predicate, timeout)
 
     def close(self) -> None:
         import rclpy

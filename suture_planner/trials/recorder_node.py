@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from datetime import datetime
 from pathlib import Path
 
@@ -61,8 +61,8 @@ class RecorderNode(Node):
         self.record_all = record_all
         self.wanted = {self.resolve_topic_name(topic) for topic in topics}
         self._subscribed: set[str] = set()
-        self.latest_source_ns = 0
-        """Newest publication time (source timestamp, ns) among the messages written."""
+        self.latest_source_ns: dict[str, int] = {}
+        """Per topic, the newest publication time (source timestamp, ns) of the messages written."""
         self._skipped: set[str] = set()
         self.create_timer(discovery_period_s, self.discover)
         self.create_timer(writer.flush_interval_s, writer.flush)
@@ -103,9 +103,18 @@ class RecorderNode(Node):
         def receive(data: bytes, info: dict[str, int]) -> None:
             stamp = info.get("received_timestamp") or self.get_clock().now().nanoseconds
             self.writer.write_raw(topic, data, stamp)
-            self.latest_source_ns = max(self.latest_source_ns, info.get("source_timestamp", 0))
+            source_ns = info.get("source_timestamp", 0)
+            if source_ns > self.latest_source_ns.get(topic, 0):
+                self.latest_source_ns[topic] = source_ns
 
         return receive
+
+    def caught_up(self, topics: Iterable[str], until_ns: int) -> bool:
+        """True once every subscribed one of ``topics`` has a message published at or after
+        ``until_ns`` written: all that was published on them before is in the bag (reliable,
+        in-order delivery per topic)."""
+        return all(self.latest_source_ns.get(topic, 0) >= until_ns
+                   for topic in map(self.resolve_topic_name, topics) if topic in self._subscribed)
 
     def _skip(self, topic: str, reason: str) -> None:
         self._skipped.add(topic)

@@ -51,10 +51,12 @@ from suture_planner.trials.recorder_node import RecorderNode, drain
 from suture_planner.trials.system import NodeProcess, start_node
 from suture_planner.workcell import ROBOT_FRAME, default_wound_pose
 
-RECORDED_TOPICS = (
+#: What the driver publishes without pause while it runs.
+DRIVER_STREAMS = (
     *(f"/{arm}/{topic}" for arm in ARMS for topic in ("measured_js", "setpoint_js", "measured_cp")),
-    "/joint_states", "/planned_tip_path", "/plan_markers",
+    "/joint_states",
 )
+RECORDED_TOPICS = (*DRIVER_STREAMS, "/planned_tip_path", "/plan_markers")
 MARKER, PLAN_REQUEST, PLAN_RESPONSE, IK_RESPONSE = (
     "/trial/marker", "/trial/plan_request", "/trial/plan_response", "/trial/ik")
 START_DELAY_S = 0.5  # both arms' goals start at the same stamp, this far ahead
@@ -252,8 +254,9 @@ class TrialSession:
         return counts
 
     def catch_up(self, until_ns: int, timeout: float = 60.0) -> None:
-        """Spin until the recorder has written what was published up to ``until_ns``."""
-        self.spin_until(lambda: self.recorder.latest_source_ns >= until_ns, timeout,
+        """Wait until the recorder has written all the driver published up to ``until_ns``, on
+        every stream: at 1 kHz one topic's queue can lag another's by a second under load."""
+        self.spin_until(lambda: self.recorder.caught_up(DRIVER_STREAMS, until_ns), timeout,
                         "recording the joint states published up to the end")
 
     def record(self, topic: str, message) -> None:

@@ -11,7 +11,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
 
-from suture_planner.trials.bag import BagReader, Storage
+from suture_planner.trials.bag import BagReader, BagWriter, Storage
+from suture_planner.trials.recorder_node import RecorderNode
 
 N = 200
 RELIABLE = QoSProfile(depth=N, reliability=ReliabilityPolicy.RELIABLE)
@@ -86,3 +87,28 @@ def test_recorder_refuses_an_existing_output(start_process, tmp_path):
     recorder = start_process("suture_recorder", "/x", "-o", str(tmp_path))
     assert recorder.process.wait(timeout=20.0) == 2
     assert "exists already" in recorder.output()
+
+
+def test_caught_up_waits_for_every_stream(ros, tmp_path):
+    """The trial runner closes a bag only when each stream is recorded past the cut time."""
+    fast = ros.node.create_publisher(JointState, "/fast_js", RELIABLE)
+    slow = ros.node.create_publisher(JointState, "/slow_js", RELIABLE)
+    with BagWriter(tmp_path / "bag") as writer:
+        recorder = RecorderNode(writer, ["/fast_js", "/slow_js"], record_all=False,
+                                discovery_period_s=0.1, context=ros.context)
+        ros.executor.add_node(recorder)
+        try:
+            assert ros.spin_until(lambda: recorder.subscribed_to(["/fast_js", "/slow_js"]))
+            slow.publish(JointState(name=["a"]))
+            cut_ns = time.time_ns()
+            fast.publish(JointState(name=["a"]))
+            assert ros.spin_until(lambda: writer.counts.get("/fast_js") == 1)
+            assert ros.spin_until(lambda: writer.counts.get("/slow_js") == 1)
+            assert not recorder.caught_up(["/fast_js", "/slow_js"], cut_ns)
+            assert recorder.caught_up(["/fast_js"], cut_ns)
+            slow.publish(JointState(name=["a"]))
+            assert ros.spin_until(lambda: recorder.caught_up(["/fast_js", "/slow_js"], cut_ns))
+            assert recorder.caught_up(["/fast_js", "/slow_js", "/never_subscribed"], cut_ns)
+        finally:
+            ros.executor.remove_node(recorder)
+            recorder.destroy_node()
