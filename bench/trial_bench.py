@@ -18,7 +18,8 @@ of its own, and reports:
   check on every 10th tick), while a gap > 1.5 ms whose state ticks are all there is the
   driver's own (compare its late count: ``loop: N iterations, M late`` in
   OUT/logs/mock_raven_node.log, one line per trial). Losses are counted up to the trial's END
-  marker: the runner closes the bag once every driver stream is recorded past it, and what the
+  marker: the runner closes the bag once every driver stream is recorded past it (or says which
+  lag after 20 s), and what the
   driver publishes while the bag closes (the tail) is shown apart. Also: messages, stamp span,
   expected at 1 kHz, stamps one arm has and the other lacks.
 

@@ -28,7 +28,6 @@ be lined up with the bag clock.
 from __future__ import annotations
 
 import re
-import struct
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -38,7 +37,6 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import deserialize_message
 from scipy.spatial import cKDTree
-from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
 
 from raven_bridge import joints
@@ -48,7 +46,11 @@ from suture_planner.measurement import Measurement, MeasurementError, measure, s
 from suture_planner.model import SutureParameters, TissueGeometry
 from suture_planner.ros_env import argument_parser, ensure_localhost_discovery
 from suture_planner.trials.bag import BagError, BagReader, message_class
-from suture_planner.trials.bag_types import MessageBatch
+from suture_planner.trials.joint_states import (
+    JointStateDecoder,
+    JointStateError,
+    joint_order,
+)
 from suture_planner.trials.table import TableI, TipPath, plot_distributions, plot_tip_paths
 
 ARMS = ("left", "right")
@@ -145,23 +147,6 @@ def raven_kinematics(arm: str, q: np.ndarray) -> np.ndarray:
 # --- trials of a bag ---------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class JointRecord:
-    """Joint states of one arm: stamps (M,) in s and positions (M, 7) in arm joint order.
-
-    The stamps are the driver's (when the joints were measured), not the bag's receive times, so
-    a recorder that fell behind still files every sample in the right trial. ``deserialized``
-    counts the messages that were not of the arm's common layout (see `JointStateDecoder`)."""
-
-    times: np.ndarray
-    positions: np.ndarray
-    deserialized: int = 0
-
-    def between(self, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
-        keep = (self.times >= start) & (self.times <= end)
-        return self.times[keep], self.positions[keep]
-
-
-@dataclass(frozen=True)
 class TrialRecord:
     """What one recorded trial holds, as decoded messages and arrays."""
 
@@ -173,143 +158,11 @@ class TrialRecord:
     joints: dict[str, tuple[np.ndarray, np.ndarray]]  # arm -> (times, positions)
 
 
-def _joint_order(names: Sequence[str], arm: str, where: str) -> np.ndarray:
-    wanted = joints.joint_names(arm)
-    missing = [name for name in wanted if name not in names]
-    if missing:
-        raise AnalysisError(f"{where}: joints {missing} missing (has {list(names)})")
-    return np.array([list(names).index(name) for name in wanted])
-
-
 def _last_before(stamped: list[tuple[float, object]], end: float, what: str, label: str):
     earlier = [message for time, message in stamped if time <= end]
     if not earlier:
         raise AnalysisError(f"{label}: no {what} recorded before the trial's end")
     return earlier[-1]
-
-
-CDR_ORIGIN = 4  # the encapsulation header; CDR aligns fields from its end
-CDR_LITTLE_ENDIAN = b"\x00\x01"  # encapsulation kind of little-endian plain CDR
-STAMP_BYTES = slice(CDR_ORIGIN, CDR_ORIGIN + 8)  # a JointState's header.stamp: sec, nanosec
-
-
-def joint_state_layout_bytes(data: bytes) -> tuple[int, np.ndarray]:
-    """Where JointState.position's first float64 is in plain little-endian CDR (as ROS 2 has it),
-    and which bytes before it tell the layout: (offset, indices of those bytes).
-
-    Fields in order: the 4-byte encapsulation header, header.stamp (int32 sec, uint32 nanosec),
-    header.frame_id and name (strings: uint32 length with the NUL, then the characters), then
-    position (uint32 count, float64s aligned to 8); alignment counts from after the
-    encapsulation header. The layout is told by the encapsulation kind, the lengths and the
-    characters: not by the stamp, nor by the alignment padding, which the serializer leaves
-    uninitialised.
-    """
-    told = [range(len(CDR_LITTLE_ENDIAN))]
-
-    def aligned(offset: int, size: int) -> int:
-        return CDR_ORIGIN + -(-(offset - CDR_ORIGIN) // size) * size
-
-    def uint32(offset: int) -> tuple[int, int]:
-        offset = aligned(offset, 4)
-        told.append(range(offset, offset + 4))
-        return struct.unpack_from("<I", data, offset)[0], offset + 4
-
-    def string(offset: int) -> int:
-        length, offset = uint32(offset)
-        told.append(range(offset, offset + length))
-        return offset + length
-
-    offset = string(STAMP_BYTES.stop)  # frame_id
-    name_count, offset = uint32(offset)
-    for _ in range(name_count):
-        offset = string(offset)
-    _, offset = uint32(offset)  # position's count
-    return aligned(offset, 8), np.concatenate([np.arange(r.start, r.stop) for r in told])
-
-
-def _column(rows: np.ndarray, start: int, dtype: str, count: int = 1) -> np.ndarray:
-    """``count`` values of ``dtype`` at byte ``start`` of each row (K, n) of uint8: (K, count)."""
-    stop = start + count * np.dtype(dtype).itemsize
-    return np.ascontiguousarray(rows[:, start:stop]).view(dtype)
-
-
-@dataclass(frozen=True)
-class JointStateLayout:
-    """What the JointStates of one driver arm share: their CDR bytes that tell the layout up to
-    the positions (frame, joint names, position count), and the joint order of the names."""
-
-    positions_offset: int
-    told_at: np.ndarray  # indices of the bytes before the positions that tell the layout
-    told: np.ndarray  # those bytes, uint8
-    position_count: int
-    order: np.ndarray  # arm joint k is the message's position order[k]
-
-    @property
-    def length(self) -> int:
-        """Bytes a message of this layout has at least: up to the end of its positions."""
-        return self.positions_offset + 8 * self.position_count
-
-
-class JointStateDecoder:
-    """Stamps (s) and positions in arm joint order from the JointStates of one arm's topic.
-
-    A driver's JointStates of one arm share their layout (same frame, names and lengths), so
-    after one full deserialization the stamps and positions of all messages of that layout are
-    read in place with numpy, bit for bit what deserialization gives: the analysis of eight
-    trials reads ~300 000 of them. Any message of another layout is deserialized fully.
-    """
-
-    def __init__(self, arm: str, where: str) -> None:
-        self.arm, self.where = arm, where
-
-    def decode(self, batch: MessageBatch | None) -> JointRecord:
-        """The joint record of every message of the batch (an empty record for None)."""
-        count = 0 if batch is None else len(batch)
-        times, positions = np.empty(count), np.empty((count, len(joints.JOINTS)))
-        in_place = np.zeros(count, dtype=bool)
-        if batch is not None and count:
-            layout = self.layout(batch.payload(0))
-            if layout is not None:
-                chosen, times[chosen], positions[chosen] = self._read_in_place(batch, layout)
-                in_place[chosen] = True
-            for index in np.flatnonzero(~in_place):
-                times[index], positions[index] = self._deserialize(batch.payload(index))
-        return JointRecord(times, positions, deserialized=int(np.count_nonzero(~in_place)))
-
-    def layout(self, data: bytes) -> JointStateLayout | None:
-        """The layout of a message if its positions can be read in place, else None."""
-        message = deserialize_message(data, JointState)
-        order = _joint_order(list(message.name), self.arm, self.where)
-        if data[:2] != CDR_LITTLE_ENDIAN or len(message.position) != len(message.name):
-            return None
-        try:
-            offset, told_at = joint_state_layout_bytes(data)
-        except struct.error:  # cut short: not a layout to read others by
-            return None
-        expected = np.asarray(message.position, dtype="<f8").tobytes()
-        if data[offset:offset + len(expected)] != expected:
-            return None
-        told = np.frombuffer(data, np.uint8, offset)[told_at]
-        return JointStateLayout(offset, told_at, told, len(message.position), order)
-
-    def _deserialize(self, data: bytes) -> tuple[float, np.ndarray]:
-        message = deserialize_message(data, JointState)
-        order = _joint_order(list(message.name), self.arm, self.where)
-        stamp = message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
-        return stamp, np.asarray(message.position, dtype=float)[order]
-
-    @staticmethod
-    def _read_in_place(batch: MessageBatch, layout: JointStateLayout
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Indices, stamps and positions (arm order) of the batch's messages of the layout."""
-        candidates = np.flatnonzero(batch.sizes >= layout.length)
-        rows = batch.leading_bytes(candidates, layout.length)
-        same = np.all(rows[:, layout.told_at] == layout.told, axis=1)
-        rows = rows[same]
-        sec = _column(rows, STAMP_BYTES.start, "<i4")[:, 0].astype(float)
-        nanosec = _column(rows, STAMP_BYTES.start + 4, "<u4")[:, 0].astype(float)
-        positions = _column(rows, layout.positions_offset, "<f8", layout.position_count)
-        return candidates[same], sec + 1e-9 * nanosec, positions[:, layout.order]
 
 
 def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
@@ -321,8 +174,11 @@ def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
             batches = reader.batches([*stamped_topics, *JOINT_TOPICS.values()])
     except BagError as error:
         raise AnalysisError(f"{path}: {error}") from error
-    records = {arm: JointStateDecoder(arm, f"{path}: {topic}").decode(batches.get(topic))
-               for arm, topic in JOINT_TOPICS.items()}
+    try:
+        records = {arm: JointStateDecoder(arm, f"{path}: {topic}").decode(batches.get(topic))
+                   for arm, topic in JOINT_TOPICS.items()}
+    except JointStateError as error:
+        raise AnalysisError(str(error)) from error
     markers, requests, responses, iks = (
         [(raw.timestamp_ns * 1e-9, deserialize_message(raw.data, message_class(raw.msgtype)))
          for raw in (batches[topic].raw_messages() if topic in batches else ())]
@@ -391,7 +247,10 @@ def _ik_positions(trajectory, arm: str, samples: int, label: str) -> np.ndarray:
     if len(trajectory.points) != samples:
         raise AnalysisError(f"{label}: the {arm} IK trajectory has {len(trajectory.points)} "
                             f"points for {samples} needle samples")
-    order = _joint_order(trajectory.joint_names, arm, f"{label}: {arm} IK trajectory")
+    try:
+        order = joint_order(trajectory.joint_names, arm, f"{label}: {arm} IK trajectory")
+    except JointStateError as error:
+        raise AnalysisError(str(error)) from error
     return np.array([np.asarray(point.positions, dtype=float)[order]
                      for point in trajectory.points])
 

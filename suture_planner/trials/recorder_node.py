@@ -109,12 +109,17 @@ class RecorderNode(Node):
 
         return receive
 
-    def caught_up(self, topics: Iterable[str], until_ns: int) -> bool:
-        """True once every subscribed one of ``topics`` has a message published at or after
-        ``until_ns`` written: all that was published on them before is in the bag (reliable,
-        in-order delivery per topic)."""
-        return all(self.latest_source_ns.get(topic, 0) >= until_ns
-                   for topic in map(self.resolve_topic_name, topics) if topic in self._subscribed)
+    def behind(self, topics: Iterable[str], until_ns: int) -> dict[str, float]:
+        """The subscribed ones of ``topics`` without a message published at or after
+        ``until_ns`` written yet, with how far behind it their newest written one is (s). Empty:
+        all that was published on them before ``until_ns`` is in the bag (reliable, in-order
+        delivery per topic)."""
+        lags = {}
+        for topic in map(self.resolve_topic_name, topics):
+            latest = self.latest_source_ns.get(topic, 0)
+            if topic in self._subscribed and latest < until_ns:
+                lags[topic] = (until_ns - latest) * 1e-9 if latest else float("inf")
+        return lags
 
     def _skip(self, topic: str, reason: str) -> None:
         self._skipped.add(topic)

@@ -59,6 +59,7 @@ DRIVER_STREAMS = (
 RECORDED_TOPICS = (*DRIVER_STREAMS, "/planned_tip_path", "/plan_markers")
 MARKER, PLAN_REQUEST, PLAN_RESPONSE, IK_RESPONSE = (
     "/trial/marker", "/trial/plan_request", "/trial/plan_response", "/trial/ik")
+CATCH_UP_TIMEOUT_S = 20.0  # after the END, for the recorder to write what was published before
 START_DELAY_S = 0.5  # both arms' goals start at the same stamp, this far ahead
 
 
@@ -253,11 +254,13 @@ class TrialSession:
             self.writer = None
         return counts
 
-    def catch_up(self, until_ns: int, timeout: float = 60.0) -> None:
+    def catch_up(self, until_ns: int, timeout: float = CATCH_UP_TIMEOUT_S) -> dict[str, float]:
         """Wait until the recorder has written all the driver published up to ``until_ns``, on
-        every stream: at 1 kHz one topic's queue can lag another's by a second under load."""
-        self.spin_until(lambda: self.recorder.caught_up(DRIVER_STREAMS, until_ns), timeout,
-                        "recording the joint states published up to the end")
+        every stream (at 1 kHz one topic's queue can lag another's by a second under load);
+        returns the streams still behind after ``timeout`` and by how much (s), if any."""
+        self.spin_while_waiting(lambda: not self.recorder.behind(DRIVER_STREAMS, until_ns),
+                                timeout, "recording the joint states published up to the end")
+        return self.recorder.behind(DRIVER_STREAMS, until_ns)
 
     def record(self, topic: str, message) -> None:
         self.writer.write(topic, message, self.now_ns())
@@ -335,7 +338,10 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         marker.event = TrialMarker.EVENT_END
         session.record(MARKER, _stamped(marker, session))
         progress.step("recording the last joint states")
-        session.catch_up(session.now_ns())
+        behind = session.catch_up(session.now_ns())
+        if behind:  # an overloaded machine: the bag keeps what arrived, and says so
+            progress.note(f"{bag.name}: closed with the recording behind the END on " + ", ".join(
+                f"{topic} by {lag:.2f} s" for topic, lag in sorted(behind.items())))
     except (TrialInterruptedError, TrialFailedError) as error:
         if session.writer is not None:
             marker.event = TrialMarker.EVENT_ABORTED

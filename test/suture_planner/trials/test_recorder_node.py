@@ -89,7 +89,7 @@ def test_recorder_refuses_an_existing_output(start_process, tmp_path):
     assert "exists already" in recorder.output()
 
 
-def test_caught_up_waits_for_every_stream(ros, tmp_path):
+def test_behind_names_every_stream_not_recorded_past_a_time(ros, tmp_path):
     """The trial runner closes a bag only when each stream is recorded past the cut time."""
     fast = ros.node.create_publisher(JointState, "/fast_js", RELIABLE)
     slow = ros.node.create_publisher(JointState, "/slow_js", RELIABLE)
@@ -104,11 +104,12 @@ def test_caught_up_waits_for_every_stream(ros, tmp_path):
             fast.publish(JointState(name=["a"]))
             assert ros.spin_until(lambda: writer.counts.get("/fast_js") == 1)
             assert ros.spin_until(lambda: writer.counts.get("/slow_js") == 1)
-            assert not recorder.caught_up(["/fast_js", "/slow_js"], cut_ns)
-            assert recorder.caught_up(["/fast_js"], cut_ns)
+            (lag,) = recorder.behind(["/fast_js", "/slow_js"], cut_ns).values()
+            assert 0.0 < lag < 5.0 and "/slow_js" in recorder.behind(["/slow_js"], cut_ns)
+            assert recorder.behind(["/fast_js"], cut_ns) == {}
             slow.publish(JointState(name=["a"]))
-            assert ros.spin_until(lambda: recorder.caught_up(["/fast_js", "/slow_js"], cut_ns))
-            assert recorder.caught_up(["/fast_js", "/slow_js", "/never_subscribed"], cut_ns)
+            assert ros.spin_until(lambda: not recorder.behind(["/fast_js", "/slow_js"], cut_ns))
+            assert recorder.behind(["/fast_js", "/slow_js", "/never_subscribed"], cut_ns) == {}
         finally:
             ros.executor.remove_node(recorder)
             recorder.destroy_node()

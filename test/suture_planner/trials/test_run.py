@@ -23,8 +23,9 @@ from sensor_msgs.msg import JointState
 
 from raven_bridge.kinematics import RavenArm
 from suture_planner.model import PARAMETER_NAMES
-from suture_planner.trials.analyze import JOINT_TOPICS, JointStateDecoder, analyze_bags
+from suture_planner.trials.analyze import JOINT_TOPICS, analyze_bags
 from suture_planner.trials.bag import BagReader
+from suture_planner.trials.joint_states import JointStateDecoder
 from suture_planner.trials.progress import Progress
 from suture_planner.trials.run import IK_RESPONSE, PLAN_RESPONSE, TrialOptions, run_trials
 from test.conftest import installed_executable
