@@ -28,6 +28,7 @@ collects rosbags' messages into the same arrays.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import re
 import signal
@@ -61,7 +62,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
@@ -465,7 +466,8 @@ class BagReader:
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
-        self._reader = Reader(self.path)
+        with self._as_bag_error():
+            self._reader = Reader(self.path)
         self._classes: dict[str, type] = {}
         self._indexed: IndexedMcap | None = None
         self._is_open = False
@@ -486,8 +488,17 @@ class BagReader:
         file = indexed_mcap_file(self.path)
         self._indexed = None if file is None else IndexedMcap.open(file)
         if self._indexed is None:
-            self._reader.open()
+            with self._as_bag_error():
+                self._reader.open()
         self._is_open = True
+
+    @contextlib.contextmanager
+    def _as_bag_error(self) -> Iterator[None]:
+        """rosbags' errors about a missing or malformed bag, as a BagError naming the bag."""
+        try:
+            yield
+        except ReaderError as error:
+            raise BagError(f"not a readable rosbag2 bag: {error}") from error
 
     def close(self) -> None:
         self._is_open = False
@@ -506,7 +517,8 @@ class BagReader:
         """rosbags' reader of the bag, opened on first use."""
         self._check_open()
         if not self._reader.is_open:
-            self._reader.open()
+            with self._as_bag_error():
+                self._reader.open()
         return self._reader
 
     @property

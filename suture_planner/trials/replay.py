@@ -23,7 +23,14 @@ from suture_planner.ros_env import (
     ensure_localhost_discovery,
     parse_node_arguments,
 )
-from suture_planner.trials.bag import NS_PER_S, BagReader, BagSummary, StopSignals, message_class
+from suture_planner.trials.bag import (
+    NS_PER_S,
+    BagError,
+    BagReader,
+    BagSummary,
+    StopSignals,
+    message_class,
+)
 
 POLL_S = 0.05
 # Publisher history depth: discovery does not carry the recorded publishers' depth, and a burst
@@ -149,7 +156,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with StopSignals() as stop:
             node = Node("suture_replay")
-            player = BagPlayer(node, args.bag, options)
+            try:
+                player = BagPlayer(node, args.bag, options)
+            except BagError as error:
+                print(f"suture_replay: {args.bag}: {error}", file=sys.stderr)
+                return 1
             summary = player.summary
             selected = sum(t.count for t in summary.topics if t.topic in player.publishers)
             print(f"suture_replay: {args.bag}: {selected} messages on {len(player.publishers)} "

@@ -285,3 +285,16 @@ def test_missing_bag_and_missing_driver_are_reported(recorded, tmp_path, capsys)
         write_trial(writer, 0, 1.0, request, response, q, q, 0.0, note="")
     with pytest.raises(AnalysisError, match="driver_arm"):
         read_trials(tmp_path / "nodriver")
+
+
+@pytest.mark.parametrize("bag", ["garbage.mcap", "no_files", "bad_yaml"])
+def test_a_malformed_bag_is_named_not_a_traceback(tmp_path, capsys, bag):
+    (tmp_path / "garbage.mcap").write_bytes(b"\x00not an mcap file at all" * 4)
+    (tmp_path / "no_files").mkdir()
+    (tmp_path / "no_files" / "metadata.yaml").write_text(
+        "rosbag2_bagfile_information:\n  version: 5\n")
+    (tmp_path / "bad_yaml").mkdir()
+    (tmp_path / "bad_yaml" / "metadata.yaml").write_text("rosbag2_bagfile_information: [\n")
+    assert analyze_module.main([str(tmp_path / bag), "--out", str(tmp_path / "out")]) == 1
+    error = capsys.readouterr().err
+    assert f"suture_analyze: {tmp_path / bag}: not a readable rosbag2 bag" in error, error

@@ -62,3 +62,11 @@ def test_replay_loops_until_stopped(start_process, ros, tmp_path):
     indices = [m.trial_index for m, _ in markers[: 3 * len(OFFSETS_MS)]]
     assert indices == 3 * list(range(len(OFFSETS_MS)))
     assert "published 10 messages" in replay.log_path.read_text()
+
+
+def test_replay_names_a_malformed_bag(start_process, tmp_path):
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: 5\n")
+    replay = start_process("suture_replay", str(tmp_path / "bag"))
+    assert replay.process.wait(timeout=30) == 1
+    assert "not a readable rosbag2 bag" in replay.output()
