@@ -45,7 +45,7 @@ from suture_planner.errors import InvalidInputError, SuturePlannerError
 from suture_planner.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.model import SutureParameters, TissueGeometry
 from suture_planner.ros_env import argument_parser, ensure_localhost_discovery
-from suture_planner.trials.bag import BagError, BagReader, message_class
+from suture_planner.trials.bag import BagError, BagReader, TypeRegistry, message_class
 from suture_planner.trials.joint_states import (
     JointStateDecoder,
     JointStateError,
@@ -165,6 +165,18 @@ def _last_before(stamped: list[tuple[float, object]], end: float, what: str, lab
     return earlier[-1]
 
 
+@cache
+def _installed_types() -> TypeRegistry:
+    return TypeRegistry()
+
+
+@cache
+def _recorded_as_installed(msgtype: str, definition: str) -> bool:
+    """Whether a bag's definition of a type is the installed one (each text checked once): the
+    messages are read with the installed classes."""
+    return _installed_types().matches(msgtype, definition)
+
+
 def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
     """The complete trials of a bag, and a note for every trial that was skipped."""
     path = Path(path)
@@ -174,6 +186,13 @@ def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
             batches = reader.batches([*stamped_topics, *JOINT_TOPICS.values()])
     except BagError as error:
         raise AnalysisError(f"{path}: {error}") from error
+    for topic in stamped_topics:
+        batch = batches.get(topic)
+        if batch is not None and batch.definition and not _recorded_as_installed(
+                batch.msgtype, batch.definition):
+            raise AnalysisError(
+                f"{path}: {topic}: the bag's definition of {batch.msgtype} is not the installed "
+                "one (recorded with another version of the package): analyse it with that version")
     try:
         records = {arm: JointStateDecoder(arm, f"{path}: {topic}").decode(batches.get(topic))
                    for arm, topic in JOINT_TOPICS.items()}

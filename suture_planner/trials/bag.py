@@ -155,6 +155,16 @@ class TypeRegistry:
         except TypesysError as error:
             raise BagError(f"types of package {package!r}: {error}") from error
 
+    def matches(self, msgtype: str, definition: str) -> bool:
+        """Whether a recorded message definition gives the installed type's fields (and those
+        of its dependencies): comments and layout of the text do not matter."""
+        try:
+            recorded = get_types_from_msg(definition, msgtype)
+        except TypesysError:
+            return False
+        installed = get_types_from_msg(self.definition(msgtype)[0], msgtype)
+        return all(recorded.get(name) == fields for name, fields in installed.items())
+
     def definition(self, msgtype: str) -> tuple[str, str]:
         """The full message definition (dependencies appended) and RIHS01 hash of a type."""
         if msgtype not in self.typestore.fielddefs:
@@ -579,5 +589,6 @@ class BagReader:
                                f"{sorted({msgtype, raw.msgtype})}")
             timestamps.append(raw.timestamp_ns)
             payloads.append(raw.data)
-        return {topic: MessageBatch.from_messages(topic, *lists)
+        definitions = {c.topic: c.msgdef.data for c in self._rosbags.connections}
+        return {topic: MessageBatch.from_messages(topic, *lists, definitions.get(topic, ""))
                 for topic, lists in sorted(collected.items())}

@@ -48,6 +48,7 @@ class MessageBatch:
     offsets: np.ndarray  # (N,) int64, into buffer
     sizes: np.ndarray  # (N,) int64
     buffer: np.ndarray  # (B,) uint8, shared by the batches read together
+    definition: str = ""  # the message definition stored with the topic, "" if none
 
     def __len__(self) -> int:
         return len(self.timestamps_ns)
@@ -71,9 +72,9 @@ class MessageBatch:
 
     @classmethod
     def from_messages(cls, topic: str, msgtype: str, timestamps_ns: Sequence[int],
-                      payloads: Sequence[bytes]) -> MessageBatch:
+                      payloads: Sequence[bytes], definition: str = "") -> MessageBatch:
         """A batch of messages that were read one by one."""
         sizes = np.fromiter(map(len, payloads), np.int64, len(payloads))
         offsets = np.cumsum(sizes) - sizes
         return cls(topic, msgtype, np.array(timestamps_ns, dtype=np.int64), offsets, sizes,
-                   np.frombuffer(b"".join(payloads), np.uint8))
+                   np.frombuffer(b"".join(payloads), np.uint8), definition)

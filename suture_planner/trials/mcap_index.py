@@ -98,10 +98,12 @@ def _records(data: bytes | memoryview, where: str) -> Iterator[tuple[int, memory
 
 @dataclass(frozen=True)
 class McapChannel:
-    """A channel of an MCAP file: its topic and message type (the schema's name)."""
+    """A channel of an MCAP file: its topic, message type (the schema's name) and the message
+    definition its schema holds ("" without a schema)."""
 
     topic: str
     msgtype: str
+    definition: str
 
 
 @dataclass(frozen=True)
@@ -157,11 +159,11 @@ def read_mcap_summary(stream: BinaryIO, where: str) -> McapSummary | None:
     for opcode, content in _records(stream.read(summary_end - summary_start), where):
         fields = _Fields(content, f"{where}: summary record {opcode:#04x}")
         if opcode == McapOp.SCHEMA:
-            schema = fields.uint16()
-            schemas[schema] = fields.string()
+            schema, name, _encoding = fields.uint16(), fields.string(), fields.string()
+            schemas[schema] = (name, bytes(fields.data(fields.uint32())).decode())
         elif opcode == McapOp.CHANNEL:
             channel, schema = fields.uint16(), fields.uint16()
-            channels[channel] = McapChannel(fields.string(), schemas.get(schema, ""))
+            channels[channel] = McapChannel(fields.string(), *schemas.get(schema, ("", "")))
         elif opcode == McapOp.CHUNK_INDEX:
             _start_time, _end_time = fields.uint64(), fields.uint64()
             start, length = fields.uint64(), fields.uint64()
@@ -222,11 +224,12 @@ class IndexedMcap:
         batches: dict[str, MessageBatch] = {}
         for topic in sorted({channel.topic for channel in channels.values()}):
             ids = [cid for cid, channel in channels.items() if channel.topic == topic]
-            msgtypes = {channels[cid].msgtype for cid in ids}
-            if len(msgtypes) != 1:
-                raise BagError(f"{self.path}: topic {topic!r} has several types {sorted(msgtypes)}")
+            types = {(channels[cid].msgtype, channels[cid].definition) for cid in ids}
+            if len(types) != 1:
+                raise BagError(f"{self.path}: topic {topic!r} has several types or definitions "
+                               f"{sorted(msgtype for msgtype, _ in types)}")
             found = [entry for cid in ids for entry in entries[cid]]
-            batch = self._batch(topic, msgtypes.pop(),
+            batch = self._batch(topic, *types.pop(),
                                 np.concatenate(found) if found else np.zeros((0, 4), np.int64),
                                 buffer)
             counts = self.summary.message_counts
@@ -272,7 +275,7 @@ class IndexedMcap:
                 np.full(len(times), base + len(records))]))
         return records
 
-    def _batch(self, topic: str, msgtype: str, entries: np.ndarray,
+    def _batch(self, topic: str, msgtype: str, definition: str, entries: np.ndarray,
                buffer: np.ndarray) -> MessageBatch:
         """A topic's messages from its index entries, each checked against its record."""
         channels, times, records, chunk_ends = entries.T
@@ -292,4 +295,4 @@ class IndexedMcap:
         order = np.lexsort((records, times))
         return MessageBatch(topic, msgtype, times[order],
                             (records + _RECORD_HEAD + _MESSAGE_FIELDS)[order],
-                            (lengths - _MESSAGE_FIELDS)[order], buffer)
+                            (lengths - _MESSAGE_FIELDS)[order], buffer, definition)

@@ -39,7 +39,7 @@ from suture_planner.trials.analyze import (
     read_trials,
     tip_and_center,
 )
-from suture_planner.trials.bag import BagWriter, Storage
+from suture_planner.trials.bag import BagWriter, Storage, TypeRegistry
 
 PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
 # Wound frame in the robot base frame (m): turned and tilted, 5-10 cm from the origin.
@@ -298,3 +298,24 @@ def test_a_malformed_bag_is_named_not_a_traceback(tmp_path, capsys, bag):
     assert analyze_module.main([str(tmp_path / bag), "--out", str(tmp_path / "out")]) == 1
     error = capsys.readouterr().err
     assert f"suture_analyze: {tmp_path / bag}: not a readable rosbag2 bag" in error, error
+
+
+class OlderInterfaces(TypeRegistry):
+    """The interfaces as another version of the package could have had them: a field differs."""
+
+    def definition(self, msgtype: str) -> tuple[str, str]:
+        text, rihs01 = super().definition(msgtype)
+        if msgtype == "suture_msgs/srv/PlanSuture_Response":
+            text = text.replace("float64 cost", "float32 cost", 1)
+        return text, rihs01
+
+
+def test_a_bag_of_other_interfaces_is_refused_by_name(recorded, tmp_path):
+    _, response = recorded
+    q = pose_as_joints(analyze_module.planned_motion(response).trajectory.driver_grasp_poses)
+    with BagWriter(tmp_path / "older", registry=OlderInterfaces()) as writer:
+        write_trial(writer, 0, 1.0, plan_request(), response, q, q, 0.0)
+    with pytest.raises(AnalysisError, match=r"/trial/plan_response: the bag's definition of "
+                                            r"suture_msgs/srv/PlanSuture_Response is not the "
+                                            r"installed one"):
+        read_trials(tmp_path / "older")

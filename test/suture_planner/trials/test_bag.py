@@ -242,6 +242,16 @@ def test_type_hashes_match_the_installed_rosidl_hashes():
     assert checked >= 15
 
 
+def test_a_recorded_definition_matches_by_its_fields_not_its_text():
+    registry = TypeRegistry()
+    msgtype = "suture_msgs/srv/PlanSuture_Response"
+    text, _ = registry.definition(msgtype)
+    assert registry.matches(msgtype, text)
+    assert registry.matches(msgtype, "# recorded elsewhere\n" + text.replace("\n", "\n\n", 3))
+    assert not registry.matches(msgtype, text.replace("float64 cost", "float32 cost", 1))
+    assert not registry.matches(msgtype, "this is not a message definition {")
+
+
 def test_message_classes_resolve_from_type_names():
     assert message_class("suture_msgs/srv/PlanSuture_Response") is PlanSuture.Response
     assert message_class("suture_msgs/action/ExecuteTrajectory_Goal") is ExecuteTrajectory.Goal
