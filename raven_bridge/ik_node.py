@@ -21,7 +21,7 @@ from raven_bridge.joints import ARMS
 from raven_bridge.kinematics import RavenArm
 from suture_planner.conversions import joint_trajectory_msg, pose_to_matrix, trajectory_from_msg
 from suture_planner.errors import InvalidInputError
-from suture_planner.ros_env import declare_validated_parameters, run_node
+from suture_planner.ros_env import answer_safely, declare_validated_parameters, run_node
 from suture_planner.trajectory import Phase
 
 SERVICE = "solve_trajectory_ik"
@@ -136,7 +136,9 @@ class RavenIKNode(Node):
         self.config = config
 
     def _serve(self, request, _response) -> SolveTrajectoryIK.Response:
-        response = solve_request(request, self.config)
+        response = answer_safely(
+            self.get_logger(), lambda: solve_request(request, self.config),
+            lambda reason: SolveTrajectoryIK.Response(failed_index=-1, message=reason))
         if response.success:
             self.get_logger().info(response.message)
         else:

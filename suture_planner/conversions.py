@@ -26,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from suture_planner import model
 from suture_planner.catalog import NeedleSpec
 from suture_planner.errors import InvalidInputError
-from suture_planner.trajectory import NeedleTrajectory
+from suture_planner.trajectory import NeedleTrajectory, Phase
 
 MM_PER_M = 1000.0
 
@@ -319,12 +319,17 @@ def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
         times = np.asarray(msg.time_from_start, dtype=float)
         if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
             raise InvalidInputError("time_from_start", "must be finite and strictly increase")
+        phase = np.asarray(msg.phase, dtype=np.uint8)
+        if (unknown := np.flatnonzero(phase > max(Phase))).size:
+            k = int(unknown[0])
+            raise InvalidInputError(f"phase[{k}]", f"must be a PHASE_* value (0-{int(max(Phase))}),"
+                                                   f" got {int(phase[k])}")
         arrays = NeedleTrajectoryArrays(
             frame_id=msg.header.frame_id,
             wound_pose=pose_to_matrix(msg.wound_pose, "wound_pose"),
             times=times,
             rotation_angle=np.asarray(msg.rotation_angle, dtype=float),
-            phase=np.asarray(msg.phase, dtype=np.uint8),
+            phase=phase,
             driver_grasping=np.asarray(msg.driver_grasping, dtype=bool),
             receiver_grasping=np.asarray(msg.receiver_grasping, dtype=bool),
             needle_poses=needle_poses,

@@ -25,7 +25,7 @@ from suture_planner.planner_service import (
     answer_plan_request,
     settings_from_parameters,
 )
-from suture_planner.ros_env import declare_validated_parameters, run_node
+from suture_planner.ros_env import answer_safely, declare_validated_parameters, run_node
 from suture_planner.visualization import plan_markers, tip_path
 
 SERVICE = "plan_suture"
@@ -63,9 +63,11 @@ class PlannerNode(Node):
         self.settings = settings
 
     def _serve(self, request: PlanSuture.Request, _response) -> PlanSuture.Response:
-        self._last_request = time.monotonic()
         stamp = self.get_clock().now().to_msg()
-        answer, outcome = answer_plan_request(request, self.settings, stamp)
+        answer, outcome = answer_safely(
+            self.get_logger(), lambda: answer_plan_request(request, self.settings, stamp),
+            lambda reason: (PlanSuture.Response(success=False, message=reason), None))
+        self._last_request = time.monotonic()  # idle time counts from the answer
         if outcome is None:
             self.get_logger().warning(f"plan request refused: {answer.message}")
             return answer

@@ -13,6 +13,7 @@ import os
 import sys
 import textwrap
 import time
+import traceback
 from collections.abc import Callable, Mapping, MutableMapping, Sequence
 from typing import Any
 
@@ -99,21 +100,38 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout: float, step: fl
     return True
 
 
+def answer_safely(logger: Any, answer: Callable[[], Any], failure: Callable[[str], Any]) -> Any:
+    """A service's answer, or, should computing it raise, ``failure(reason)`` with the error
+    logged with its traceback: a bug met by one request must not end the node."""
+    try:
+        return answer()
+    except Exception as error:  # whatever went wrong, the node keeps serving
+        logger.error(f"request failed unexpectedly:\n{traceback.format_exc()}")
+        return failure(f"internal error ({type(error).__name__}: {error}); see the node's log")
+
+
 def call_with_retries(client: Any, request: Any, spin_until: Callable[[Callable[[], bool], float],
                       bool], timeout: float, attempts: int = 3) -> Any | None:
     """Call an idempotent service, asking again when no answer comes; None if none came.
 
     A service can see a new client's request before its own reply can reach that client (DDS
     discovery is not symmetric) and the reply is then dropped ("failed to send response"): a
-    repeated request gets through. ``spin_until(done, seconds)`` spins the client's executor
-    until done() (True) or the time is up (False); the attempts share ``timeout``.
+    repeated request gets through. Every request stays open until ``timeout``, so a service
+    slower than ``timeout / attempts`` is still heard; the first answer is taken.
+    ``spin_until(done, seconds)`` spins the client's executor until done() (True) or the time is
+    up (False).
     """
-    for _ in range(attempts):
-        future = client.call_async(request)
-        if spin_until(future.done, timeout / attempts):
-            return future.result()
-        client.remove_pending_request(future)
-    return None
+    futures: list[Any] = []
+    try:
+        for _ in range(attempts):
+            futures.append(client.call_async(request))
+            if spin_until(lambda: any(f.done() for f in futures), timeout / attempts):
+                return next(f for f in futures if f.done()).result()
+        return None
+    finally:
+        for future in futures:
+            if not future.done():
+                client.remove_pending_request(future)
 
 
 def declare_validated_parameters(node: Any, defaults: Mapping[str, Any],

@@ -178,14 +178,21 @@ def _recorded_as_installed(msgtype: str, definition: str) -> bool:
 
 
 def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
-    """The complete trials of a bag, and a note for every trial that was skipped."""
+    """The complete trials of a bag, and a note for every trial that was skipped.
+
+    Whatever cannot be read raises AnalysisError naming the bag (and the topic or trial)."""
     path = Path(path)
-    stamped_topics = (MARKER_TOPIC, PLAN_REQUEST_TOPIC, PLAN_RESPONSE_TOPIC, IK_TOPIC)
     try:
-        with BagReader(path) as reader:
-            batches = reader.batches([*stamped_topics, *JOINT_TOPICS.values()])
-    except BagError as error:
-        raise AnalysisError(f"{path}: {error}") from error
+        return _read_trials(path)
+    except (BagError, JointStateError) as error:
+        text = str(error)
+        raise AnalysisError(text if text.startswith(str(path)) else f"{path}: {text}") from error
+
+
+def _read_trials(path: Path) -> tuple[list[TrialRecord], list[str]]:
+    stamped_topics = (MARKER_TOPIC, PLAN_REQUEST_TOPIC, PLAN_RESPONSE_TOPIC, IK_TOPIC)
+    with BagReader(path) as reader:
+        batches = reader.batches([*stamped_topics, *JOINT_TOPICS.values()])
     for topic in stamped_topics:
         batch = batches.get(topic)
         if batch is not None and batch.definition and not _recorded_as_installed(
@@ -193,11 +200,8 @@ def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
             raise AnalysisError(
                 f"{path}: {topic}: the bag's definition of {batch.msgtype} is not the installed "
                 "one (recorded with another version of the package): analyse it with that version")
-    try:
-        records = {arm: JointStateDecoder(arm, f"{path}: {topic}").decode(batches.get(topic))
-                   for arm, topic in JOINT_TOPICS.items()}
-    except JointStateError as error:
-        raise AnalysisError(str(error)) from error
+    records = {arm: JointStateDecoder(arm, f"{path}: {topic}").decode(batches.get(topic))
+               for arm, topic in JOINT_TOPICS.items()}
     markers, requests, responses, iks = (
         [(raw.timestamp_ns * 1e-9, deserialize_message(raw.data, message_class(raw.msgtype)))
          for raw in (batches[topic].raw_messages() if topic in batches else ())]

@@ -19,9 +19,9 @@ Bulk reading: `BagReader.batches` hands over all messages of some topics as arra
 timestamps, the CDR payloads in one buffer), so that a decoder can read a field of 40 000
 messages in one numpy operation. From a bag stored as one MCAP file with a summary (as rosbags
 and rosbag2 write them) it reads them through the chunk and message indexes (`IndexedMcap`: a
-seek per chunk, no Python per message, and no rosbags open; :mod:`suture_planner.trials.
-mcap_index`, which parses metadata.yaml and
-every channel's QoS with a pure-Python YAML parser, ~0.1 s a bag); from any other bag (sqlite3;
+seek per chunk, no Python per message, see :mod:`suture_planner.trials.mcap_index`), without
+opening rosbags' reader, which parses metadata.yaml and every channel's QoS with a pure-Python
+YAML parser (~0.1 s a bag); from any other bag (sqlite3;
 MCAP split into several files, compressed as files or per message, or without summary) it
 collects rosbags' messages into the same arrays.
 """
@@ -54,6 +54,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
+    MessageDefinitionFormat,
     Nodetype,
     Qos,
     QosDurability,
@@ -160,9 +161,9 @@ class TypeRegistry:
         of its dependencies): comments and layout of the text do not matter."""
         try:
             recorded = get_types_from_msg(definition, msgtype)
-        except TypesysError:
+            installed = get_types_from_msg(self.definition(msgtype)[0], msgtype)
+        except (TypesysError, BagError):  # unparsable, or a type not installed here
             return False
-        installed = get_types_from_msg(self.definition(msgtype)[0], msgtype)
         return all(recorded.get(name) == fields for name, fields in installed.items())
 
     def definition(self, msgtype: str) -> tuple[str, str]:
@@ -504,11 +505,11 @@ class BagReader:
 
     @contextlib.contextmanager
     def _as_bag_error(self) -> Iterator[None]:
-        """rosbags' errors about a missing or malformed bag, as a BagError naming the bag."""
+        """rosbags' errors about a malformed bag, as a BagError naming the bag."""
         try:
             yield
         except ReaderError as error:
-            raise BagError(f"not a readable rosbag2 bag: {error}") from error
+            raise BagError(f"{self.path}: not a readable rosbag2 bag: {error}") from error
 
     def close(self) -> None:
         self._is_open = False
@@ -589,6 +590,7 @@ class BagReader:
                                f"{sorted({msgtype, raw.msgtype})}")
             timestamps.append(raw.timestamp_ns)
             payloads.append(raw.data)
-        definitions = {c.topic: c.msgdef.data for c in self._rosbags.connections}
+        definitions = {c.topic: c.msgdef.data for c in self._rosbags.connections
+                       if c.msgdef.format == MessageDefinitionFormat.MSG}
         return {topic: MessageBatch.from_messages(topic, *lists, definitions.get(topic, ""))
                 for topic, lists in sorted(collected.items())}

@@ -121,7 +121,7 @@ class JointStateDecoder:
     A driver's JointStates of one arm share their layout (same frame, names and lengths), so
     after one full deserialization the stamps and positions of all messages of that layout are
     read in place with numpy, bit for bit what deserialization gives: the analysis of eight
-    trials reads ~300 000 of them. Any message of another layout is deserialized fully.
+    trials reads ~320 000 of them. Any message of another layout is deserialized fully.
     """
 
     def __init__(self, arm: str, where: str) -> None:
@@ -160,6 +160,9 @@ class JointStateDecoder:
     def _deserialize(self, data: bytes) -> tuple[float, np.ndarray]:
         message = deserialize_message(data, JointState)
         order = joint_order(list(message.name), self.arm, self.where)
+        if len(message.position) != len(message.name):
+            raise JointStateError(f"{self.where}: position has {len(message.position)} values "
+                                  f"for {len(message.name)} joint names")
         stamp = message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
         return stamp, np.asarray(message.position, dtype=float)[order]
 

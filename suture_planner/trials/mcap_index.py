@@ -11,6 +11,7 @@ order is rosbags' (timestamp, then place in the file). See https://mcap.dev/spec
 
 from __future__ import annotations
 
+import contextlib
 import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -39,6 +40,7 @@ class McapOp(IntEnum):
 
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+ROS2MSG = "ros2msg"  # the schema encoding of ROS 2 .msg definitions
 _RECORD_HEAD = 1 + 8  # opcode, content length
 _FOOTER = 20  # footer content: summary start, summary offset start, summary CRC
 _MESSAGE_FIELDS = 2 + 4 + 8 + 8  # message record: channel, sequence, log time, publish time
@@ -155,12 +157,12 @@ def read_mcap_summary(stream: BinaryIO, where: str) -> McapSummary | None:
     channels: dict[int, McapChannel] = {}
     chunks: list[McapChunk] = []
     message_counts: dict[int, int] | None = None
-    message_count = 0
     for opcode, content in _records(stream.read(summary_end - summary_start), where):
         fields = _Fields(content, f"{where}: summary record {opcode:#04x}")
         if opcode == McapOp.SCHEMA:
-            schema, name, _encoding = fields.uint16(), fields.string(), fields.string()
-            schemas[schema] = (name, bytes(fields.data(fields.uint32())).decode())
+            schema, name, encoding = fields.uint16(), fields.string(), fields.string()
+            definition = bytes(fields.data(fields.uint32())).decode()
+            schemas[schema] = (name, definition if encoding == ROS2MSG else "")
         elif opcode == McapOp.CHANNEL:
             channel, schema = fields.uint16(), fields.uint16()
             channels[channel] = McapChannel(fields.string(), *schemas.get(schema, ("", "")))
@@ -169,13 +171,21 @@ def read_mcap_summary(stream: BinaryIO, where: str) -> McapSummary | None:
             start, length = fields.uint64(), fields.uint64()
             chunks.append(McapChunk(start, length, fields.uint16_to_uint64(), fields.uint64()))
         elif opcode == McapOp.STATISTICS:
-            message_count = fields.uint64()
-            fields.data(2 + 4 * 4 + 8 * 2)  # counts of schemas ... chunks, start and end time
+            fields.data(8 + 2 + 4 * 4 + 8 * 2)  # the counts of messages ... chunks, time span
             message_counts = fields.uint16_to_uint64()
-    if not chunks and message_count:
+    if not chunks:  # unchunked messages (or none): rosbags reads those
         return None
     return McapSummary(channels, tuple(sorted(chunks, key=lambda chunk: chunk.start)),
                        message_counts)
+
+
+@contextlib.contextmanager
+def _malformed_as_bag_error(path: Path) -> Iterator[None]:
+    """What a malformed record makes the parsing raise, as a BagError naming the file."""
+    try:
+        yield
+    except (struct.error, ValueError, StopIteration) as error:  # UnicodeDecodeError included
+        raise BagError(f"{path}: malformed MCAP file ({type(error).__name__}: {error})") from error
 
 
 class IndexedMcap:
@@ -195,7 +205,8 @@ class IndexedMcap:
         """The file read through its summary, or None if it has none (see `read_mcap_summary`)."""
         stream = path.open("rb")
         try:
-            summary = read_mcap_summary(stream, str(path))
+            with _malformed_as_bag_error(path):
+                summary = read_mcap_summary(stream, str(path))
         except BaseException:
             stream.close()
             raise
@@ -209,7 +220,10 @@ class IndexedMcap:
 
     def batches(self, topics: Iterable[str]) -> dict[str, MessageBatch]:
         """All messages of each of ``topics`` that the file has, one batch per topic."""
-        wanted = set(topics)
+        with _malformed_as_bag_error(self.path):
+            return self._batches(set(topics))
+
+    def _batches(self, wanted: set[str]) -> dict[str, MessageBatch]:
         channels = {cid: c for cid, c in self.summary.channels.items() if c.topic in wanted}
         pieces: list[np.ndarray] = []  # the records of the chunks read, back to back
         entries: dict[int, list[np.ndarray]] = {cid: [] for cid in channels}

@@ -159,7 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 player = BagPlayer(node, args.bag, options)
             except BagError as error:
-                print(f"suture_replay: {args.bag}: {error}", file=sys.stderr)
+                print(f"suture_replay: {error}", file=sys.stderr)
                 return 1
             summary = player.summary
             selected = sum(t.count for t in summary.topics if t.topic in player.publishers)

@@ -98,6 +98,7 @@ def test_a_trajectory_message_reads_back_in_metres_in_the_parent_frame(paper_tra
     (lambda m: setattr(m, "needle_poses", m.needle_poses[:7]), "trajectory.needle_poses"),
     (lambda m: m.time_from_start.__setitem__(5, m.time_from_start[4]),
      "trajectory.time_from_start"),
+    (lambda m: m.phase.__setitem__(3, 9), "trajectory.phase[3]"),
     (lambda m: setattr(m.wound_pose, "orientation", Quaternion(w=0.0)),
      "trajectory.wound_pose.orientation"),
 ])

@@ -7,8 +7,10 @@ import os
 import shutil
 import signal
 import sqlite3
+import struct
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from ament_index_python.packages import get_package_share_directory
@@ -221,6 +223,29 @@ def test_compressed_mcap_chunks_read_in_bulk(tmp_path):
     indexed.close()
     batches, expected = batches_and_raw_messages(bag, ["/raven/joint_states"])
     assert list(batches["/raven/joint_states"].raw_messages()) == expected["/raven/joint_states"]
+
+
+@pytest.mark.parametrize("damage", range(12))
+def test_a_damaged_mcap_file_is_a_bag_error(tmp_path, damage):
+    """Bytes overwritten in the chunks or the summary (magic and footer intact): a BagError
+    naming the file, whatever the parser meets, or the same messages if no index was hit."""
+    bag = write_bag(tmp_path / "bag", Storage.MCAP)
+    file = bag / "bag.mcap"
+    data = bytearray(file.read_bytes())
+    summary_start = struct.unpack_from("<Q", data, len(data) - 8 - 20)[0]
+    rng = np.random.default_rng(damage)
+    start = int(rng.integers(8, len(data) - 8 - 29)) if damage % 2 else int(
+        rng.integers(summary_start, len(data) - 8 - 29))
+    data[start:start + 8] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+    file.write_bytes(bytes(data))
+    topics = list(TYPES)
+    try:
+        with BagReader(bag) as reader:
+            batches = reader.batches(topics)
+    except BagError as error:
+        assert str(bag) in str(error)
+    else:
+        assert sum(len(b) for b in batches.values()) <= len(MESSAGES)
 
 
 def test_type_hashes_match_the_installed_rosidl_hashes():

@@ -69,13 +69,18 @@ def test_joint_states_of_other_layouts_decode_as_deserialized(tmp_path, first, d
     assert record.deserialized == deserialized
 
 
-def test_missing_joints_are_reported_for_any_message(tmp_path):
+@pytest.mark.parametrize(("odd", "reason"), [
+    (JointState(name=["left_shoulder"], position=[0.0]), r"test: joints \['left_elbow'"),
+    (JointState(name=list(joint_names("left")), position=[0.0] * 6),
+     "test: position has 6 values for 7 joint names"),
+])
+def test_a_message_without_the_arm_s_joints_is_reported(tmp_path, odd, reason):
     states = [joint_state("left", np.zeros(7), 10**9 + k) for k in range(5)]
-    states[3] = JointState(name=["left_shoulder"], position=[0.0])
+    states[3] = odd
     with BagWriter(tmp_path / "bag") as writer:
         for k, state in enumerate(states):
             writer.write("/left/measured_js", state, 10**9 + k)
     with BagReader(tmp_path / "bag") as reader:
         (batch,) = reader.batches(["/left/measured_js"]).values()
-    with pytest.raises(JointStateError, match=r"test: joints \['left_elbow'"):
+    with pytest.raises(JointStateError, match=reason):
         JointStateDecoder("left", "test").decode(batch)
