@@ -10,7 +10,7 @@ Both sides are timed with the planner's normalisation cache warm (``--warmup`` c
 Overhead = round-trip p50 − answer_plan_request p50; target <= 5 ms. Exits 0 unless
 ``--strict`` and FAIL. The client calls as ``suture_console`` does (``call_with_retries`` with a
 plain spin_once loop, ``ros_env.spin_until``); the same calls with rclpy's
-``spin_until_future_complete`` are timed beside for comparison (it adds ~3 ms per call). The
+``spin_until_future_complete`` are timed beside for comparison (it adds 3-5 ms per call). The
 overhead is broken down with in-process stand-ins of what the node and
 the client add: the response converted to CDR (``serialize_message``, as rclpy does to send it)
 and back to Python on the client (``deserialize_message``); the rest is DDS, executors and

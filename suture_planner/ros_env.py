@@ -88,7 +88,7 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout: float, step: fl
                ) -> bool:
     """Spin ``executor`` until done() (True) or ``timeout`` seconds have passed (False).
 
-    A plain spin_once loop: rclpy's ``spin_until_future_complete`` adds ~3 ms to every service
+    A plain spin_once loop: rclpy's ``spin_until_future_complete`` adds 3-5 ms to every service
     call here (its done callback runs as an executor task of its own).
     """
     deadline = time.monotonic() + timeout
