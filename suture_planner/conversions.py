@@ -307,15 +307,16 @@ def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
     pose or times that do not strictly increase.
     """
     with field_prefix(field):
-        needle_poses = unpack_poses(msg.needle_poses, "needle_poses")
-        n = len(needle_poses)
+        poses = {name: unpack_poses(getattr(msg, name), name)
+                 for name in ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")}
+        n = len(poses["needle_poses"])
         if n < 2:
             raise InvalidInputError("needle_poses", f"needs at least 2 samples, got {n}")
         for name in ("time_from_start", "rotation_angle", "phase", "driver_grasping",
-                     "receiver_grasping"):
-            if len(getattr(msg, name)) != n:
-                raise InvalidInputError(name, f"has {len(getattr(msg, name))} entries for {n} "
-                                              "needle poses")
+                     "receiver_grasping", "driver_grasp_poses", "receiver_grasp_poses"):
+            count = len(poses[name]) if name in poses else len(getattr(msg, name))
+            if count != n:
+                raise InvalidInputError(name, f"has {count} entries for {n} needle poses")
         times = np.asarray(msg.time_from_start, dtype=float)
         if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
             raise InvalidInputError("time_from_start", "must be finite and strictly increase")
@@ -332,12 +333,6 @@ def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
             phase=phase,
             driver_grasping=np.asarray(msg.driver_grasping, dtype=bool),
             receiver_grasping=np.asarray(msg.receiver_grasping, dtype=bool),
-            needle_poses=needle_poses,
-            driver_grasp_poses=unpack_poses(msg.driver_grasp_poses, "driver_grasp_poses"),
-            receiver_grasp_poses=unpack_poses(msg.receiver_grasp_poses, "receiver_grasp_poses"),
+            **poses,
         )
-        for name in ("driver_grasp_poses", "receiver_grasp_poses"):
-            if len(getattr(arrays, name)) != n:
-                raise InvalidInputError(name, f"has {len(getattr(arrays, name))} poses for {n} "
-                                              "needle poses")
     return arrays

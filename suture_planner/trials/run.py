@@ -43,6 +43,7 @@ from suture_planner.ros_env import (
     argument_parser,
     call_with_retries,
     ensure_localhost_discovery,
+    spin_until,
 )
 from suture_planner.trials.analyze import analyze_bags, write_outputs
 from suture_planner.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
@@ -196,14 +197,15 @@ class TrialSession:
 
     def spin_while_waiting(self, done: Callable[[], bool], timeout: float, what: str) -> bool:
         """Spin until done() (True) or the timeout (False); a stop signal raises."""
-        deadline = time.monotonic() + timeout
-        while not done():
+
+        def done_unless_stopped() -> bool:
+            if done():
+                return True
             if self.signals.requested:
                 raise TrialInterruptedError(what)
-            if time.monotonic() > deadline:
-                return False
-            self.executor.spin_once(timeout_sec=0.02)
-        return True
+            return False
+
+        return spin_until(self.executor, done_unless_stopped, timeout, step=0.02)
 
     def call(self, client, request, what: str, timeout: float = 60.0, attempts: int = 4):
         """Call a service, asking again if the answer does not come (the services are
