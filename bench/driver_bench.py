@@ -44,7 +44,7 @@ def _summary(name: str, times_ns: np.ndarray, late: float) -> tuple[str, float]:
 
 
 def main() -> int:
-    from suture_planner.ros_env import argument_parser
+    from suture_planner.ros.ros_env import argument_parser
 
     parser = argument_parser("driver_bench", __doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring time (s)")

@@ -14,8 +14,8 @@ import time
 
 import numpy as np
 
-from raven_bridge import joints
-from raven_bridge.kinematics import RavenArm
+from raven_bridge.robot import joints
+from raven_bridge.robot.kinematics import RavenArm
 
 
 def random_joints(arm: RavenArm, count: int, rng: np.random.Generator) -> np.ndarray:

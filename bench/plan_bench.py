@@ -25,8 +25,8 @@ import time
 import numpy as np
 
 from suture_planner import NeedleSpec, TissueGeometry, load_catalog, plan
-from suture_planner.model import STANDARD_SHAPES, evaluate
-from suture_planner.optimizer import clear_cache
+from suture_planner.core.model import STANDARD_SHAPES, evaluate
+from suture_planner.core.optimizer import clear_cache
 
 GEOMETRIES = {
     "paper (4pi/5, 16, 5.5)": TissueGeometry(4 * math.pi / 5, 16.0, 5.5),

@@ -40,15 +40,15 @@ from rclpy.utilities import get_rmw_implementation_identifier
 from suture_msgs.srv import PlanSuture
 
 from suture_planner import plan
-from suture_planner.paper import PAPER_TISSUE
-from suture_planner.planner_service import (
+from suture_planner.apps.trials.run import TrialOptions, plan_request
+from suture_planner.apps.trials.system import start_node
+from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.planner_service import (
     PARAMETER_DEFAULTS,
     answer_plan_request,
     settings_from_parameters,
 )
-from suture_planner.ros_env import call_with_retries, ensure_localhost_discovery, spin_until
-from suture_planner.trials.run import TrialOptions, plan_request
-from suture_planner.trials.system import start_node
+from suture_planner.ros.ros_env import call_with_retries, ensure_localhost_discovery, spin_until
 
 TARGET_OVERHEAD_MS = 5.0
 SERVICE_TIMEOUT_S = 60.0

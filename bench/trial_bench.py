@@ -42,18 +42,18 @@ import numpy as np
 from service_bench import isolate_dds, machine
 from suture_msgs.msg import TrialMarker
 
-from suture_planner import conversions
-from suture_planner.trials.analyze import (
+from suture_planner.apps.trials.analyze import (
     ARMS,
     IK_TOPIC,
     JOINT_TOPICS,
     MARKER_TOPIC,
     analyze_bags,
 )
-from suture_planner.trials.bag import BagReader, BagSummary
-from suture_planner.trials.progress import Progress
-from suture_planner.trials.recorder_node import subscription_qos
-from suture_planner.trials.run import TrialOptions, run_trials
+from suture_planner.apps.trials.bag import BagReader, BagSummary
+from suture_planner.apps.trials.progress import Progress
+from suture_planner.apps.trials.recorder_node import subscription_qos
+from suture_planner.apps.trials.run import TrialOptions, run_trials
+from suture_planner.ros import conversions
 
 ANALYSED_TRIALS = 8
 TARGET_ANALYSIS_S = 5.0

@@ -1,4 +1,4 @@
-# mock_raven_node: simulated Raven II driver (raven_bridge/mock_raven_node.py).
+# mock_raven_node: simulated Raven II driver (raven_bridge/nodes/mock_raven_node.py).
 # Use: mock_raven_node --ros-args --params-file config/mock_raven.yaml
 # The values below are the node's defaults. Per-joint arrays are in arm joint order:
 # [shoulder, elbow, ins, roll, wrist, jaw1, jaw2]; units rad and m (insertion), s, Hz.

@@ -3,7 +3,7 @@
 # reason (at start-up the node exits with status 2; at run time `ros2 param set` is refused).
 planner_node:
   ros__parameters:
-    # Needle catalogue: '' = the built-in catalogue (suture_planner/data); otherwise a CSV,
+    # Needle catalogue: '' = the built-in catalogue (suture_planner/core/data); otherwise a CSV,
     # YAML or JSON file of the needles your hospital stocks (name, shape, arc_length_mm, ...).
     catalog_file: ''
     # Continuous search domain of the needle diameter d_c [m].

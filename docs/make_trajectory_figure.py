@@ -1,4 +1,4 @@
-"""Regenerate docs/img/trajectory_frames.png from suture_planner.trajectory (paper case).
+"""Regenerate docs/img/trajectory_frames.png from suture_planner.core.trajectory (paper case).
 
 Run from the repository root: `python -m docs.make_trajectory_figure`.
 """
@@ -15,13 +15,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from suture_planner.model import (
+from suture_planner.core.model import (
     PlanningConstraints,
     TissueGeometry,
     entry_exit_points,
     evaluate,
 )
-from suture_planner.trajectory import (
+from suture_planner.core.trajectory import (
     NeedleTrajectory,
     Phase,
     generate_needle_trajectory,

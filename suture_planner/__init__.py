@@ -4,9 +4,9 @@ Reproduces and extends Aghajani Pedram et al., "Optimal Needle Diameter, Shape, 
 Autonomous Suturing" (2017). Units: mm and rad. Entry point: :func:`plan`.
 """
 
-from suture_planner.catalog import NeedleSpec, load_catalog
-from suture_planner.errors import CatalogError, InvalidInputError, SuturePlannerError
-from suture_planner.model import (
+from suture_planner.core.catalog import NeedleSpec, load_catalog
+from suture_planner.core.errors import CatalogError, InvalidInputError, SuturePlannerError
+from suture_planner.core.model import (
     CONSTRAINT_NAMES,
     PARAMETER_NAMES,
     PlanningConstraints,
@@ -15,7 +15,7 @@ from suture_planner.model import (
     SutureWeights,
     TissueGeometry,
 )
-from suture_planner.optimizer import Alternative, Normalization, PlanResult, PlanStats, plan
+from suture_planner.core.optimizer import Alternative, Normalization, PlanResult, PlanStats, plan
 
 __all__ = [
     "CONSTRAINT_NAMES",

@@ -131,14 +131,14 @@ class RosSession:
     def call(self, client, request, timeout: float = 30.0, attempts: int = 3):
         """Call a service and wait for its response (None if none came), asking again when no
         answer comes, as the package's clients do (``ros_env.call_with_retries``)."""
-        from suture_planner.ros_env import call_with_retries
+        from suture_planner.ros.ros_env import call_with_retries
 
         return call_with_retries(client, request, lambda done, seconds: self.spin_until(
             done, timeout=seconds), timeout, attempts)
 
     def spin_until(self, predicate, timeout: float = 30.0) -> bool:
         """Spin until predicate() is true or the timeout passes."""
-        from suture_planner.ros_env import spin_until
+        from suture_planner.ros.ros_env import spin_until
 
         return spin_until(self.executor, predicate, timeout)
 

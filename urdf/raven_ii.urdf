@@ -9,7 +9,7 @@
     constant theta3 = +-90 deg) baked into the joint origins as RotX(alpha_{i-1}) RotZ(offset_i).
   * Joint names are the CRTK names of §1: <arm>_shoulder, _elbow, _ins [m], _roll, _wrist,
     _jaw1, _jaw2. Limits = software limits of §6 (RAVEN grasper); velocity limits are the
-    conservative values of raven_bridge/joints.py (not from S1).
+    conservative values of raven_bridge/robot/joints.py (not from S1).
   * <arm>_tool = DH frame 6: origin on the jaw axis, x = jaw bisector (§7, §8).
     <arm>_needle_grasp = fixed point 10 mm along x of <arm>_tool.
   * <arm>_base = DH frame 0 at the remote centre of motion (RCM, §7), x0 up (§9).

@@ -1,0 +1,1 @@
+"""Raven II science, free of ROS: URDF model, FK, Pinocchio IK, timing and the arm simulation."""

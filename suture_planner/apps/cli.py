@@ -1,0 +1,174 @@
+"""``suture-plan``: plan a suture from the command line (defaults: the paper's case).
+
+Exit status: 0 planned (feasible or not; see the report), 2 invalid input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from suture_planner.apps.report import format_report, paper_comparison, to_dict
+from suture_planner.core.errors import InvalidInputError
+from suture_planner.core.model import (
+    PlanningConstraints,
+    SearchDomain,
+    SutureWeights,
+    TissueGeometry,
+)
+from suture_planner.core.optimizer import plan
+from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
+
+_WEIGHT_FIELDS = tuple(SutureWeights.__dataclass_fields__)
+_CONFIG_KEYS = ({"tissue_angle", "tissue_angle_deg", "entry_exit_distance", "wound_width",
+                 "depth", "min_grasp_length", "tissue_clearance", "mode", "catalog", "needle",
+                 "diameter_min", "diameter_max"} | set(_WEIGHT_FIELDS))
+
+
+def add_problem_arguments(p: argparse.ArgumentParser, search: bool = True) -> None:
+    """The stitch's flags (mm, rad), shared with ``suture_console``; ``search`` adds the
+    catalogue and search-domain flags that only a local plan can use."""
+    g = p.add_argument_group("tissue (mm, rad; default: the paper's case)")
+    angle = g.add_mutually_exclusive_group()
+    angle.add_argument("--tissue-angle", type=float, help="gamma in rad, (0, pi] (4pi/5)")
+    angle.add_argument("--tissue-angle-deg", type=float, help="gamma in degrees")
+    g.add_argument("--entry-exit-distance", type=float, help="l_io in mm (16)")
+    g.add_argument("--wound-width", type=float, help="w_w in mm (5.5)")
+    g.add_argument("--depth", type=float, help="desired depth in mm (default l_io/2)")
+    w = p.add_argument_group("weights (default 1)")
+    for name in _WEIGHT_FIELDS:
+        w.add_argument(f"--{name.replace('_', '-')}-weight", dest=name, type=float)
+    c = p.add_argument_group("instrument limits")
+    c.add_argument("--min-grasp-length", type=float, help="l_ins in mm (10)")
+    c.add_argument("--tissue-clearance", type=float, help="h_ti in mm (8)")
+    s = p.add_argument_group("search")
+    s.add_argument("--mode", choices=("catalog", "continuous"))
+    s.add_argument("--needle", action="append", help="restrict to this needle (repeatable)")
+    if search:
+        s.add_argument("--catalog", help="needle catalogue file (CSV, YAML or JSON)")
+        s.add_argument("--diameter-min", type=float, help="continuous mode, mm (10)")
+        s.add_argument("--diameter-max", type=float, help="continuous mode, mm (77)")
+    p.add_argument("--config", help="YAML or JSON file with any of the options above "
+                                    "(keys with underscores); flags override it")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argument_parser("suture-plan", __doc__.splitlines()[0])
+    add_problem_arguments(p)
+    o = p.add_argument_group("output")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o.add_argument("--plot", metavar="FILE.png", help="draw the suture plane to FILE")
+    o.add_argument("--compare-paper", action="store_true",
+                   help="also print the Table I comparison (markdown)")
+    return p
+
+
+def _load_config(path: str) -> dict[str, Any]:
+    file = Path(path)
+    if not file.is_file():
+        raise InvalidInputError("config", f"file not found: {path}")
+    text = file.read_text(encoding="utf-8")
+    try:
+        if file.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            import yaml
+
+            data = yaml.safe_load(text)
+    except Exception as exc:  # JSON or YAML syntax error
+        raise InvalidInputError("config", f"cannot parse {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise InvalidInputError("config", f"{path} must hold a mapping of options")
+    data = {str(k).replace("-", "_"): v for k, v in data.items()}
+    unknown = sorted(set(data) - _CONFIG_KEYS)
+    if unknown:
+        raise InvalidInputError("config", f"unknown option(s) {unknown} in {path}")
+    return data
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    options = _load_config(args.config) if args.config else {}
+    for key, value in vars(args).items():
+        if value is not None and key in _CONFIG_KEYS:
+            options[key] = value
+    if "tissue_angle_deg" in options:
+        if "tissue_angle" in options and args.tissue_angle_deg is None:
+            options.pop("tissue_angle")
+        degrees = options.pop("tissue_angle_deg")
+        if isinstance(degrees, bool) or not isinstance(degrees, (int, float)):
+            raise InvalidInputError("tissue_angle_deg", f"must be a number, got {degrees!r}")
+        options["tissue_angle"] = math.radians(degrees)
+    return options
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A stitch to plan, from flags and/or a config file (model units: mm, rad)."""
+
+    tissue: TissueGeometry
+    weights: SutureWeights
+    constraints: PlanningConstraints
+    domain: SearchDomain
+    mode: str
+    catalog: str | None
+    needle_names: list[str] | None
+
+
+def problem_from_args(args: argparse.Namespace) -> Problem:
+    """Validate the stitch's options; raises InvalidInputError naming the field."""
+    o = _options(args)
+    tissue = TissueGeometry(
+        tissue_angle=o.get("tissue_angle", PAPER_TISSUE.tissue_angle),
+        entry_exit_distance=o.get("entry_exit_distance", PAPER_TISSUE.entry_exit_distance),
+        wound_width=o.get("wound_width", PAPER_TISSUE.wound_width),
+        desired_depth=o.get("depth"))
+    weights = SutureWeights(**{k: o[k] for k in _WEIGHT_FIELDS if k in o})
+    limits = PlanningConstraints(
+        **{k: o[k] for k in ("min_grasp_length", "tissue_clearance") if k in o})
+    domain = SearchDomain(**{k: o[k] for k in ("diameter_min", "diameter_max") if k in o})
+    needles = o.get("needle")
+    if isinstance(needles, str):
+        needles = [needles]
+    return Problem(tissue, weights, limits, domain, o.get("mode", "catalog"), o.get("catalog"),
+                   needles)
+
+
+def run(argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv``, plan, print; returns the exit status."""
+    ensure_localhost_discovery()
+    args = _parser().parse_args(argv)
+    try:
+        problem = problem_from_args(args)
+        result = plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
+                      mode=problem.mode, catalog=problem.catalog,
+                      needle_names=problem.needle_names, domain=problem.domain)
+    except InvalidInputError as exc:
+        print(f"suture-plan: error: {exc}", file=sys.stderr)
+        return 2
+    if args.plot:
+        from suture_planner.apps.plot import plot_plan
+
+        plot_plan(result, args.plot)
+    if args.json:
+        print(json.dumps(to_dict(result)))
+    else:
+        print(format_report(result))
+        if args.compare_paper:
+            print("\n" + paper_comparison(result))
+    return 0
+
+
+def main() -> None:
+    """Console-script entry point."""
+    sys.exit(run())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,114 @@
+"""Human-readable report and JSON-ready dict of a :class:`~suture_planner.PlanResult`."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from suture_planner.core.model import PARAMETER_NAMES, PARAMETER_UNITS
+from suture_planner.core.optimizer import PlanResult
+from suture_planner.core.paper import PAPER_TABLE_I
+
+
+def _number(value: float) -> float | None:
+    """JSON-safe float: NaN and infinities become ``None``."""
+    return float(value) if math.isfinite(value) else None
+
+
+def to_dict(result: PlanResult) -> dict[str, Any]:
+    """The result as plain JSON types (mm, rad); non-finite numbers become ``None``."""
+    needle = result.needle
+    return {
+        "feasible": result.feasible,
+        "mode": result.mode,
+        "cost": _number(result.cost),
+        "message": result.message,
+        "needle": None if needle is None else {
+            "name": needle.name, "manufacturer": needle.manufacturer, "code": needle.code,
+            "shape": needle.shape, "diameter_mm": needle.diameter_mm,
+            "arc_length_mm": needle.arc_length_mm, "point_type": needle.point_type,
+            "source": needle.source,
+        },
+        "center_mm": {"s0": _number(result.center_mm[0]), "l0": _number(result.center_mm[1])},
+        "parameters": {k: _number(v) for k, v in result.parameters.as_dict().items()},
+        "ideal": {k: _number(v) for k, v in result.ideal.as_dict().items()},
+        "entry_point_mm": [_number(v) for v in result.entry_point_mm],
+        "exit_point_mm": [_number(v) for v in result.exit_point_mm],
+        "grasp_length_mm": _number(result.grasp_length_mm),
+        "active_constraints": list(result.active_constraints),
+        "constraint_margins": {k: _number(v) for k, v in result.constraint_margins.items()},
+        "eliminated_by": dict(result.eliminated_by),
+        "alternatives": [
+            {"needle": a.needle.name, "shape": a.needle.shape,
+             "diameter_mm": a.needle.diameter_mm, "cost": _number(a.cost),
+             "center_mm": {"s0": _number(a.center_mm[0]), "l0": _number(a.center_mm[1])}}
+            for a in result.alternatives
+        ],
+        "nearest_needles": [n.name for n in result.nearest_needles],
+        "tissue": {
+            "tissue_angle": result.tissue.tissue_angle,
+            "entry_exit_distance": result.tissue.entry_exit_distance,
+            "wound_width": result.tissue.wound_width,
+            "depth_target": result.tissue.depth_target,
+        },
+        "weights": vars(result.weights).copy(),
+        "constraints": vars(result.constraints).copy(),
+        "normalization": None if result.normalization is None
+        else result.normalization.as_dict(),
+        "stats": vars(result.stats).copy(),
+    }
+
+
+def format_report(result: PlanResult, max_alternatives: int = 5) -> str:
+    """Plain-text report: needle, parameters vs ideal, constraints, alternatives."""
+    lines = [f"Suture plan ({result.mode} mode): "
+             + ("feasible" if result.feasible else "INFEASIBLE"), result.message, ""]
+    tissue = result.tissue
+    lines.append(f"Tissue: gamma = {tissue.tissue_angle:.4f} rad, l_io = "
+                 f"{tissue.entry_exit_distance:g} mm, w_w = {tissue.wound_width:g} mm, "
+                 f"target depth = {tissue.depth_target:g} mm")
+    if result.feasible and result.needle is not None:
+        n = result.needle
+        lines += [
+            f"Needle: {n.name} ({n.manufacturer}) shape {n.shape:g}, arc {n.arc_length_mm:.2f}"
+            f" mm, diameter {n.diameter_mm:.2f} mm",
+            f"Centre: s0 = {result.center_mm[0]:.3f} mm, l0 = {result.center_mm[1]:.3f} mm; "
+            f"grasp length l_g = {result.grasp_length_mm:.3f} mm; cost = {result.cost:.4f}",
+            "",
+            f"{'parameter':<10}{'planned':>12}{'ideal':>12}  unit",
+        ]
+        planned, ideal = result.parameters.as_dict(), result.ideal.as_dict()
+        for name in PARAMETER_NAMES:
+            lines.append(f"{name:<10}{planned[name]:>12.3f}{ideal[name]:>12.3f}  "
+                         f"{PARAMETER_UNITS[name]}")
+        lines += ["", "Active constraints: " + (", ".join(result.active_constraints) or "none")]
+    lines.append("Candidates eliminated per constraint (coarse grid): " + ", ".join(
+        f"{k}={v}" for k, v in result.eliminated_by.items()))
+    if result.alternatives:
+        lines += ["", "Alternatives:"]
+        for a in result.alternatives[:max_alternatives]:
+            lines.append(f"  {a.needle.name:<40} cost {a.cost:.4f}  (s0 {a.center_mm[0]:.2f},"
+                         f" l0 {a.center_mm[1]:.2f}) mm")
+    if result.nearest_needles:
+        lines.append("Nearest catalogue needles: "
+                     + ", ".join(f"{n.name} ({n.diameter_mm:.1f} mm)"
+                                 for n in result.nearest_needles))
+    stats = result.stats
+    lines.append(f"\n{stats.candidates_evaluated} model evaluations, "
+                 f"{stats.feasible_count} of {stats.grid_candidates} coarse candidates feasible,"
+                 f" {stats.elapsed_s * 1e3:.1f} ms")
+    return "\n".join(lines)
+
+
+def paper_comparison(result: PlanResult) -> str:
+    """Markdown table: Table I (desired, simulation) next to this planner's prediction."""
+    rows = ["| parameter | desired (paper) | simulation (paper) | this planner | difference |",
+            "|---|---|---|---|---|"]
+    planned = result.parameters.as_dict()
+    for name in PARAMETER_NAMES:
+        desired = getattr(PAPER_TABLE_I.desired, name)
+        simulated = getattr(PAPER_TABLE_I.simulation, name)
+        unit = PARAMETER_UNITS[name]
+        rows.append(f"| {name} | {desired:.2f} {unit} | {simulated:.2f} {unit} | "
+                    f"{planned[name]:.2f} {unit} | {planned[name] - simulated:+.2f} {unit} |")
+    return "\n".join(rows)

@@ -1,0 +1,433 @@
+"""Needle–tissue kinematics in the suture plane: inputs, six suture parameters, constraints.
+
+The model follows ``shared/reference/suture_model.md`` (a reconstruction of Aghajani Pedram et
+al., ICRA 2017). Units: mm and rad. Axes: x across the wound, positive on the entry side; y up.
+
+Everything here is vectorised: :func:`evaluate` takes arrays of candidates
+``(s0, l0, d_c, a_n)`` (broadcastable) and returns arrays.
+
+Formula choices (checked against the paper's Table I, see docs/planner.md):
+
+* Entry/exit errors: the paper defines ``e_in``/``e_out`` as the *distance* between actual and
+  desired points; :class:`SutureParameters` reports that distance (>= 0). The signed offset
+  along the surface (positive toward the wound) is kept in :attr:`Evaluation.entry_offset`.
+* The needle tip enters at the circle's crossing of the entry surface farther from the wound and
+  turns about C (clockwise in this frame) under the wound to the exit side.
+* The reference page's "d_h > 0" and "chord Ia-Oa >= w_w" conditions are implied by the
+  ``*_on_tissue`` constraints (Ia, Oa lie at or below the edge height, outside the wound), so
+  they are not separate constraints. That the arc from Ia to Oa then stays inside the tissue
+  (no second crossing of a surface) is checked by a property test, not by a constraint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from suture_planner.core.errors import InvalidInputError
+
+#: Needle shapes of the continuous search (fraction of a full circle).
+STANDARD_SHAPES: tuple[float, ...] = (0.25, 0.375, 0.5, 0.625)
+
+#: Names of the six suture parameters, in cost order.
+PARAMETER_NAMES: tuple[str, ...] = ("beta_in", "e_in", "d_h", "s_n", "beta_out", "e_out")
+PARAMETER_UNITS: dict[str, str] = {"beta_in": "rad", "e_in": "mm", "d_h": "mm", "s_n": "mm",
+                                   "beta_out": "rad", "e_out": "mm"}
+
+#: Named kinematic constraints; a candidate is feasible when every margin is >= 0 (margins in
+#: mm, except ``passes_under_wound`` in rad).
+CONSTRAINT_NAMES: tuple[str, ...] = (
+    "entry_reach",  # the needle circle meets the entry-side surface line
+    "exit_reach",  # ... and the exit-side surface line
+    "entry_on_tissue",  # actual entry point on the tissue, not in the wound
+    "exit_on_tissue",  # actual exit point on the tissue, not in the wound
+    "passes_under_wound",  # the arc inside the tissue has positive central angle
+    "grasp_switching",  # needle length outside the tissue on each side >= l_ins
+    "bite_clearance",  # at bite, the needle tail stands >= h_ti above the wound edges
+    "extraction_clearance",  # at extraction, the needle tip stands >= h_ti above them
+)
+
+#: Constraint each constraint turns into when the tissue is mirrored (s0 -> -s0).
+MIRRORED_CONSTRAINT: dict[str, str] = {
+    "entry_reach": "exit_reach",
+    "exit_reach": "entry_reach",
+    "entry_on_tissue": "exit_on_tissue",
+    "exit_on_tissue": "entry_on_tissue",
+    "passes_under_wound": "passes_under_wound",
+    "grasp_switching": "grasp_switching",
+    "bite_clearance": "extraction_clearance",
+    "extraction_clearance": "bite_clearance",
+}
+
+_HALF_PI = 0.5 * math.pi
+
+
+def _finite(name: str, value: object) -> float:
+    """Return ``value`` as a finite float or raise :class:`InvalidInputError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise InvalidInputError(name, f"must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise InvalidInputError(name, f"must be finite, got {number!r}")
+    return number
+
+
+def _positive(name: str, value: object) -> float:
+    number = _finite(name, value)
+    if number <= 0.0:
+        raise InvalidInputError(name, f"must be > 0, got {number!r}")
+    return number
+
+
+def _non_negative(name: str, value: object) -> float:
+    number = _finite(name, value)
+    if number < 0.0:
+        raise InvalidInputError(name, f"must be >= 0, got {number!r}")
+    return number
+
+
+@dataclass(frozen=True)
+class TissueGeometry:
+    """Symmetric wound geometry in the suture plane (rad, mm); validated on construction.
+
+    ``desired_depth`` of ``None`` or 0 means the paper's default ``l_io / 2``.
+    """
+
+    tissue_angle: float
+    entry_exit_distance: float
+    wound_width: float
+    desired_depth: float | None = None
+
+    def __post_init__(self) -> None:
+        gamma = _finite("tissue_angle", self.tissue_angle)
+        if not 0.0 < gamma <= math.pi:
+            raise InvalidInputError("tissue_angle", f"must be in (0, pi] rad, got {gamma!r}")
+        l_io = _positive("entry_exit_distance", self.entry_exit_distance)
+        w_w = _positive("wound_width", self.wound_width)
+        if w_w >= l_io:
+            raise InvalidInputError(
+                "wound_width",
+                f"must be smaller than entry_exit_distance ({l_io!r} mm), got {w_w!r} mm",
+            )
+        depth = self.desired_depth
+        if depth is not None:
+            depth = _non_negative("desired_depth", depth)
+        object.__setattr__(self, "tissue_angle", gamma)
+        object.__setattr__(self, "entry_exit_distance", l_io)
+        object.__setattr__(self, "wound_width", w_w)
+        object.__setattr__(self, "desired_depth", depth)
+
+    @property
+    def phi(self) -> float:
+        """Inclination of each surface, rising toward the wound: ``(pi - gamma) / 2``."""
+        return 0.5 * (math.pi - self.tissue_angle)
+
+    @property
+    def surface_length(self) -> float:
+        """Length ``t`` of each tissue surface from the desired point to the wound edge."""
+        return (self.entry_exit_distance - self.wound_width) / (2.0 * math.cos(self.phi))
+
+    @property
+    def edge_height(self) -> float:
+        """Height ``h_e`` of the wound edges above the desired entry/exit points."""
+        return self.surface_length * math.sin(self.phi)
+
+    @property
+    def depth_target(self) -> float:
+        """Ideal needle depth below the wound edges (``l_io / 2`` unless the surgeon asks)."""
+        if not self.desired_depth:
+            return 0.5 * self.entry_exit_distance
+        return self.desired_depth
+
+
+@dataclass(frozen=True)
+class SutureWeights:
+    """Weights ``lambda_i`` of the six normalised errors; non-negative, not all zero."""
+
+    entry_angle: float = 1.0
+    entry_error: float = 1.0
+    depth: float = 1.0
+    symmetry: float = 1.0
+    exit_angle: float = 1.0
+    exit_error: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+        if not any(getattr(self, name) > 0.0 for name in self.__dataclass_fields__):
+            raise InvalidInputError("weights", "at least one weight must be > 0, all are 0")
+
+    def as_array(self) -> np.ndarray:
+        """Weights in :data:`PARAMETER_NAMES` order."""
+        return np.array(
+            [self.entry_angle, self.entry_error, self.depth, self.symmetry, self.exit_angle,
+             self.exit_error]
+        )
+
+    def mirrored(self) -> SutureWeights:
+        """Weights of the mirrored problem (entry and exit swap roles)."""
+        return SutureWeights(self.exit_angle, self.exit_error, self.depth, self.symmetry,
+                             self.entry_angle, self.entry_error)
+
+
+@dataclass(frozen=True)
+class PlanningConstraints:
+    """Instrument limits: shortest graspable length ``l_ins`` and clearance ``h_ti`` (mm)."""
+
+    min_grasp_length: float = 10.0
+    tissue_clearance: float = 8.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "min_grasp_length",
+                           _non_negative("min_grasp_length", self.min_grasp_length))
+        object.__setattr__(self, "tissue_clearance",
+                           _non_negative("tissue_clearance", self.tissue_clearance))
+
+
+@dataclass(frozen=True)
+class SearchDomain:
+    """Continuous search domain: needle diameters (mm) and shapes; positions follow the tissue.
+
+    ``s0`` spans ``[-l_io/2, l_io/2]`` and ``l0`` spans ``[-l_io, 2 l_io]`` (reference page).
+    """
+
+    diameter_min: float = 10.0
+    diameter_max: float = 77.0
+    shapes: tuple[float, ...] = STANDARD_SHAPES
+
+    def __post_init__(self) -> None:
+        d_min = _positive("diameter_min", self.diameter_min)
+        d_max = _positive("diameter_max", self.diameter_max)
+        if d_max <= d_min:
+            raise InvalidInputError("diameter_max",
+                                    f"must exceed diameter_min ({d_min!r} mm), got {d_max!r}")
+        shapes = tuple(sorted(_validate_shape("shapes", a) for a in self.shapes))
+        if not shapes:
+            raise InvalidInputError("shapes", "at least one needle shape is needed")
+        object.__setattr__(self, "diameter_min", d_min)
+        object.__setattr__(self, "diameter_max", d_max)
+        object.__setattr__(self, "shapes", shapes)
+
+    def bounds(self, tissue: TissueGeometry) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of ``(s0, l0, d_c)`` for ``tissue``."""
+        l_io = tissue.entry_exit_distance
+        return (np.array([-0.5 * l_io, -l_io, self.diameter_min]),
+                np.array([0.5 * l_io, 2.0 * l_io, self.diameter_max]))
+
+
+def _validate_shape(name: str, value: object) -> float:
+    shape = _finite(name, value)
+    if not 0.0 < shape < 1.0:
+        raise InvalidInputError(name, f"needle shape must be a fraction in (0, 1), got {shape!r}")
+    return shape
+
+
+@dataclass(frozen=True)
+class SutureParameters:
+    """The six suture parameters (rad, mm); ``e_in``/``e_out`` are distances (>= 0)."""
+
+    beta_in: float
+    e_in: float
+    d_h: float
+    s_n: float
+    beta_out: float
+    e_out: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def ideal(cls, tissue: TissueGeometry) -> SutureParameters:
+        """Ideal values from the suturing guidelines (right angles, zero errors, target depth)."""
+        return cls(_HALF_PI, 0.0, tissue.depth_target, 0.0, _HALF_PI, 0.0)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Model outputs for an array of candidates (all arrays share one broadcast shape)."""
+
+    beta_in: np.ndarray
+    entry_offset: np.ndarray  # signed, along the entry surface from Id, + toward the wound
+    d_h: np.ndarray
+    s_n: np.ndarray
+    beta_out: np.ndarray
+    exit_offset: np.ndarray
+    grasp_length: np.ndarray
+    margins: dict[str, np.ndarray] = field(repr=False)
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """True where every constraint margin is >= 0 (NaN margins are violations)."""
+        result = np.ones(np.shape(self.beta_in), dtype=bool)
+        for margin in self.margins.values():
+            result &= margin >= 0.0
+        return result
+
+    def deviations(self, tissue: TissueGeometry) -> np.ndarray:
+        """Absolute errors ``Delta_i`` from the ideal, shape ``(6, *shape)``."""
+        return np.stack([
+            np.abs(self.beta_in - _HALF_PI),
+            np.abs(self.entry_offset),
+            np.abs(self.d_h - tissue.depth_target),
+            self.s_n,
+            np.abs(self.beta_out - _HALF_PI),
+            np.abs(self.exit_offset),
+        ])
+
+
+def evaluate(
+    tissue: TissueGeometry,
+    constraints: PlanningConstraints,
+    s0: np.ndarray | float,
+    l0: np.ndarray | float,
+    d_c: np.ndarray | float,
+    a_n: np.ndarray | float,
+) -> Evaluation:
+    """Suture parameters and constraint margins of needle candidates ``(s0, l0, d_c, a_n)``.
+
+    Inputs broadcast against each other; intermediate values keep the smallest shape they
+    need (the angles do not depend on ``a_n``), so a grid passed as orthogonal axes is cheap.
+    Candidates whose circle misses a surface get NaN parameters and NaN margins (a NaN
+    margin counts as violated: feasibility tests ``margin >= 0``).
+    """
+    s0, l0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
+    shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
+    half = 0.5 * tissue.entry_exit_distance
+    phi = tissue.phi
+    sin_phi, cos_phi = math.sin(phi), math.cos(phi)
+    r = 0.5 * d_c
+
+    # Signed distance from C to each surface line (+ on the air side); alpha = asin(delta/r).
+    l0_cos = l0 * cos_phi
+    delta_in = l0_cos - (half - s0) * sin_phi
+    delta_out = l0_cos - (half + s0) * sin_phi
+    reach_in = r - np.abs(delta_in)
+    reach_out = r - np.abs(delta_out)
+    with np.errstate(invalid="ignore"):
+        alpha_in = np.arcsin(delta_in / r)
+        alpha_out = np.arcsin(delta_out / r)
+        half_chord_in = np.sqrt(r * r - delta_in * delta_in)  # r cos(alpha_in)
+        half_chord_out = np.sqrt(r * r - delta_out * delta_out)
+    foot = l0 * sin_phi
+    entry_offset = (half - s0) * cos_phi + foot - half_chord_in
+    exit_offset = (half + s0) * cos_phi + foot - half_chord_out
+
+    theta = tissue.tissue_angle - alpha_in - alpha_out  # central angle of the arc in tissue
+    arc = 2.0 * math.pi * a_n  # needle arc angle
+    grasp_length = 0.5 * r * (arc - theta)
+
+    # Height of the tail at bite, l0 - r cos(omega_in + arc) with omega_in = pi/2 - phi -
+    # alpha_in the angle of Ia from straight down; expanded so no further trigonometry of the
+    # full grid is needed. The tip at extraction is the mirror image.
+    lead = _HALF_PI - phi + arc
+    cos_lead, sin_lead = np.cos(lead), np.sin(lead)
+    tail_at_bite = l0 - cos_lead * half_chord_in - sin_lead * delta_in
+    tip_at_extraction = l0 - cos_lead * half_chord_out - sin_lead * delta_out
+    clearance = tissue.edge_height + constraints.tissue_clearance
+    t = tissue.surface_length
+
+    def full(value: np.ndarray) -> np.ndarray:
+        return value if value.shape == shape else np.broadcast_to(value, shape)
+
+    margins = {
+        name: full(value) for name, value in (
+            ("entry_reach", reach_in),
+            ("exit_reach", reach_out),
+            ("entry_on_tissue", t - entry_offset),
+            ("exit_on_tissue", t - exit_offset),
+            ("passes_under_wound", theta),
+            ("grasp_switching", grasp_length - constraints.min_grasp_length),
+            ("bite_clearance", tail_at_bite - clearance),
+            ("extraction_clearance", tip_at_extraction - clearance),
+        )
+    }
+    return Evaluation(
+        beta_in=full(_HALF_PI + alpha_in),
+        entry_offset=full(entry_offset),
+        d_h=full(tissue.edge_height - (l0 - r)),
+        s_n=full(np.abs(s0)),
+        beta_out=full(_HALF_PI + alpha_out),
+        exit_offset=full(exit_offset),
+        grasp_length=full(grasp_length),
+        margins=margins,
+    )
+
+
+def deviations_and_feasibility(
+    tissue: TissueGeometry,
+    constraints: PlanningConstraints,
+    s0: np.ndarray | float,
+    l0: np.ndarray | float,
+    d_c: np.ndarray | float,
+    a_n: np.ndarray | float,
+) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """The six absolute errors ``Delta_i`` and the feasibility of candidates, with as few
+    array operations as possible (the optimiser's inner loop).
+
+    Same formulas as :func:`evaluate`, with the entry and exit sides computed together along
+    a leading axis of length 2. Each ``margin >= 0`` test is written as the equivalent
+    comparison of its two terms, so feasibility agrees bit for bit; the errors agree to
+    rounding. Inputs broadcast.
+    """
+    k = _kernel_constants(tissue, constraints)
+    ndim = max(np.ndim(v) for v in (s0, l0, d_c, a_n))
+    r = 0.5 * np.asarray(d_c, dtype=float)
+    sides = _SIDE_SIGNS.reshape((2,) + (1,) * ndim)
+    run = k.half + sides * s0  # along x from C's foot to Id (entry side), Od (exit side)
+    delta = l0 * k.cos_phi - run * k.sin_phi
+    # asin of the clipped ratio: unchanged where the circle meets the surface, and it avoids
+    # numpy's slow NaN path elsewhere (those candidates are infeasible by reach anyway).
+    alpha = np.arcsin(np.clip(delta / r, -1.0, 1.0))
+    with np.errstate(invalid="ignore"):
+        half_chord = np.sqrt(r * r - delta * delta)
+    offset = run * k.cos_phi + l0 * k.sin_phi - half_chord
+    theta = tissue.tissue_angle - alpha[0] - alpha[1]
+    arc = 2.0 * math.pi * a_n
+    lead = k.lead + arc
+    # Tail at bite (entry side) and tip at extraction (exit side), as in evaluate().
+    end_height = l0 - np.cos(lead) * half_chord - np.sin(lead) * delta
+    sides_ok = (np.abs(delta) <= r) & (offset <= k.surface_length) & (end_height >= k.clearance)
+    feasible = (sides_ok[0] & sides_ok[1] & (theta >= 0.0)
+                & (0.5 * r * (arc - theta) >= constraints.min_grasp_length))
+    angle_error, point_error = np.abs(alpha), np.abs(offset)
+    deviations = (angle_error[0], point_error[0], np.abs(r - l0 + k.depth_offset),
+                  np.abs(s0), angle_error[1], point_error[1])
+    return deviations, feasible
+
+
+_SIDE_SIGNS = np.array([-1.0, 1.0])  # entry side: half - s0; exit side: half + s0
+
+
+@dataclass(frozen=True)
+class _KernelConstants:
+    half: float
+    sin_phi: float
+    cos_phi: float
+    surface_length: float
+    clearance: float  # edge height + tissue clearance
+    depth_offset: float  # edge height - depth target, so d_h - target = r - l0 + this
+    lead: float  # pi/2 - phi; plus the arc angle it gives the needle end's direction
+
+
+@lru_cache(maxsize=16)
+def _kernel_constants(tissue: TissueGeometry,
+                      constraints: PlanningConstraints) -> _KernelConstants:
+    phi = tissue.phi
+    return _KernelConstants(
+        half=0.5 * tissue.entry_exit_distance, sin_phi=math.sin(phi), cos_phi=math.cos(phi),
+        surface_length=tissue.surface_length,
+        clearance=tissue.edge_height + constraints.tissue_clearance,
+        depth_offset=tissue.edge_height - tissue.depth_target, lead=_HALF_PI - phi)
+
+
+def entry_exit_points(tissue: TissueGeometry, entry_offset: float,
+                      exit_offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Actual entry and exit points ``(x, y)`` from the signed offsets along the surfaces."""
+    half = 0.5 * tissue.entry_exit_distance
+    cos_phi, sin_phi = math.cos(tissue.phi), math.sin(tissue.phi)
+    entry = np.array([half - entry_offset * cos_phi, entry_offset * sin_phi])
+    exit_ = np.array([-half + exit_offset * cos_phi, exit_offset * sin_phi])
+    return entry, exit_

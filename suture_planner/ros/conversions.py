@@ -1,0 +1,338 @@
+"""The one place where ROS messages meet the planner core, and SI meets the model's units.
+
+ROS messages carry SI units (m, rad, s); the planner core works in mm and rad. Every conversion
+between the two happens here, through :data:`MM_PER_M`, so no other module scales lengths.
+Errors raised while reading a message name the message field (``tissue.wound_width``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from array import array
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Point, Pose
+from scipy.spatial.transform import Rotation
+from std_msgs.msg import Header
+from suture_msgs.msg import Needle, PlanningConstraints, SutureParameters, SutureWeights
+from suture_msgs.msg import NeedleTrajectory as NeedleTrajectoryMsg
+from suture_msgs.msg import TissueGeometry as TissueGeometryMsg
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from suture_planner.core import model
+from suture_planner.core.catalog import NeedleSpec
+from suture_planner.core.errors import InvalidInputError
+from suture_planner.core.trajectory import NeedleTrajectory, Phase
+
+MM_PER_M = 1000.0
+
+
+def mm(metres: float) -> float:
+    """Metres to millimetres."""
+    return float(metres) * MM_PER_M
+
+
+def metres(millimetres: float | np.ndarray) -> float | np.ndarray:
+    """Millimetres to metres."""
+    return np.asarray(millimetres, dtype=float) / MM_PER_M
+
+
+@contextlib.contextmanager
+def field_prefix(prefix: str) -> Iterator[None]:
+    """Prefix the field of any InvalidInputError raised inside with the message field name."""
+    try:
+        yield
+    except InvalidInputError as error:
+        raise InvalidInputError(f"{prefix}.{error.field}", error.reason) from error
+
+
+# --- poses -------------------------------------------------------------------------------------
+
+def pose_to_matrix(pose: Pose, field: str = "pose") -> np.ndarray:
+    """A geometry_msgs/Pose (m) as a 4x4 transform (m); rejects non-finite or zero quaternions."""
+    q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
+    p = np.array([pose.position.x, pose.position.y, pose.position.z])
+    if not np.all(np.isfinite(p)):
+        raise InvalidInputError(f"{field}.position", f"must be finite, got {p.tolist()}")
+    norm = np.linalg.norm(q)
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise InvalidInputError(
+            f"{field}.orientation", f"must be a non-zero finite quaternion, got {q.tolist()}"
+        )
+    matrix = np.eye(4)
+    matrix[:3, :3] = Rotation.from_quat(q / norm).as_matrix()
+    matrix[:3, 3] = p
+    return matrix
+
+
+def poses_from_matrices(matrices: np.ndarray) -> list[Pose]:
+    """(N, 4, 4) transforms (m) as geometry_msgs/Pose messages."""
+    matrices = np.asarray(matrices, dtype=float).reshape(-1, 4, 4)
+    quaternions = Rotation.from_matrix(matrices[:, :3, :3]).as_quat()
+    poses = []
+    for translation, q in zip(matrices[:, :3, 3].tolist(), quaternions.tolist(), strict=True):
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = translation
+        pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = q
+        poses.append(pose)
+    return poses
+
+
+def pack_poses(matrices: np.ndarray) -> array:
+    """(N, 4, 4) transforms (m) as a packed pose array: x y z qx qy qz qw per sample."""
+    matrices = np.asarray(matrices, dtype=float).reshape(-1, 4, 4)
+    packed = np.hstack([matrices[:, :3, 3], Rotation.from_matrix(matrices[:, :3, :3]).as_quat()])
+    return array("d", packed.tobytes())
+
+
+def unpack_poses(packed, field: str = "poses") -> np.ndarray:
+    """A packed pose array (x y z qx qy qz qw per sample, m) as (N, 4, 4) transforms (m).
+
+    Rejects a length that is not a multiple of 7, non-finite values and zero quaternions,
+    naming the first bad sample (``needle_poses[12]``).
+    """
+    values = np.asarray(packed, dtype=float)
+    size = NeedleTrajectoryMsg.POSE_SIZE
+    if values.ndim != 1 or values.size % size:
+        raise InvalidInputError(field, f"must hold {size} values per pose (x y z qx qy qz qw), "
+                                       f"got {values.size} values")
+    rows = values.reshape(-1, size)
+    norms = np.linalg.norm(rows[:, 3:], axis=1)
+    bad = np.flatnonzero(~np.all(np.isfinite(rows), axis=1) | ~(norms >= 1e-9))
+    if bad.size:
+        k = int(bad[0])
+        raise InvalidInputError(f"{field}[{k}]", "must be a finite position and a non-zero "
+                                                 f"finite quaternion, got {rows[k].tolist()}")
+    matrices = np.zeros((len(rows), 4, 4))
+    matrices[:, :3, :3] = Rotation.from_quat(rows[:, 3:] / norms[:, None]).as_matrix()
+    matrices[:, :3, 3] = rows[:, :3]
+    matrices[:, 3, 3] = 1.0
+    return matrices
+
+
+def to_mm_transform(transform_m: np.ndarray) -> np.ndarray:
+    """A 4x4 transform with its translation in metres, as one in millimetres."""
+    scaled = np.array(transform_m, dtype=float)
+    scaled[..., :3, 3] *= MM_PER_M
+    return scaled
+
+
+def to_m_transform(transform_mm: np.ndarray) -> np.ndarray:
+    """A (..., 4, 4) transform with its translation in millimetres, as one in metres."""
+    scaled = np.array(transform_mm, dtype=float)
+    scaled[..., :3, 3] /= MM_PER_M
+    return scaled
+
+
+# --- request side: messages to model objects -------------------------------------------------
+
+def tissue_from_msg(msg: TissueGeometryMsg) -> tuple[model.TissueGeometry, np.ndarray]:
+    """The tissue geometry (mm) and the wound frame's pose in its parent frame (4x4, m)."""
+    with field_prefix("tissue"):
+        tissue = model.TissueGeometry(
+            tissue_angle=msg.tissue_angle,
+            entry_exit_distance=mm(msg.entry_exit_distance),
+            wound_width=mm(msg.wound_width),
+            desired_depth=mm(msg.desired_depth) or None,
+        )
+    wound_pose = pose_to_matrix(msg.wound_frame.pose, "tissue.wound_frame.pose")
+    return tissue, wound_pose
+
+
+def weights_from_msg(msg: SutureWeights) -> model.SutureWeights:
+    with field_prefix("weights"):
+        return model.SutureWeights(
+            entry_angle=msg.entry_angle, entry_error=msg.entry_error, depth=msg.depth,
+            symmetry=msg.symmetry, exit_angle=msg.exit_angle, exit_error=msg.exit_error,
+        )
+
+
+def constraints_from_msg(msg: PlanningConstraints) -> model.PlanningConstraints:
+    with field_prefix("constraints"):
+        return model.PlanningConstraints(
+            min_grasp_length=mm(msg.min_grasp_length),
+            tissue_clearance=mm(msg.tissue_clearance),
+        )
+
+
+def parameters_from_msg(msg: SutureParameters) -> model.SutureParameters:
+    """A suture_msgs/SutureParameters (m, rad) as model parameters (mm, rad)."""
+    return model.SutureParameters(
+        beta_in=msg.entry_angle, e_in=mm(msg.entry_error), d_h=mm(msg.depth),
+        s_n=mm(msg.symmetry), beta_out=msg.exit_angle, e_out=mm(msg.exit_error))
+
+
+# --- console side: model objects to request messages ------------------------------------------
+
+def tissue_to_msg(tissue: model.TissueGeometry, wound_pose_m: np.ndarray, frame_id: str
+                  ) -> TissueGeometryMsg:
+    """Tissue geometry (mm) and the wound frame (4x4, m, in ``frame_id``) as a message."""
+    msg = TissueGeometryMsg(
+        tissue_angle=float(tissue.tissue_angle),
+        entry_exit_distance=float(metres(tissue.entry_exit_distance)),
+        wound_width=float(metres(tissue.wound_width)),
+        desired_depth=float(metres(tissue.desired_depth or 0.0)),
+    )
+    msg.wound_frame.header.frame_id = frame_id
+    msg.wound_frame.pose = poses_from_matrices(wound_pose_m)[0]
+    return msg
+
+
+def weights_to_msg(weights: model.SutureWeights) -> SutureWeights:
+    return SutureWeights(**{name: float(getattr(weights, name))
+                            for name in weights.__dataclass_fields__})
+
+
+def constraints_to_msg(constraints: model.PlanningConstraints) -> PlanningConstraints:
+    return PlanningConstraints(min_grasp_length=float(metres(constraints.min_grasp_length)),
+                               tissue_clearance=float(metres(constraints.tissue_clearance)))
+
+
+def message_to_dict(msg: Any) -> Any:
+    """Any ROS message as plain Python types (for YAML/JSON), field by field."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        return {name: message_to_dict(getattr(msg, name))
+                for name in msg.get_fields_and_field_types()}
+    if isinstance(msg, (list, tuple)) or type(msg).__name__ in ("array", "ndarray"):
+        return [message_to_dict(item) for item in msg]
+    if isinstance(msg, bytes):
+        return list(msg)
+    return msg
+
+
+# --- response side: model objects to messages ------------------------------------------------
+
+def needle_to_msg(needle: NeedleSpec) -> Needle:
+    return Needle(
+        name=needle.name,
+        manufacturer=needle.manufacturer or "",
+        shape=float(needle.shape),
+        diameter=float(metres(needle.diameter_mm)),
+        arc_length=float(metres(needle.arc_length_mm)),
+        point_type=needle.point_type or "",
+        body_type=needle.body_type or "",
+    )
+
+
+def center_to_msg(center_mm: np.ndarray) -> Point:
+    """Needle centre (s0, l0) in the suture plane as a wound-frame point (x, 0, z), m."""
+    s0, l0 = metres(center_mm).tolist()
+    return Point(x=s0, y=0.0, z=l0)
+
+
+def parameters_to_msg(parameters: model.SutureParameters, grasp_length_mm: float
+                      ) -> SutureParameters:
+    return SutureParameters(
+        entry_angle=float(parameters.beta_in),
+        entry_error=float(metres(parameters.e_in)),
+        depth=float(metres(parameters.d_h)),
+        symmetry=float(metres(parameters.s_n)),
+        exit_angle=float(parameters.beta_out),
+        exit_error=float(metres(parameters.e_out)),
+        grasp_length=float(metres(grasp_length_mm)),
+    )
+
+
+def duration(seconds: float) -> Duration:
+    nanoseconds = round(float(seconds) * 1e9)
+    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def joint_trajectory_msg(header: Header, names, times: np.ndarray, q: np.ndarray
+                         ) -> JointTrajectory:
+    """Joint positions (N, n) at times (N,) as a trajectory_msgs/JointTrajectory."""
+    trajectory = JointTrajectory(header=header, joint_names=list(names))
+    trajectory.points = [
+        JointTrajectoryPoint(positions=row, time_from_start=duration(t))
+        for t, row in zip(np.asarray(times).tolist(), np.asarray(q).tolist(), strict=True)
+    ]
+    return trajectory
+
+
+def seconds(time_from_start: Duration) -> float:
+    """A builtin_interfaces/Duration in seconds."""
+    return time_from_start.sec + 1e-9 * time_from_start.nanosec
+
+
+def trajectory_to_msg(
+    trajectory: NeedleTrajectory, wound_pose_m: np.ndarray, header
+) -> NeedleTrajectoryMsg:
+    """A wound-frame trajectory (mm) as a NeedleTrajectory message in the wound's parent (m)."""
+
+    def in_parent(poses_mm: np.ndarray) -> array:
+        return pack_poses(wound_pose_m @ to_m_transform(poses_mm))
+
+    msg = NeedleTrajectoryMsg()
+    msg.header = header
+    msg.wound_pose = poses_from_matrices(wound_pose_m)[0]
+    msg.time_from_start = array("d", np.asarray(trajectory.times, dtype=float).tobytes())
+    msg.rotation_angle = array("d", np.asarray(trajectory.rotation_angle, dtype=float).tobytes())
+    msg.phase = array("B", np.asarray(trajectory.phase, dtype=np.uint8).tobytes())
+    msg.driver_grasping = np.asarray(trajectory.driver_grasping, dtype=bool).tolist()
+    msg.receiver_grasping = np.asarray(trajectory.receiver_grasping, dtype=bool).tolist()
+    msg.needle_poses = in_parent(trajectory.needle_poses)
+    msg.driver_grasp_poses = in_parent(trajectory.driver_grasp_poses)
+    msg.receiver_grasp_poses = in_parent(trajectory.receiver_grasp_poses)
+    return msg
+
+
+@dataclass(frozen=True)
+class NeedleTrajectoryArrays:
+    """A NeedleTrajectory message as arrays: SI units, poses (N, 4, 4) in ``frame_id``."""
+
+    frame_id: str
+    wound_pose: np.ndarray
+    times: np.ndarray
+    rotation_angle: np.ndarray
+    phase: np.ndarray
+    driver_grasping: np.ndarray
+    receiver_grasping: np.ndarray
+    needle_poses: np.ndarray
+    driver_grasp_poses: np.ndarray
+    receiver_grasp_poses: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+
+def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
+                        ) -> NeedleTrajectoryArrays:
+    """Read a NeedleTrajectory message; every per-sample array must have the same N >= 2.
+
+    Raises InvalidInputError naming the field (``trajectory.phase``) on a length mismatch, a bad
+    pose or times that do not strictly increase.
+    """
+    with field_prefix(field):
+        poses = {name: unpack_poses(getattr(msg, name), name)
+                 for name in ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")}
+        n = len(poses["needle_poses"])
+        if n < 2:
+            raise InvalidInputError("needle_poses", f"needs at least 2 samples, got {n}")
+        for name in ("time_from_start", "rotation_angle", "phase", "driver_grasping",
+                     "receiver_grasping", "driver_grasp_poses", "receiver_grasp_poses"):
+            count = len(poses[name]) if name in poses else len(getattr(msg, name))
+            if count != n:
+                raise InvalidInputError(name, f"has {count} entries for {n} needle poses")
+        times = np.asarray(msg.time_from_start, dtype=float)
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise InvalidInputError("time_from_start", "must be finite and strictly increase")
+        phase = np.asarray(msg.phase, dtype=np.uint8)
+        if (unknown := np.flatnonzero(phase > max(Phase))).size:
+            k = int(unknown[0])
+            raise InvalidInputError(f"phase[{k}]", f"must be a PHASE_* value (0-{int(max(Phase))}),"
+                                                   f" got {int(phase[k])}")
+        arrays = NeedleTrajectoryArrays(
+            frame_id=msg.header.frame_id,
+            wound_pose=pose_to_matrix(msg.wound_pose, "wound_pose"),
+            times=times,
+            rotation_angle=np.asarray(msg.rotation_angle, dtype=float),
+            phase=phase,
+            driver_grasping=np.asarray(msg.driver_grasping, dtype=bool),
+            receiver_grasping=np.asarray(msg.receiver_grasping, dtype=bool),
+            **poses,
+        )
+    return arrays

@@ -1,0 +1,106 @@
+"""planner_node: serves /plan_suture and publishes the latest plan for RViz.
+
+A thin adapter: ROS parameters become :class:`PlannerSettings`, requests are answered by
+:func:`answer_plan_request`, and the latest plan is published latched (transient local) as the
+needle tip's nav_msgs/Path and a visualization_msgs/MarkerArray. Building and sending those takes
+~25 ms in rclpy, so it waits until the service has been idle for a moment (at most a second
+under a stream of requests): RViz output never delays the next plan.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+from suture_msgs.srv import PlanSuture
+from visualization_msgs.msg import MarkerArray
+
+from suture_planner.ros.planner_service import (
+    PARAMETER_DEFAULTS,
+    PlanOutcome,
+    answer_plan_request,
+    settings_from_parameters,
+)
+from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
+from suture_planner.ros.visualization import plan_markers, tip_path
+
+SERVICE = "plan_suture"
+TIP_PATH_TOPIC = "planned_tip_path"
+MARKERS_TOPIC = "plan_markers"
+#: RViz output goes out once no request has arrived for IDLE_S, or MAX_DELAY_S after its plan.
+VISUALISATION_IDLE_S = 0.05
+VISUALISATION_MAX_DELAY_S = 1.0
+VISUALISATION_CHECK_S = 0.025
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+
+
+class PlannerNode(Node):
+    """The /plan_suture service with latched RViz output of the latest plan."""
+
+    def __init__(self) -> None:
+        super().__init__("planner_node")
+        self.settings = declare_validated_parameters(
+            self, PARAMETER_DEFAULTS, settings_from_parameters, self._use_settings)
+        self.path_publisher = self.create_publisher(Path, TIP_PATH_TOPIC, LATCHED)
+        self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED)
+        self.create_service(PlanSuture, SERVICE, self._serve)
+        # RViz output is built after the response has gone out, not on the request's clock.
+        self._unpublished: tuple[PlanOutcome, Header] | None = None
+        self._first_unpublished = self._last_request = time.monotonic()
+        # Runs only while a plan waits for its RViz output: an idle node does not wake up.
+        self._visualisation_timer = self.create_timer(VISUALISATION_CHECK_S,
+                                                      self._publish_latest_plan)
+        self._visualisation_timer.cancel()
+        self.get_logger().info(
+            f"serving /{SERVICE} with {len(self.settings.catalog)} catalogue needles")
+
+    def _use_settings(self, settings) -> None:
+        self.settings = settings
+
+    def _serve(self, request: PlanSuture.Request, _response) -> PlanSuture.Response:
+        stamp = self.get_clock().now().to_msg()
+        answer, outcome = answer_safely(
+            self.get_logger(), lambda: answer_plan_request(request, self.settings, stamp),
+            lambda reason: (PlanSuture.Response(success=False, message=reason), None))
+        self._last_request = time.monotonic()  # idle time counts from the answer
+        if outcome is None:
+            self.get_logger().warning(f"plan request refused: {answer.message}")
+            return answer
+        self.get_logger().info(answer.message)
+        if self._unpublished is None:
+            self._first_unpublished = time.monotonic()
+            self._visualisation_timer.reset()
+        self._unpublished = (outcome, Header(stamp=stamp, frame_id=outcome.frame_id))
+        return answer
+
+    def _publish_latest_plan(self) -> None:
+        """Publish the latest plan's RViz output once the service is idle (or it is overdue)."""
+        now = time.monotonic()
+        if (now - self._last_request < VISUALISATION_IDLE_S
+                and now - self._first_unpublished < VISUALISATION_MAX_DELAY_S):
+            return
+        outcome, header = self._unpublished
+        self._unpublished = None
+        self._visualisation_timer.cancel()  # until the next plan
+        self.path_publisher.publish(tip_path(outcome, header))
+        self.marker_publisher.publish(plan_markers(outcome, header))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(
+        "planner_node",
+        "Serve suture_msgs/srv/PlanSuture on /plan_suture: the optimal needle, its centre, the\n"
+        "predicted suture parameters and the needle/instrument pose trajectory. Parameters are\n"
+        "documented in config/planner.yaml (--ros-args --params-file config/planner.yaml).",
+        PlannerNode,
+        argv,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

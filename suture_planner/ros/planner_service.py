@@ -1,0 +1,154 @@
+"""What the planner node does with a PlanSuture request, apart from ROS plumbing.
+
+``PlannerSettings`` is the node's configuration (from its ROS parameters, SI) in model units;
+``answer_plan_request`` turns a request into a fully filled response. Nothing here raises on a
+bad request: every problem becomes ``success=False`` with a message naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from std_msgs.msg import Header
+from suture_msgs.srv import PlanSuture
+
+from suture_planner.core.catalog import NeedleSpec, load_catalog
+from suture_planner.core.errors import InvalidInputError, SuturePlannerError
+from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
+from suture_planner.core.optimizer import PlanResult, plan
+from suture_planner.core.trajectory import (
+    NeedleTrajectory,
+    TrajectoryOptions,
+    generate_needle_trajectory,
+)
+from suture_planner.ros import conversions
+
+# ROS parameters of the planner node and their defaults (SI: m, rad, s).
+PARAMETER_DEFAULTS: dict[str, Any] = {
+    "catalog_file": "",
+    "search.diameter_min": 0.010,
+    "search.diameter_max": 0.077,
+    "default_weights.entry_angle": 1.0,
+    "default_weights.entry_error": 1.0,
+    "default_weights.depth": 1.0,
+    "default_weights.symmetry": 1.0,
+    "default_weights.exit_angle": 1.0,
+    "default_weights.exit_error": 1.0,
+    "default_constraints.min_grasp_length": 0.010,
+    "default_constraints.tissue_clearance": 0.008,
+    "trajectory.angle_step": math.radians(1.0),
+    "trajectory.angular_speed": math.radians(10.0),
+    "trajectory.approach_distance": 0.010,
+    "trajectory.approach_speed": 0.005,
+    "trajectory.retreat_distance": 0.010,
+    "trajectory.handoff_dwell": 2.0,
+}
+
+MODES = {PlanSuture.Request.MODE_CATALOG: "catalog",
+         PlanSuture.Request.MODE_CONTINUOUS: "continuous"}
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """The planner node's configuration in model units (mm, rad, s)."""
+
+    catalog: tuple[NeedleSpec, ...]
+    domain: SearchDomain
+    weights: SutureWeights
+    constraints: PlanningConstraints
+    trajectory: TrajectoryOptions
+
+
+def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
+    """Validate parameter values (SI) into settings; InvalidInputError names the parameter."""
+    mm = conversions.mm
+
+    def group(prefix: str) -> dict[str, Any]:
+        return {key.split(".", 1)[1]: value for key, value in values.items()
+                if key.startswith(prefix + ".")}
+
+    with conversions.field_prefix("catalog_file"):
+        catalog = load_catalog(values["catalog_file"] or None)
+    with conversions.field_prefix("search"):
+        domain = SearchDomain(diameter_min=mm(values["search.diameter_min"]),
+                              diameter_max=mm(values["search.diameter_max"]))
+    with conversions.field_prefix("default_weights"):
+        weights = SutureWeights(**group("default_weights"))
+    with conversions.field_prefix("default_constraints"):
+        constraints = PlanningConstraints(**{k: mm(v) for k, v in
+                                             group("default_constraints").items()})
+    try:
+        trajectory = TrajectoryOptions(
+            angle_step=values["trajectory.angle_step"],
+            angular_speed=values["trajectory.angular_speed"],
+            approach_distance_mm=mm(values["trajectory.approach_distance"]),
+            approach_speed_mm_s=mm(values["trajectory.approach_speed"]),
+            retreat_distance_mm=mm(values["trajectory.retreat_distance"]),
+            handoff_dwell_s=values["trajectory.handoff_dwell"],
+        )
+    except ValueError as error:
+        raise InvalidInputError("trajectory", str(error)) from error
+    return PlannerSettings(catalog, domain, weights, constraints, trajectory)
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """A successful plan with what it was planned in, for the node's visualisation."""
+
+    result: PlanResult
+    trajectory: NeedleTrajectory
+    wound_pose_m: np.ndarray
+    frame_id: str
+
+
+def answer_plan_request(
+    request: PlanSuture.Request, settings: PlannerSettings, stamp
+) -> tuple[PlanSuture.Response, PlanOutcome | None]:
+    """Plan the requested stitch; never raises for a bad request."""
+    response = PlanSuture.Response()
+    try:
+        outcome = _plan(request, settings, stamp, response)
+    except (SuturePlannerError, ValueError) as error:
+        response.success = False
+        response.message = f"invalid request: {error}"
+        return response, None
+    return response, outcome
+
+
+def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
+          response: PlanSuture.Response) -> PlanOutcome | None:
+    if request.mode not in MODES:
+        raise InvalidInputError("mode", f"must be MODE_CATALOG (0) or MODE_CONTINUOUS (1), "
+                                        f"got {request.mode}")
+    tissue, wound_pose = conversions.tissue_from_msg(request.tissue)
+    if request.use_node_defaults:
+        weights, constraints = settings.weights, settings.constraints
+    else:
+        weights = conversions.weights_from_msg(request.weights)
+        constraints = conversions.constraints_from_msg(request.constraints)
+    with conversions.field_prefix("request"):
+        result = plan(tissue, weights=weights, constraints=constraints,
+                      mode=MODES[request.mode], catalog=settings.catalog,
+                      needle_names=list(request.needle_names) or None, domain=settings.domain)
+    if not result.feasible:
+        response.success = False
+        response.message = result.message
+        return None
+
+    trajectory = generate_needle_trajectory(result, settings.trajectory)
+    header = Header(stamp=stamp, frame_id=request.tissue.wound_frame.header.frame_id)
+    response.success = True
+    response.message = result.message
+    response.needle = conversions.needle_to_msg(result.needle)
+    response.center = conversions.center_to_msg(result.center_mm)
+    response.predicted = conversions.parameters_to_msg(result.parameters, result.grasp_length_mm)
+    response.cost = float(result.cost)
+    response.active_constraints = list(result.active_constraints)
+    response.alternatives = [conversions.needle_to_msg(a.needle) for a in result.alternatives]
+    response.alternative_costs = [float(a.cost) for a in result.alternatives]
+    response.trajectory = conversions.trajectory_to_msg(trajectory, wound_pose, header)
+    return PlanOutcome(result, trajectory, wound_pose, header.frame_id)

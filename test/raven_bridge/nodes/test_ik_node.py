@@ -1,0 +1,98 @@
+"""raven_ik_node as its own OS process: IK of a planned needle trajectory over DDS."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
+
+from raven_bridge.robot.kinematics import RavenArm
+from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
+from suture_planner.ros.conversions import poses_from_matrices, unpack_poses
+
+
+def plan_request(wound_pose: np.ndarray) -> PlanSuture.Request:
+    request = PlanSuture.Request()
+    request.tissue.tissue_angle = 4 * math.pi / 5
+    request.tissue.entry_exit_distance = 0.016
+    request.tissue.wound_width = 0.0055
+    request.tissue.wound_frame.header.frame_id = ROBOT_FRAME
+    request.tissue.wound_frame.pose = poses_from_matrices(wound_pose)[0]
+    return request
+
+
+@pytest.fixture
+def nodes(start_process, ros):
+    planner = start_process("planner_node")
+    ik = start_process("raven_ik_node")
+    plan_client = ros.node.create_client(PlanSuture, "/plan_suture")
+    ik_client = ros.node.create_client(SolveTrajectoryIK, "/solve_trajectory_ik")
+    assert plan_client.wait_for_service(timeout_sec=30.0), planner.output()
+    assert ik_client.wait_for_service(timeout_sec=30.0), ik.output()
+    return plan_client, ik_client, ik
+
+
+def planned_trajectory(ros, plan_client, wound_pose):
+    response = ros.call(plan_client, plan_request(wound_pose))
+    assert response.success, response.message
+    return response.trajectory
+
+
+def test_planned_trajectory_is_solved_for_both_arms(nodes, ros):
+    plan_client, ik_client, _ = nodes
+    trajectory = planned_trajectory(ros, plan_client, default_wound_pose())
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=trajectory))
+    assert response.success, response.message
+    assert response.failed_index == -1
+    n = len(trajectory.time_from_start)
+    targets = {"right": unpack_poses(trajectory.driver_grasp_poses),
+               "left": unpack_poses(trajectory.receiver_grasp_poses)}
+    for arm_name, joint_trajectory in (("left", response.left), ("right", response.right)):
+        arm = RavenArm(arm_name)
+        assert joint_trajectory.joint_names == list(arm.joint_names)
+        assert len(joint_trajectory.points) == n
+        q = np.array([point.positions for point in joint_trajectory.points])
+        assert np.all(q >= arm.lower - 1e-9) and np.all(q <= arm.upper + 1e-9)
+        reached = arm.fk_base(q, "needle_grasp")
+        assert np.abs(reached[:, :3, 3] - targets[arm_name][:, :3, 3]).max() < 1e-6
+        rotation_error = np.einsum("nij,nij->n", reached[:, :3, :3], targets[arm_name][:, :3, :3])
+        assert np.arccos(np.clip((rotation_error - 1) / 2, -1, 1)).max() < 1e-4
+        times = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                 for p in joint_trajectory.points]
+        speeds = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
+        assert np.all(speeds <= arm.velocity_limit + 1e-9)
+    assert response.left.points[-1].time_from_start == response.right.points[-1].time_from_start
+
+
+def test_unreachable_pose_is_named_and_the_node_keeps_serving(nodes, ros):
+    plan_client, ik_client, ik = nodes
+    far_away = default_wound_pose()
+    far_away[:3, 3] = (0.0, 0.0, 0.6)  # above the robot, out of any instrument's reach
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(
+        trajectory=planned_trajectory(ros, plan_client, far_away)))
+    assert not response.success
+    assert response.failed_index == 0
+    assert response.failed_arm in ("left", "right")
+    assert "sample 0" in response.message and "APPROACH" in response.message
+    assert "unreachable" in response.message or "joint_limit" in response.message
+
+    wrong_frame = planned_trajectory(ros, plan_client, default_wound_pose())
+    wrong_frame.header.frame_id = "camera"
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=wrong_frame))
+    assert not response.success and "frame_id" in response.message
+
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(
+        trajectory=wrong_frame, driver_arm="middle"))
+    assert not response.success and "driver_arm" in response.message
+
+    truncated = planned_trajectory(ros, plan_client, default_wound_pose())
+    truncated.phase = truncated.phase[:-1]
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=truncated))
+    assert not response.success and "trajectory.phase" in response.message
+
+    assert ik.process.poll() is None, ik.output()
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(
+        trajectory=planned_trajectory(ros, plan_client, default_wound_pose()), driver_arm="left"))
+    assert response.success, response.message

@@ -1,0 +1,46 @@
+"""ros_env: a service answer that raises becomes a failure response, and the error is named."""
+
+import time
+
+from rclpy.logging import get_logger
+
+from suture_planner.ros.ros_env import answer_safely, ensure_localhost_discovery
+
+
+def test_an_exception_while_answering_becomes_a_named_failure():
+    def broken():
+        raise IndexError("phase 9 is not a phase")
+
+    answer = answer_safely(get_logger("test_ros_env"), broken, lambda reason: ("failed", reason))
+    assert answer[0] == "failed"
+    assert "IndexError: phase 9 is not a phase" in answer[1] and "log" in answer[1]
+    assert answer_safely(get_logger("test_ros_env"), lambda: "fine", lambda r: r) == "fine"
+
+
+def test_discovery_defaults_to_localhost_but_keeps_a_deliberate_setting():
+    environ = {}
+    assert ensure_localhost_discovery(environ) == "LOCALHOST"
+    assert ensure_localhost_discovery({"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}) == "SUBNET"
+
+
+def test_a_service_slower_than_one_attempt_is_still_heard(ros):
+    """Each attempt's window is timeout / attempts; an earlier request's answer still counts."""
+    from std_srvs.srv import Trigger
+
+    from suture_planner.ros.ros_env import call_with_retries
+
+    calls = []
+
+    def slow(_request, response):
+        calls.append(time.monotonic())
+        time.sleep(0.6)
+        response.success, response.message = True, f"answer {len(calls)}"
+        return response
+
+    ros.node.create_service(Trigger, "/slow_trigger", slow)
+    client = ros.node.create_client(Trigger, "/slow_trigger")
+    assert client.wait_for_service(timeout_sec=10.0)
+    answer = call_with_retries(client, Trigger.Request(), lambda done, seconds: ros.spin_until(
+        done, timeout=seconds), timeout=1.2, attempts=3)
+    assert answer is not None and answer.success, calls
+    assert answer.message == "answer 1"
