@@ -1,8 +1,11 @@
 """Test harness: every test run gets a DDS domain of its own, on loopback only.
 
 The domain is claimed with an exclusive lock on a file per domain id, so test runs started in
-parallel on one machine never share a domain (and never see each other's nodes). Everything the
-tests start inherits ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST.
+parallel on one machine never share a domain (and never see each other's nodes); a domain that
+already holds a node of this package (one that outlived another launcher) is passed over, and
+named in the report header. Everything the tests start inherits ROS_DOMAIN_ID and
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and ends with the test process, SIGKILL included
+(``system.spawn``: a process group and the parent-death signal).
 """
 
 from __future__ import annotations
@@ -18,10 +21,13 @@ import pytest
 
 DOMAIN_IDS = range(11, 101)
 _domain_lock = None
+_passed_over: list[str] = []
 
 
 def _claim_domain_id() -> int:
-    """Lock the first free domain id, starting at a pid-dependent offset."""
+    """Lock the first free domain id holding no node of ours, from a pid-dependent offset."""
+    from suture_planner.ros.graph import package_nodes_on_domain
+
     global _domain_lock
     lock_dir = Path(tempfile.gettempdir()) / "suture_planner_test_domains"
     lock_dir.mkdir(exist_ok=True)
@@ -32,6 +38,11 @@ def _claim_domain_id() -> int:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            handle.close()
+            continue
+        found = package_nodes_on_domain(domain_id)
+        if found:
+            _passed_over.append(f"{domain_id} ({', '.join(found)})")
             handle.close()
             continue
         _domain_lock = handle
@@ -49,8 +60,9 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_report_header(config: pytest.Config) -> str:
+    passed_over = f" (passed over, not empty: {'; '.join(_passed_over)})" if _passed_over else ""
     return (
-        f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+        f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}{passed_over} "
         f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}"
     )
 
@@ -71,10 +83,10 @@ class RunningProcess:
     def __init__(self, args: list[str], log_path: Path) -> None:
         self.args = args
         self.log_path = log_path
+        from suture_planner.apps.trials.system import spawn
+
         self._log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
-        self.process = subprocess.Popen(
-            args, stdout=self._log, stderr=subprocess.STDOUT, env=os.environ.copy()
-        )
+        self.process = spawn(args, stdout=self._log, stderr=subprocess.STDOUT)
 
     def output(self) -> str:
         if not self._log.closed:
@@ -88,7 +100,7 @@ class RunningProcess:
             try:
                 self.process.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.process.kill()
+                os.killpg(self.process.pid, 9)  # its own process group, children included
                 self.process.wait()
         self._log.close()
         return self.process.returncode

@@ -6,6 +6,14 @@ home to the start, the stitch on both arms in step, everything recorded into one
 trial (``OUT/trial_NN``). Then the recorded trials are analysed into Table I (``OUT/table1.*``).
 SIGINT or SIGTERM ends the run between two messages: the bag of the trial cut short is closed
 with everything received and an ABORTED marker, and the run says which trial it was.
+
+Reliability: the runner refuses a domain that already runs this package's nodes (unless told to
+use them); the stitch's common start stamp is taken once both drivers are ready, with a lead
+that adapts to the measured goal latency (:mod:`.start_timing`); a trial that fails for a
+transient reason is run once more; a driver that dies fails its trial at once and the run goes
+on. The run always ends with Table I of the trials that completed, ``OUT/run_report.md`` and a
+last line saying how many completed, were retried and failed (:mod:`.outcome`; exit status 0
+all completed, 1 some failed, 3 none completed, 2 refused to start, 130 interrupted).
 """
 
 from __future__ import annotations
@@ -38,13 +46,23 @@ from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
 from suture_planner.apps.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
+from suture_planner.apps.trials.bag_thread import ThreadBoundBagWriter
+from suture_planner.apps.trials.outcome import (
+    RunReport,
+    Status,
+    TransientTrialError,
+    TrialFailedError,
+    TrialOutcome,
+)
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import RecorderNode, drain
+from suture_planner.apps.trials.start_timing import StartLead
 from suture_planner.apps.trials.system import NodeProcess, start_node
 from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import conversions
+from suture_planner.ros.graph import nodes_seen
 from suture_planner.ros.ros_env import (
     argument_parser,
     call_with_retries,
@@ -61,15 +79,16 @@ RECORDED_TOPICS = (*DRIVER_STREAMS, "/planned_tip_path", "/plan_markers")
 MARKER, PLAN_REQUEST, PLAN_RESPONSE, IK_RESPONSE = (
     "/trial/marker", "/trial/plan_request", "/trial/plan_response", "/trial/ik")
 CATCH_UP_TIMEOUT_S = 20.0  # after the END, for the recorder to write what was published before
-START_DELAY_S = 0.5  # both arms' goals start at the same stamp, this far ahead
+FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to this long before
+SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
 
 
 class TrialInterruptedError(Exception):
     """SIGINT or SIGTERM arrived during a trial."""
 
 
-class TrialFailedError(SuturePlannerError):
-    """A step of a trial did not succeed (the message says which and why)."""
+class DomainBusyError(SuturePlannerError):
+    """The domain already holds nodes that would answer beside the run's own."""
 
 
 @dataclass(frozen=True)
@@ -131,44 +150,6 @@ def move_to_start(names: Sequence[str], start: np.ndarray, arm: RavenArm) -> Joi
     return conversions.joint_trajectory_msg(Header(frame_id=ROBOT_FRAME), names, times, path)
 
 
-class SharedBagWriter:
-    """A BagWriter shared by the recorder thread and the main thread, one write at a time."""
-
-    def __init__(self, writer: BagWriter) -> None:
-        self._writer = writer
-        self._lock = threading.Lock()
-        self.path, self.storage = writer.path, writer.storage
-        self.flush_interval_s = writer.flush_interval_s
-
-    @property
-    def counts(self) -> dict[str, int]:
-        with self._lock:
-            return self._writer.counts
-
-    def open(self) -> None:
-        self._writer.open()
-
-    def add_topic(self, topic: str, msgtype: str, qos=()) -> None:
-        with self._lock:
-            self._writer.add_topic(topic, msgtype, qos)
-
-    def write(self, topic: str, message, timestamp_ns: int) -> None:
-        with self._lock:
-            self._writer.write(topic, message, timestamp_ns)
-
-    def write_raw(self, topic: str, data: bytes, timestamp_ns: int) -> None:
-        with self._lock:
-            self._writer.write_raw(topic, data, timestamp_ns)
-
-    def flush(self) -> None:
-        with self._lock:
-            self._writer.flush()
-
-    def close(self) -> None:
-        with self._lock:
-            self._writer.close()
-
-
 class TrialSession:
     """The ROS side of the runner: clients, the recorder of the current trial, waiting."""
 
@@ -185,27 +166,39 @@ class TrialSession:
                                           f"/{arm}/execute_trajectory") for arm in ARMS}
         self.registry = TypeRegistry()
         self.arms = {arm: RavenArm(arm) for arm in ARMS}  # joint limits for the moves
-        self.writer: SharedBagWriter | None = None
+        self.writer: ThreadBoundBagWriter | None = None
         self.recorder: RecorderNode | None = None
+        self.watched: list[NodeProcess] = []  # a trial fails at once when one of them ends
+        self.reused_driver = False  # True: the domain's running driver serves every trial
+        self.lead = StartLead()
 
     def now_ns(self) -> int:
         return time.time_ns()
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: str) -> None:
         if not self.spin_while_waiting(done, timeout, what):
-            raise TrialFailedError(f"{what}: no answer within {timeout:g} s")
+            raise TransientTrialError(f"{what}: no answer within {timeout:g} s")
 
     def spin_while_waiting(self, done: Callable[[], bool], timeout: float, what: str) -> bool:
-        """Spin until done() (True) or the timeout (False); a stop signal raises."""
+        """Spin until done() (True) or the timeout (False); a stop signal raises, and so does
+        the end of a watched node (the driver of the trial)."""
 
         def done_unless_stopped() -> bool:
             if done():
                 return True
             if self.signals.requested:
                 raise TrialInterruptedError(what)
+            self._check_watched(what)
             return False
 
         return spin_until(self.executor, done_unless_stopped, timeout, step=0.02)
+
+    def _check_watched(self, what: str) -> None:
+        for node in self.watched:
+            if not node.running():
+                code = node.process.returncode
+                how = f"signal {-code}" if code < 0 else f"exit status {code}"
+                raise TrialFailedError(f"{node.name} ended ({how}) while {what}")
 
     def call(self, client, request, what: str, timeout: float = 60.0, attempts: int = 4):
         """Call a service, asking again if the answer does not come (the services are
@@ -215,13 +208,15 @@ class TrialSession:
             client, request, lambda done, seconds: self.spin_while_waiting(done, seconds, what),
             timeout, attempts)
         if response is None:
-            raise TrialFailedError(f"{what}: no answer to {attempts} requests in {timeout:g} s")
+            raise TransientTrialError(
+                f"{what}: no answer to {attempts} requests in {timeout:g} s")
         return response
 
     def begin_recording(self, bag: Path, storage: Storage) -> None:
         """Open the trial's bag; its recorder spins in a thread of its own, so that 2 kHz of
         joint states never wait behind the actions and services of the main thread."""
-        self.writer = SharedBagWriter(BagWriter(bag, storage=storage, registry=self.registry))
+        self.writer = ThreadBoundBagWriter(lambda: BagWriter(
+            bag, storage=storage, registry=self.registry, flush_interval_s=FLUSH_INTERVAL_S))
         self.writer.open()
         name = f"suture_trials_recorder_{bag.name}"  # one node name per trial's recorder
         set_logger_level(name, LoggingSeverity.WARN)  # the progress bar tells what it does
@@ -268,18 +263,17 @@ class TrialSession:
         self.writer.write(topic, message, self.now_ns())
 
     def execute(self, trajectories: dict[str, JointTrajectory], what: str,
-                on_feedback: Callable[[str, object], None]) -> None:
-        """Run one trajectory per arm, started together; raise unless all succeed."""
-        start_ns = self.now_ns() + int(START_DELAY_S * 1e9)
-        goals = {}
-        for arm, trajectory in trajectories.items():
-            trajectory.header.stamp = Time(sec=start_ns // 10**9, nanosec=start_ns % 10**9)
+                on_feedback: Callable[[str, object], None], together: bool = True) -> None:
+        """Run one trajectory per arm, started together at one stamp taken once both drivers
+        are ready (else each on acceptance); raise unless all succeed."""
+        for arm in trajectories:
             self.spin_until(lambda a=arm: self.actions[a].server_is_ready(), 30.0,
                             f"{arm} driver")
-            goals[arm] = self.actions[arm].send_goal_async(
-                ExecuteTrajectory.Goal(trajectory=trajectory),
-                feedback_callback=lambda msg, a=arm: on_feedback(a, msg.feedback))
+        goals = self._send_goals(trajectories, on_feedback, together)
         self.spin_until(lambda: all(g.done() for g in goals.values()), 30.0, f"{what} goals")
+        for arm, goal in goals.items():
+            if not goal.result().accepted:
+                raise TransientTrialError(f"{what}: the {arm} driver rejected the goal")
         results = {arm: goal.result().get_result_async() for arm, goal in goals.items()}
         duration = max(conversions.seconds(t.points[-1].time_from_start)
                        for t in trajectories.values())
@@ -287,9 +281,22 @@ class TrialSession:
         for arm, result in results.items():
             outcome = result.result().result
             self.record(f"/trial/{arm}/result", outcome)
-            if outcome.error_code != ExecuteTrajectory.Goal.SUCCESSFUL:
-                raise TrialFailedError(f"{what}: {arm} arm: {outcome.error_string} "
-                                  f"(error code {outcome.error_code})")
+            _check_result(outcome, f"{what}: {arm} arm")
+
+    def _send_goals(self, trajectories: dict[str, JointTrajectory],
+                    on_feedback: Callable[[str, object], None], together: bool) -> dict:
+        """Send the goals, stamped ahead by the adaptive lead (or zero), and time acceptance."""
+        start_ns = self.lead.start_ns(self.now_ns()) if together else 0
+        sent = time.monotonic()
+        goals = {}
+        for arm, trajectory in trajectories.items():
+            trajectory.header.stamp = Time(sec=start_ns // 10**9, nanosec=start_ns % 10**9)
+            goals[arm] = self.actions[arm].send_goal_async(
+                ExecuteTrajectory.Goal(trajectory=trajectory),
+                feedback_callback=lambda msg, a=arm: on_feedback(a, msg.feedback))
+            goals[arm].add_done_callback(
+                lambda _future: self.lead.observe(time.monotonic() - sent))
+        return goals
 
     def close(self) -> None:
         self.end_recording()
@@ -298,13 +305,35 @@ class TrialSession:
         rclpy.shutdown(context=self.context)
 
 
+def _check_result(outcome, what: str) -> None:
+    """Raise unless a goal succeeded; a stamp gone stale on the way is worth a second try."""
+    if outcome.error_code == ExecuteTrajectory.Goal.SUCCESSFUL:
+        return
+    failure = (TransientTrialError
+               if outcome.error_code == ExecuteTrajectory.Goal.OLD_HEADER_TIMESTAMP
+               else TrialFailedError)
+    raise failure(f"{what}: {outcome.error_string} (error code {outcome.error_code})")
+
+
+def start_driver(options: TrialOptions, trial: int, log_dir: Path,
+                 session: TrialSession) -> NodeProcess | None:
+    """This trial's own mock driver, watched while the trial runs (None: use the running one)."""
+    if session.reused_driver:
+        return None
+    driver = start_node("mock_raven_node", log_dir, options.driver_parameters(trial))
+    session.watched = [driver]
+    return driver
+
+
 def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Path,
-              log_dir: Path, progress: Progress) -> None:
-    """One trial, recorded into ``bag``; the driver lives only for this trial."""
+              log_dir: Path, progress: Progress, retry_of: str = "") -> None:
+    """One trial, recorded into ``bag``; the driver lives only for this trial. ``retry_of``:
+    why the previous attempt failed (kept in the START marker's note)."""
     parameters = options.driver_parameters(trial)
-    driver = start_node("mock_raven_node", log_dir, parameters)
+    driver = start_driver(options, trial, log_dir, session)
     marker = TrialMarker(trial_index=trial, seed=int(parameters["seed"]),
-                         note=f"driver_arm={options.driver_arm}")
+                         note=f"driver_arm={options.driver_arm}"
+                         + (f"; retry after: {retry_of}" if retry_of else ""))
     try:
         session.begin_recording(bag, options.storage)
         progress.step("starting the driver")
@@ -328,7 +357,7 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         progress.step("moving to the start")
         session.execute({arm: move_to_start(t.joint_names, np.array(t.points[0].positions),
                                             session.arms[arm]) for arm, t in stitch.items()},
-                        "move to start", lambda arm, fb: None)
+                        "move to start", lambda arm, fb: None, together=False)
         total = conversions.seconds(stitch["left"].points[-1].time_from_start)
 
         def on_feedback(arm: str, feedback) -> None:
@@ -352,7 +381,9 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         raise
     finally:
         counts = session.end_recording()
-        driver.stop()
+        session.watched = []
+        if driver is not None:
+            driver.stop()
         progress.note(f"{bag.name}: {sum(counts.values())} messages, "
                       f"{counts.get('/left/measured_js', 0) + counts.get('/right/measured_js', 0)}"
                       f" joint states")
@@ -369,33 +400,101 @@ def _stamped(marker: TrialMarker, session: TrialSession) -> TrialMarker:
     return marker
 
 
-def run_trials(options: TrialOptions, out: Path, progress: Progress) -> list[Path]:
-    """All trials; returns the completed trials' bags. Raises TrialInterruptedError on a signal."""
+def check_domain(session: TrialSession, use_running: bool) -> set[str]:
+    """The server nodes already on the domain that this run uses (with ``use_running``);
+    raises DomainBusyError naming them otherwise, or when another runner is there."""
+    found = [name for name in nodes_seen(session.node)
+             if name.rsplit("/", 1)[-1] in SERVER_NODES
+             or name.rsplit("/", 1)[-1].startswith("suture_trials")]
+    bases = {name.rsplit("/", 1)[-1] for name in found}
+    if not found or (use_running and bases <= set(SERVER_NODES)):
+        return bases
+    raise DomainBusyError(
+        f"ROS_DOMAIN_ID {session.context.get_domain_id()} already has {', '.join(found)}: "
+        "two sets of nodes would both answer. Stop them, choose another ROS_DOMAIN_ID, or "
+        "pass --use-running-nodes to use the running planner, IK and driver nodes")
+
+
+def start_servers(options: TrialOptions, log_dir: Path, running: set[str]) -> list[NodeProcess]:
+    """planner_node and raven_ik_node, unless the domain already runs them."""
+    wanted = {"planner_node": options.planner_parameters(),
+              "raven_ik_node": {"driver_arm": options.driver_arm}}
+    return [start_node(name, log_dir, parameters) for name, parameters in wanted.items()
+            if name not in running]
+
+
+def run_with_retry(session: TrialSession, options: TrialOptions, outcome: TrialOutcome,
+                   log_dir: Path, progress: Progress) -> None:
+    """Run a trial; after a transient failure once more, the failed attempt's bag set aside
+    (``OUT/retried/trial_NN_attempt1``). The outcome says how it ended and why."""
+    for attempt in (1, 2):
+        try:
+            run_trial(session, options, outcome.trial, outcome.bag, log_dir, progress,
+                      retry_of=outcome.reasons[-1] if outcome.reasons else "")
+            outcome.status = Status.COMPLETED
+            return
+        except TrialFailedError as error:
+            outcome.reasons.append(str(error))
+            retry = error.transient and attempt == 1
+            progress.note(f"trial {outcome.trial:02d} failed: {error}"
+                          + ("; retrying it" if retry else ""))
+            outcome.status = Status.FAILED
+            if not retry:
+                return
+            set_aside = outcome.bag.parent / "retried" / f"{outcome.bag.name}_attempt{attempt}"
+            set_aside.parent.mkdir(exist_ok=True)
+            outcome.bag.rename(set_aside)
+
+
+def run_trials(options: TrialOptions, out: Path, progress: Progress,
+               report: RunReport | None = None, use_running: bool = False) -> list[Path]:
+    """All trials; returns the completed trials' bags, and fills ``report`` with every trial's
+    outcome. Raises TrialInterruptedError on a signal, DomainBusyError before starting nodes."""
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "logs"
+    report = RunReport() if report is None else report
     nodes: list[NodeProcess] = []
-    bags: list[Path] = []
     with StopSignals() as signals:
         session = TrialSession(signals)
         try:
-            nodes.append(start_node("planner_node", log_dir, options.planner_parameters()))
-            nodes.append(start_node("raven_ik_node", log_dir,
-                                    {"driver_arm": options.driver_arm}))
+            running = check_domain(session, use_running)
+            session.reused_driver = "mock_raven_node" in running
+            nodes += start_servers(options, log_dir, running)
             for trial in range(options.trials):
-                bag = out / f"trial_{trial:02d}"
+                outcome = TrialOutcome(trial, out / f"trial_{trial:02d}")
+                report.outcomes.append(outcome)
                 progress.start_trial(trial, options.trials)
                 try:
-                    run_trial(session, options, trial, bag, log_dir, progress)
+                    run_with_retry(session, options, outcome, log_dir, progress)
                 except TrialInterruptedError as error:
+                    outcome.status = Status.INTERRUPTED
                     raise TrialInterruptedError(
-                        f"trial {trial} ({bag}) was cut short by {signals.received.name} "
-                        f"while {error}; its bag holds everything received until then") from None
-                bags.append(bag)
+                        f"trial {trial} ({outcome.bag}) was cut short by "
+                        f"{signals.received.name} while {error}; its bag holds everything "
+                        "received until then") from None
         finally:
             session.close()
             for node in nodes:
                 node.stop()
-    return bags
+    return report.completed_bags
+
+
+def analyze_completed(report: RunReport, out: Path) -> None:
+    """Table I of the trials that completed (if any), and the run report beside the bags."""
+    bags = report.completed_bags
+    if bags:
+        try:
+            analysis = analyze_bags(bags)
+            paths = write_outputs(analysis, out)
+        except (SuturePlannerError, OSError) as error:
+            print(f"suture_trials: analysis: {error}", file=sys.stderr)
+        else:
+            print(analysis.table.to_markdown(), end="")
+            print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    for outcome in report.outcomes:
+        if outcome.status is not Status.COMPLETED or outcome.retried:
+            print(outcome.describe())
+    print(f"wrote {report.write(out)}")
 
 
 def _parser():
@@ -412,6 +511,10 @@ def _parser():
     parser.add_argument("--angular-speed-deg", type=float, default=30.0,
                         help="nominal needle rotation speed, deg/s (30)")
     parser.add_argument("--no-analysis", action="store_true", help="record only")
+    parser.add_argument("--use-running-nodes", action="store_true",
+                        help="use planner_node, raven_ik_node and mock_raven_node already running "
+                        "on the domain instead of refusing to start beside them (a running "
+                        "driver is used for every trial, without the per-trial seeds)")
     return parser
 
 
@@ -426,25 +529,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         driver_arm=args.driver_arm, noise=not args.no_noise,
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
         angular_speed=math.radians(args.angular_speed_deg))
-    progress = Progress()
+    progress, report = Progress(), RunReport()
+    status = None
     try:
-        bags = run_trials(options, args.out, progress)
-    except TrialInterruptedError as error:
-        progress.done()
-        print(f"suture_trials: interrupted: {error}", file=sys.stderr)
-        return 130
-    except TrialFailedError as error:
-        progress.done()
+        run_trials(options, args.out, progress, report, args.use_running_nodes)
+    except DomainBusyError as error:
         print(f"suture_trials: {error}", file=sys.stderr)
-        return 1
-    progress.done()
+        return 2
+    except TrialInterruptedError as error:
+        print(f"suture_trials: interrupted: {error}", file=sys.stderr)
+        status = 130
+    finally:
+        progress.done()
     if args.no_analysis:
-        return 0
-    analysis = analyze_bags(bags)
-    paths = write_outputs(analysis, args.out)
-    print(analysis.table.to_markdown(), end="")
-    print(f"wrote {', '.join(str(p) for p in paths.values())}")
-    return 0
+        print(f"wrote {report.write(args.out)}")
+    else:
+        analyze_completed(report, args.out)
+    print(report.summary_line())
+    return report.exit_status if status is None else status
 
 
 if __name__ == "__main__":
