@@ -8,8 +8,10 @@ measurement`); the trials make Table I (:mod:`suture_planner.apps.trials.table`)
 What a bag must hold (topic: type):
 
 * ``/trial/marker``: suture_msgs/msg/TrialMarker. A trial runs from an EVENT_START to the next
-  EVENT_END; ABORTED or unfinished trials are skipped. The START note names the driving arm as
-  ``driver_arm=left`` or ``driver_arm=right`` (the other arm receives the needle).
+  EVENT_END; ABORTED trials and trials cut short (no END: the recording stopped, e.g. its
+  writer was killed; such a bag is recovered on reading) are skipped and listed. The START
+  note names the driving arm as ``driver_arm=left`` or ``driver_arm=right`` (the other arm
+  receives the needle).
 * ``/trial/plan_request`` and ``/trial/plan_response``: suture_msgs/srv/PlanSuture_Request and
   _Response; the trial uses the last of each recorded before its END. The response's trajectory
   has its poses in the robot base frame (``raven_base``, the frame of ``RavenArm.fk_base``).
@@ -213,7 +215,7 @@ def _read_trials(path: Path) -> tuple[list[TrialRecord], list[str]]:
         label = f"{path.name}#{marker.trial_index}"
         if marker.event == TrialMarker.EVENT_START:
             if open_start is not None:
-                skipped.append(f"{path.name}#{open_start[1].trial_index}: no END marker")
+                skipped.append(_cut_short(path, open_start[1]))
             open_start = (time, marker)
         elif open_start is None or open_start[1].trial_index != marker.trial_index:
             skipped.append(f"{label}: END/ABORTED marker without its START")
@@ -236,8 +238,14 @@ def _read_trials(path: Path) -> tuple[list[TrialRecord], list[str]]:
                 joints={arm: records[arm].between(start, time) for arm in ARMS},
             ))
     if open_start is not None:
-        skipped.append(f"{path.name}#{open_start[1].trial_index}: no END marker")
+        skipped.append(_cut_short(path, open_start[1]))
     return trials, skipped
+
+
+def _cut_short(path: Path, start_marker) -> str:
+    """The note for a trial whose recording stopped before its END (e.g. the runner killed)."""
+    return (f"{path.name}#{start_marker.trial_index}: cut short (no END marker: the recording "
+            "stopped during the trial)")
 
 
 # --- one trial ---------------------------------------------------------------------------------

@@ -12,8 +12,9 @@ when it is left by an exception such as KeyboardInterrupt. `StopSignals` turns S
 into a stop request instead of an exception, so a loop finishes the message at hand and then
 closes the bag. Against a hard kill (SIGKILL, power loss of the process) the writer hands its data
 to the OS every `flush_interval_s` (MCAP: closes the pending chunk; sqlite3: commits). Such a bag
-lacks metadata.yaml and, for MCAP, the summary: the .db3 file still opens with `BagReader`, the
-.mcap file with a streaming reader (mcap's StreamReader, `mcap recover`).
+lacks metadata.yaml and, for MCAP, the summary and footer: `BagReader` recovers it on opening
+(:mod:`suture_planner.apps.trials.recovery`: a linear scan, in place), and a streaming reader
+(mcap's StreamReader) reads the .mcap file as the kill left it.
 
 Bulk reading: `BagReader.batches` hands over all messages of some topics as arrays (the bag
 timestamps, the CDR payloads in one buffer), so that a decoder can read a field of 40 000
@@ -71,6 +72,7 @@ from rosbags.typesys.store import Typestore
 
 from suture_planner.apps.trials.bag_types import BagError, MessageBatch, RawBagMessage
 from suture_planner.apps.trials.mcap_index import IndexedMcap
+from suture_planner.apps.trials.recovery import Recovery, needs_recovery, recover_bag
 
 # Message types of each interface kind: a .srv or .action file is split at its "---" lines.
 INTERFACE_PARTS: dict[str, tuple[str, ...]] = {
@@ -477,6 +479,10 @@ class BagReader:
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
+        self.recovery: Recovery | None = None
+        """Set when the bag's writer had been killed and the bag was recovered on opening."""
+        if needs_recovery(self.path):
+            self.recovery = recover_bag(self.path)
         with self._as_bag_error():
             self._reader = Reader(self.path)
         self._classes: dict[str, type] = {}
