@@ -7,8 +7,11 @@ cd "$root"
 bash tools/setup_env.sh
 # shellcheck disable=SC1091
 . ./env.sh
-# A domain of its own unless the caller chose one (the tests use 11-100).
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$((101 + $$ % 100))}"
+# A domain of its own, under a lock, unless the caller chose one (suture_trials itself refuses
+# a domain that already runs our nodes).
+# shellcheck disable=SC1091
+. tools/claim_domain.sh
+echo "[demo] ROS_DOMAIN_ID=$ROS_DOMAIN_ID"
 out="${DEMO_OUT:-trials/paper_case}"
 rm -rf "$out"
 suture_trials --trials 8 --out "$out" "$@"

@@ -80,6 +80,7 @@ MARKER, PLAN_REQUEST, PLAN_RESPONSE, IK_RESPONSE = (
     "/trial/marker", "/trial/plan_request", "/trial/plan_response", "/trial/ik")
 CATCH_UP_TIMEOUT_S = 20.0  # after the END, for the recorder to write what was published before
 FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to this long before
+DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by default)
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
 
 
@@ -193,6 +194,14 @@ class TrialSession:
 
         return spin_until(self.executor, done_unless_stopped, timeout, step=0.02)
 
+    def wait_for_no_driver(self, timeout: float = DRIVER_GONE_TIMEOUT_S) -> None:
+        """Wait until the domain holds no mock_raven_node: one that died leaves its action
+        server in the graph until its DDS lease ends, and goals sent to it are lost."""
+        def gone() -> bool:
+            return "mock_raven_node" not in self.node.get_node_names()
+
+        self.spin_until(gone, timeout, "the previous driver to leave the domain")
+
     def _check_watched(self, what: str) -> None:
         for node in self.watched:
             if not node.running():
@@ -260,7 +269,9 @@ class TrialSession:
         return self.recorder.behind(DRIVER_STREAMS, until_ns)
 
     def record(self, topic: str, message) -> None:
-        self.writer.write(topic, message, self.now_ns())
+        """Write into the trial's bag; late feedback of a trial already closed is dropped."""
+        if self.writer is not None:
+            self.writer.write(topic, message, self.now_ns())
 
     def execute(self, trajectories: dict[str, JointTrajectory], what: str,
                 on_feedback: Callable[[str, object], None], together: bool = True) -> None:
@@ -320,6 +331,7 @@ def start_driver(options: TrialOptions, trial: int, log_dir: Path,
     """This trial's own mock driver, watched while the trial runs (None: use the running one)."""
     if session.reused_driver:
         return None
+    session.wait_for_no_driver()
     driver = start_node("mock_raven_node", log_dir, options.driver_parameters(trial))
     session.watched = [driver]
     return driver
