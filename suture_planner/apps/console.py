@@ -5,12 +5,19 @@ Builds a PlanSuture request from flags or a YAML/JSON file (the same stitch opti
 optionally saves the whole response (SI, as the message carries it) as YAML or JSON.
 Exit status: 0 planned, 1 the planner refused (the message says why), 2 invalid input,
 3 no answer within the timeout.
+
+A planner that goes away while the console waits (killed, restarted) is waited for, within the
+same timeout: the console says that it is gone and that it is back, and asks again each time
+no answer came for a while (planning is idempotent: the first answer is taken).
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,13 +34,77 @@ from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import conversions
 from suture_planner.ros.ros_env import (
     argument_parser,
-    call_with_retries,
     ensure_localhost_discovery,
     parse_node_arguments,
     spin_until,
 )
 
 EXIT_REFUSED, EXIT_INVALID, EXIT_TIMEOUT = 1, 2, 3
+FIRST_RETRY_S = 3.0  # ask again after this long without an answer, then twice as long, ...
+
+
+def _say(text: str) -> None:
+    print(f"suture_console: {text}", file=sys.stderr, flush=True)
+
+
+@dataclass
+class PlannerWait:
+    """What the console knows of the service while it waits for an answer."""
+
+    client: object
+    say: Callable[[str], None]
+    timeout: float
+    available: bool = False
+    seen: bool = False  # the service was there at some time
+    missing_said: bool = False
+
+    def __post_init__(self) -> None:
+        self.started = time.monotonic()
+
+    @property
+    def left(self) -> float:
+        return self.started + self.timeout - time.monotonic()
+
+    def check(self) -> bool:
+        """Whether the service is there now; says when that changes (a service not there yet
+        after the first second)."""
+        ready, name = self.client.service_is_ready(), self.client.srv_name
+        if ready and self.missing_said:
+            self.say(f"{name} is back; asking again" if self.seen else f"{name} is there")
+            self.missing_said = False
+        elif not ready and not self.missing_said and (
+                self.seen or time.monotonic() - self.started > 1.0):
+            self.say(f"{name} is gone; waiting for it (at most {self.left:.0f} s more)"
+                     if self.seen else f"waiting for {name} (at most {self.left:.0f} s)")
+            self.missing_said = True
+        self.available, self.seen = ready, self.seen or ready
+        return ready
+
+
+def ask_planner(client, request: PlanSuture.Request, executor, timeout: float,
+                say: Callable[[str], None] = _say) -> tuple[object | None, bool]:
+    """Ask until an answer comes or ``timeout`` passes: (response or None, whether the service
+    was ever there). A service that is missing, or goes away and comes back, is waited for
+    and asked again; each change is said, and each request asked again."""
+    wait = PlannerWait(client, say, timeout)
+    futures: list = []
+    retry_s, asked_at = FIRST_RETRY_S, None
+    try:
+        while wait.left > 0:
+            was_available = wait.available
+            if wait.check() and (not was_available or time.monotonic() - asked_at >= retry_s):
+                if futures and was_available:
+                    say(f"no answer from {client.srv_name} in {retry_s:g} s; asking again")
+                    retry_s *= 2
+                futures.append(client.call_async(request))
+                asked_at = time.monotonic()
+            if spin_until(executor, lambda: any(f.done() for f in futures), 0.1):
+                return next(f for f in futures if f.done()).result(), True
+        return None, wait.seen
+    finally:
+        for future in futures:
+            if not future.done():
+                client.remove_pending_request(future)
 
 
 def _parser():
@@ -133,16 +204,14 @@ def main(argv: list[str] | None = None) -> int:
     node = rclpy.create_node("suture_console")
     try:
         client = node.create_client(PlanSuture, args.service)
-        if not client.wait_for_service(timeout_sec=args.timeout):
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        response, seen = ask_planner(client, request, executor, args.timeout)
+        if not seen:
             print(f"suture_console: no {args.service} service within {args.timeout:g} s "
                   f"(is planner_node running, on ROS_DOMAIN_ID and discovery range?)",
                   file=sys.stderr)
             return EXIT_TIMEOUT
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        response = call_with_retries(
-            client, request, lambda done, seconds: spin_until(executor, done, seconds),
-            args.timeout)
         if response is None:
             print(f"suture_console: no answer within {args.timeout:g} s", file=sys.stderr)
             return EXIT_TIMEOUT

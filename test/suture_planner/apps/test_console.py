@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
+import time
 
 import pytest
 from suture_msgs.srv import PlanSuture
@@ -58,3 +60,38 @@ def test_invalid_input_and_timeout(planner):
     result = console("--service", "/no_such_planner", "--timeout", "1")
     assert result.returncode == 3
     assert "/no_such_planner" in result.stderr
+
+
+def frozen_planner(start_process, ros):
+    """A planner_node that was answering and is now stopped (SIGSTOP): seen, but silent."""
+    node = start_process("planner_node")
+    client = ros.node.create_client(PlanSuture, "/plan_suture")
+    assert client.wait_for_service(timeout_sec=30.0), node.output()
+    node.process.send_signal(signal.SIGSTOP)
+    return node
+
+
+def test_a_planner_killed_and_restarted_while_the_console_waits(start_process, ros):
+    first = frozen_planner(start_process, ros)
+    waiting = subprocess.Popen([str(installed_executable("suture_console")), "--timeout", "120"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert ros.spin_until(lambda: "suture_console" in ros.node.get_node_names(), timeout=60.0)
+    ros.spin_until(lambda: False, timeout=5.0)  # it waits
+    first.process.kill()
+    start_process("planner_node")
+    stdout, stderr = waiting.communicate(timeout=150)
+    assert waiting.returncode == 0, stderr
+    assert PAPER_NEEDLE in stdout
+    # A frozen participant does not answer discovery: the new console never saw the first one
+    assert "waiting for /plan_suture" in stderr
+    assert "/plan_suture is there" in stderr or "/plan_suture is back" in stderr
+
+
+def test_a_silent_planner_is_waited_for_a_bounded_time(start_process, ros):
+    planner = frozen_planner(start_process, ros)
+    started = time.monotonic()
+    result = console("--timeout", "6")
+    assert result.returncode == 3
+    assert "/plan_suture service within 6 s" in result.stderr
+    assert time.monotonic() - started < 30
+    planner.process.kill()
