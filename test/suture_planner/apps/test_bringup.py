@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 
 import pytest
@@ -46,3 +47,20 @@ def test_bringup_serves_planner_ik_and_driver(start_process, ros, mode):
     children = node_children(bringup.process.pid)
     assert bringup.stop() == 0, bringup.output()
     assert not any(alive(pid) for pid in children), "node processes outlived suture_bringup"
+
+
+@pytest.mark.parametrize("ending", [signal.SIGTERM, signal.SIGKILL], ids=["sigterm", "sigkill"])
+def test_separate_nodes_end_with_the_bringup_however_it_ends(ros, ending):
+    """No orphans: a killed launcher's driver would answer the next run's goals."""
+    bringup = subprocess.Popen([str(installed_executable("suture_bringup")), "--separate"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert ros.spin_until(lambda: len(node_children(bringup.pid)) == 3, timeout=60.0)
+        children = node_children(bringup.pid)
+        bringup.send_signal(ending)
+        bringup.wait(timeout=60)
+        assert ros.spin_until(lambda: not any(alive(pid) for pid in children), timeout=15.0), (
+            "node processes outlived suture_bringup")
+    finally:
+        if bringup.poll() is None:
+            bringup.kill()
