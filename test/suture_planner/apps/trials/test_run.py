@@ -8,9 +8,10 @@ SIGINT leaves a readable bag with the trial marked as cut short.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import signal
-import subprocess
+import sqlite3
 import time
 from collections import Counter
 
@@ -19,25 +20,30 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.apps.trials.analyze import JOINT_TOPICS, analyze_bags
-from suture_planner.apps.trials.bag import BagReader
+from suture_planner.apps.trials.bag import BagReader, Storage, TypeRegistry
 from suture_planner.apps.trials.joint_states import JointStateDecoder
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.run import IK_RESPONSE, PLAN_RESPONSE, TrialOptions, run_trials
 from suture_planner.core.model import PARAMETER_NAMES
-from test.conftest import installed_executable
+from test.suture_planner.apps.trials.test_faults import Runner
 
 FAST = {"angular_speed": math.radians(60.0), "approach_speed": 0.02, "handoff_dwell": 0.5}
 LENGTHS = ("e_in", "d_h", "s_n", "e_out")
 
 
-@pytest.fixture(scope="module")
-def ideal_trial(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ideal")
-    bags = run_trials(TrialOptions(trials=1, noise=False, **FAST), out, Progress())
+STORAGES = list(Storage)
+
+
+@pytest.fixture(scope="module", params=STORAGES, ids=[s.value for s in STORAGES])
+def ideal_trial(tmp_path_factory, request):
+    out = tmp_path_factory.mktemp(f"ideal_{request.param.value}")
+    bags = run_trials(TrialOptions(trials=1, noise=False, storage=request.param, **FAST), out,
+                      Progress())
     return bags[0]
 
 
@@ -74,8 +80,12 @@ def test_arms_end_on_the_commanded_poses(ideal_trial):
         assert np.linalg.norm(reached[:3, 3] - wanted[:3, 3]) < 1e-5  # 10 µm, noise off
 
 
-def test_trial_bag_reads_back_with_an_independent_mcap_reader(ideal_trial):
+def test_trial_bag_reads_back_with_an_independent_reader(ideal_trial):
+    """mcap + mcap_ros2 for an MCAP bag; plain sqlite3 (the rosbag2 schema) and rosbags'
+    own reader and deserializer for a sqlite3 bag."""
     ours = bag_counts(ideal_trial)
+    if not list(ideal_trial.glob("*.mcap")):
+        return check_sqlite3_bag(ideal_trial, ours)
     (mcap_file,) = ideal_trial.glob("*.mcap")
     counts: Counter[str] = Counter()
     with open(mcap_file, "rb") as stream:
@@ -91,6 +101,24 @@ def test_trial_bag_reads_back_with_an_independent_mcap_reader(ideal_trial):
     assert plan_response.cost == ours_response.cost
     theirs, ours_poses = plan_response.trajectory, ours_response.trajectory
     assert list(theirs.needle_poses) == list(ours_poses.needle_poses)
+
+
+def check_sqlite3_bag(bag, ours: dict[str, int]) -> None:
+    (db3,) = bag.glob("*.db3")
+    with contextlib.closing(sqlite3.connect(db3)) as db:
+        counts = dict(db.execute("SELECT t.name, COUNT(*) FROM messages m JOIN topics t "
+                                 "ON m.topic_id = t.id GROUP BY t.name").fetchall())
+        (data,) = db.execute("SELECT m.data FROM messages m JOIN topics t ON m.topic_id = t.id "
+                             "WHERE t.name = ?", (PLAN_RESPONSE,)).fetchone()
+    assert counts == ours
+    assert ours["/left/measured_js"] > 1000 and ours["/right/measured_js"] > 1000
+    with Reader(bag) as reader:  # rosbags' reader, and its CDR decoder instead of rclpy's
+        assert {topic: info.msgcount for topic, info in reader.topics.items()} == ours
+    theirs = TypeRegistry().typestore.deserialize_cdr(data, "suture_msgs/srv/PlanSuture_Response")
+    (ours_response,) = recorded(bag, PLAN_RESPONSE)
+    assert theirs.needle.name == ours_response.needle.name
+    assert theirs.cost == ours_response.cost
+    assert list(theirs.trajectory.needle_poses) == list(ours_response.trajectory.needle_poses)
 
 
 def test_recorded_joint_states_read_in_place_as_deserialized(ideal_trial):
@@ -123,31 +151,33 @@ def spread(bags) -> float:
     return float(np.sqrt(np.mean(np.square(deviations))))
 
 
-def test_spread_grows_with_the_drivers_errors(tmp_path):
+@pytest.mark.parametrize("storage", STORAGES, ids=[s.value for s in STORAGES])
+def test_spread_grows_with_the_drivers_errors(tmp_path, storage):
     base = np.array(TrialOptions.joint_offset_std)
     small = run_trials(TrialOptions(trials=2, seed=5, joint_offset_std=tuple(0.3 * base),
-                                    **FAST), tmp_path / "small", Progress())
+                                    storage=storage, **FAST), tmp_path / "small", Progress())
     large = run_trials(TrialOptions(trials=2, seed=5, joint_offset_std=tuple(3.0 * base),
-                                    **FAST), tmp_path / "large", Progress())
+                                    storage=storage, **FAST), tmp_path / "large", Progress())
     assert spread(large) > 3.0 * spread(small)
 
 
-def test_sigint_leaves_a_readable_bag_and_names_the_trial_cut_short(tmp_path):
+@pytest.mark.parametrize("storage", STORAGES, ids=[s.value for s in STORAGES])
+def test_sigint_leaves_a_readable_bag_and_names_the_trial_cut_short(tmp_path, storage):
     out = tmp_path / "interrupted"
-    runner = subprocess.Popen([str(installed_executable("suture_trials")), "--trials", "3",
-                               "--out", str(out), "--angular-speed-deg", "60"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runner = Runner(out, "--trials", "3", "--storage", storage.value)
     bag = out / "trial_00"
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and not list(bag.glob("*.mcap")):
-        time.sleep(0.2)
-    time.sleep(6.0)  # well into the first trial
-    runner.send_signal(signal.SIGINT)
-    _, stderr = runner.communicate(timeout=60)
-    assert runner.returncode == 130, stderr
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not runner.saw("trial 1/3: moving to the start"):
+        time.sleep(0.1)
+    time.sleep(2.0)  # well into the first trial
+    runner.process.send_signal(signal.SIGINT)
+    status, stdout, stderr = runner.finish(timeout=60)
+    assert status == 130, stderr
     assert "trial 0" in stderr and "cut short by SIGINT" in stderr
     counts = bag_counts(bag)
     assert counts["/trial/marker"] == 2  # START, then ABORTED
     assert [m.event for m in recorded(bag, "/trial/marker")] == [0, 2]
     assert counts["/left/measured_js"] > 100
     assert not (out / "trial_01").exists()
+    assert stdout.rstrip().splitlines()[-1] == (
+        "suture_trials: 0 of 1 trials completed, 0 retried, 0 failed, 1 interrupted")
