@@ -36,6 +36,11 @@ POLL_S = 0.05
 # Publisher history depth: discovery does not carry the recorded publishers' depth, and a burst
 # of messages must not overwrite itself before a reliable subscriber has it.
 MIN_DEPTH = 100
+# A publisher sees a subscription before that subscription has matched the publisher (discovery
+# is not symmetric), and a volatile reader misses what was published before it matched: after
+# the subscribers are seen, at least this long passes before the first message (0.2 s lost the
+# first markers under load).
+MATCH_SETTLE_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -92,11 +97,13 @@ class BagPlayer:
 
     def wait_until_ready(self, stopped: Callable[[], bool]) -> bool:
         """Wait for subscribers (if asked) and the start delay; False if stopped meanwhile."""
+        delay_s = self.options.delay_s
         if self.options.wait_for_subscribers:
             while any(p.get_subscription_count() == 0 for p in self.publishers.values()):
                 if not _sleep_until(time.monotonic() + POLL_S, stopped):
                     return False
-        return _sleep_until(time.monotonic() + self.options.delay_s, stopped)
+            delay_s = max(delay_s, MATCH_SETTLE_S)
+        return _sleep_until(time.monotonic() + delay_s, stopped)
 
     def play_once(self, stopped: Callable[[], bool]) -> int:
         """Publish every selected message at its recorded time over rate; the count published."""
@@ -141,7 +148,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--delay", type=float, default=0.2, metavar="S",
                         help="wait before the first message, for subscribers to connect [s]")
     parser.add_argument("--wait-for-subscribers", action="store_true",
-                        help="start only once every replayed topic has a subscriber")
+                        help="start only once every replayed topic has a subscriber (and "
+                        f"at least {MATCH_SETTLE_S:g} s later, for it to match)")
     args = parse_node_arguments(parser, sys.argv if argv is None else argv)
     if not args.bag.exists():
         parser.error(f"{args.bag} does not exist")
