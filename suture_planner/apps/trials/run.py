@@ -341,11 +341,8 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
               log_dir: Path, progress: Progress, retry_of: str = "") -> None:
     """One trial, recorded into ``bag``; the driver lives only for this trial. ``retry_of``:
     why the previous attempt failed (kept in the START marker's note)."""
-    parameters = options.driver_parameters(trial)
     driver = start_driver(options, trial, log_dir, session)
-    marker = TrialMarker(trial_index=trial, seed=int(parameters["seed"]),
-                         note=f"driver_arm={options.driver_arm}"
-                         + (f"; retry after: {retry_of}" if retry_of else ""))
+    marker = _trial_marker(options, trial, retry_of)
     try:
         session.begin_recording(bag, options.storage)
         progress.step("starting the driver")
@@ -399,6 +396,12 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         progress.note(f"{bag.name}: {sum(counts.values())} messages, "
                       f"{counts.get('/left/measured_js', 0) + counts.get('/right/measured_js', 0)}"
                       f" joint states")
+
+
+def _trial_marker(options: TrialOptions, trial: int, retry_of: str) -> TrialMarker:
+    note = f"driver_arm={options.driver_arm}" + (f"; retry after: {retry_of}" if retry_of else "")
+    return TrialMarker(trial_index=trial, seed=int(options.driver_parameters(trial)["seed"]),
+                       note=note)
 
 
 def _recording(recorder: RecorderNode | None) -> bool:
