@@ -9,6 +9,7 @@ raise what the storage raised. A write that failed is reported by the next call 
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any, TypeVar
@@ -19,6 +20,7 @@ from rclpy.serialization import serialize_message
 from suture_planner.apps.trials.bag import BagWriter, message_type_name
 
 T = TypeVar("T")
+MAX_PENDING = 64  # queued writes (32 ms of the driver's 2 kHz of joint states)
 
 
 class ThreadBoundBagWriter:
@@ -31,15 +33,18 @@ class ThreadBoundBagWriter:
         self.flush_interval_s = self._writer.flush_interval_s
         self._failed: list[BaseException] = []
         self._closed = False
+        self._pending = threading.BoundedSemaphore(MAX_PENDING)
 
     def _run(self, call: Callable[..., T], *args: Any) -> T:
         """Run a call on the worker thread and wait for it (after every queued write)."""
         return self._worker.submit(call, *args).result()
 
     def _queue(self, call: Callable[..., Any], *args: Any) -> None:
-        self._worker.submit(call, *args).add_done_callback(self._keep_failure)
+        self._pending.acquire()
+        self._worker.submit(call, *args).add_done_callback(self._done)
 
-    def _keep_failure(self, future: Future) -> None:
+    def _done(self, future: Future) -> None:
+        self._pending.release()
         if future.exception() is not None:
             self._failed.append(future.exception())
 

@@ -456,9 +456,10 @@ def run_with_retry(session: TrialSession, options: TrialOptions, outcome: TrialO
             outcome.status = Status.FAILED
             if not retry:
                 return
-            set_aside = outcome.bag.parent / "retried" / f"{outcome.bag.name}_attempt{attempt}"
-            set_aside.parent.mkdir(exist_ok=True)
-            outcome.bag.rename(set_aside)
+            if outcome.bag.exists():  # (a failure before the recording has no bag)
+                set_aside = outcome.bag.parent / "retried" / f"{outcome.bag.name}_attempt{attempt}"
+                set_aside.parent.mkdir(exist_ok=True)
+                outcome.bag.rename(set_aside)
 
 
 def run_trials(options: TrialOptions, out: Path, progress: Progress,

@@ -54,7 +54,10 @@ class Runner:
             self.stderr.append(line)
 
     def saw(self, text: str) -> bool:
-        return any(text in line for line in self.stderr)
+        return self.count(text) > 0
+
+    def count(self, text: str) -> int:
+        return sum(text in line for line in self.stderr)
 
     def finish(self, timeout: float = 240.0) -> tuple[int, str, str]:
         stdout = self.process.stdout.read()
@@ -96,6 +99,9 @@ def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before
     runner = Runner(out, "--trials", "2", "--storage", storage)
     assert ros.spin_until(lambda: runner.saw("trial 2/2: suturing"), timeout=240.0), runner.stderr
     ros.spin_until(lambda: False, timeout=2.0)  # well into the stitch
+    if runner.saw("trial 01 failed"):  # a loaded machine: the retry's stitch, then
+        assert ros.spin_until(lambda: runner.count("trial 2/2: suturing") == 2, timeout=240.0)
+        ros.spin_until(lambda: False, timeout=2.0)
     nodes = children(runner.process.pid)
     assert len(nodes) == 3, nodes  # planner, IK and this trial's driver
     kill_ns = time.time_ns()
@@ -114,6 +120,7 @@ def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before
         recorded = [stamp_ns(deserialize_message(raw.data, JointState))
                     for raw in reader.raw_messages(["/left/measured_js"])]
     assert counts == dict(theirs)
+    assert recorded, counts
     window = [s for s in seen if min(recorded) <= s <= kill_ns - 10**9]
     assert len(window) > 500
     assert set(window) <= set(recorded), f"{len(set(window) - set(recorded))} lost"
