@@ -92,9 +92,10 @@ def independent_counts(bag: Path, storage: str) -> Counter:
 @pytest.mark.parametrize("storage", STORAGES)
 def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before(
         tmp_path, ros, storage):
-    seen: list[int] = []  # header stamps of /left/measured_js, from a separate subscriber
-    ros.node.create_subscription(JointState, "/left/measured_js",
-                                 lambda message: seen.append(stamp_ns(message)), KEEP_ALL)
+    seen: list[tuple[int, int]] = []  # a separate subscriber's (received, header stamp), ns
+    ros.node.create_subscription(
+        JointState, "/left/measured_js",
+        lambda message: seen.append((time.time_ns(), stamp_ns(message))), KEEP_ALL)
     out = tmp_path / "run"
     runner = Runner(out, "--trials", "2", "--storage", storage)
     assert ros.spin_until(lambda: runner.saw("trial 2/2: suturing"), timeout=240.0), runner.stderr
@@ -121,9 +122,14 @@ def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before
                     for raw in reader.raw_messages(["/left/measured_js"])]
     assert counts == dict(theirs)
     assert recorded, counts
-    window = [s for s in seen if min(recorded) <= s <= kill_ns - 10**9]
+    # what the separate subscriber had received a second before the kill (since the bag began)
+    window = {stamp for received, stamp in seen
+              if received <= kill_ns - 10**9 and stamp >= min(recorded)}
     assert len(window) > 500
-    assert set(window) <= set(recorded), f"{len(set(window) - set(recorded))} lost"
+    lost = sorted(window - set(recorded))
+    assert not lost, (f"{len(lost)} lost, published {(kill_ns - lost[-1]) / 1e9:.2f} to "
+                      f"{(kill_ns - lost[0]) / 1e9:.2f} s before the kill; the bag's last is "
+                      f"{(kill_ns - max(recorded)) / 1e9:.2f} s before it")
 
     analysis = subprocess.run([str(installed_executable("suture_analyze")), str(out / "trial_00"),
                                str(bag), "--out", str(tmp_path / "analysis")],
