@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from suture_planner.apps.report import format_report, paper_comparison, to_dict
+from suture_planner.core import validation
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import (
     PlanningConstraints,
@@ -27,9 +28,11 @@ from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
 _WEIGHT_FIELDS = tuple(SutureWeights.__dataclass_fields__)
+#: Option (flag dest, config key) of each weight: ``--depth-weight`` -> ``depth_weight``.
+WEIGHT_OPTIONS = {f"{name}_weight": name for name in _WEIGHT_FIELDS}
 _CONFIG_KEYS = ({"tissue_angle", "tissue_angle_deg", "entry_exit_distance", "wound_width",
                  "depth", "min_grasp_length", "tissue_clearance", "mode", "catalog", "needle",
-                 "diameter_min", "diameter_max"} | set(_WEIGHT_FIELDS))
+                 "diameter_min", "diameter_max"} | set(WEIGHT_OPTIONS))
 
 
 def add_problem_arguments(p: argparse.ArgumentParser, search: bool = True) -> None:
@@ -41,10 +44,12 @@ def add_problem_arguments(p: argparse.ArgumentParser, search: bool = True) -> No
     angle.add_argument("--tissue-angle-deg", type=float, help="gamma in degrees")
     g.add_argument("--entry-exit-distance", type=float, help="l_io in mm (16)")
     g.add_argument("--wound-width", type=float, help="w_w in mm (5.5)")
-    g.add_argument("--depth", type=float, help="desired depth in mm (default l_io/2)")
-    w = p.add_argument_group("weights (default 1)")
-    for name in _WEIGHT_FIELDS:
-        w.add_argument(f"--{name.replace('_', '-')}-weight", dest=name, type=float)
+    g.add_argument("--depth", type=float, help="desired needle depth below the wound edges in "
+                                               "mm, > 0 (default: l_io/2)")
+    w = p.add_argument_group("weights of the cost terms (>= 0, default 1)")
+    for option, name in WEIGHT_OPTIONS.items():
+        w.add_argument(f"--{option.replace('_', '-')}", dest=option, type=float,
+                       help=f"weight of {name.replace('_', ' ')}")
     c = p.add_argument_group("instrument limits")
     c.add_argument("--min-grasp-length", type=float, help="l_ins in mm (10)")
     c.add_argument("--tissue-clearance", type=float, help="h_ti in mm (8)")
@@ -121,6 +126,17 @@ class Problem:
     needle_names: list[str] | None
 
 
+def _desired_depth(depth: object) -> float | None:
+    """The desired depth (mm) if one is given: it must be > 0 (leave it out for l_io / 2)."""
+    if depth is None:
+        return None
+    try:
+        return validation.positive("depth", depth, "mm")
+    except InvalidInputError as error:
+        raise InvalidInputError("depth", f"{error.reason}; leave it out for the default, "
+                                          "l_io / 2") from None
+
+
 def problem_from_args(args: argparse.Namespace) -> Problem:
     """Validate the stitch's options; raises InvalidInputError naming the field."""
     o = _options(args)
@@ -128,8 +144,9 @@ def problem_from_args(args: argparse.Namespace) -> Problem:
         tissue_angle=o.get("tissue_angle", PAPER_TISSUE.tissue_angle),
         entry_exit_distance=o.get("entry_exit_distance", PAPER_TISSUE.entry_exit_distance),
         wound_width=o.get("wound_width", PAPER_TISSUE.wound_width),
-        desired_depth=o.get("depth"))
-    weights = SutureWeights(**{k: o[k] for k in _WEIGHT_FIELDS if k in o})
+        desired_depth=_desired_depth(o.get("depth")))
+    weights = SutureWeights(**{name: o[option] for option, name in WEIGHT_OPTIONS.items()
+                               if option in o})
     limits = PlanningConstraints(
         **{k: o[k] for k in ("min_grasp_length", "tissue_clearance") if k in o})
     domain = SearchDomain(**{k: o[k] for k in ("diameter_min", "diameter_max") if k in o})

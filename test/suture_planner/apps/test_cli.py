@@ -1,6 +1,7 @@
 """CLI run as a subprocess (works before installation)."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -48,6 +49,7 @@ def test_needle_restriction_and_catalog_file(tmp_path):
     (["--tissue-angle", "4"], "tissue_angle"),
     (["--entry-exit-distance", "nan"], "entry_exit_distance"),
     (["--depth-weight", "-1"], "depth"),
+    (["--depth", "0"], "depth"),
     (["--min-grasp-length", "-3"], "min_grasp_length"),
     (["--needle", "nope"], "needle_names"),
     (["--catalog", "/no/such.csv"], "catalog"),
@@ -56,3 +58,75 @@ def test_bad_input_exits_2_naming_the_field(args, field):
     proc = run(*args)
     assert proc.returncode == 2
     assert field in proc.stderr and "error" in proc.stderr
+
+
+# --- every flag reaches the setting its name says ------------------------------------------------
+
+def _recorded_inputs(result) -> dict:
+    """What a plan records of its inputs, flat (mm, rad)."""
+    return {
+        "tissue_angle": result.tissue.tissue_angle,
+        "entry_exit_distance": result.tissue.entry_exit_distance,
+        "wound_width": result.tissue.wound_width,
+        "depth_target": result.tissue.depth_target,
+        **{f"weights.{k}": v for k, v in vars(result.weights).items()},
+        **{f"constraints.{k}": v for k, v in vars(result.constraints).items()},
+        "mode": result.mode,
+        "diameter_min": result.domain.diameter_min,
+        "diameter_max": result.domain.diameter_max,
+    }
+
+
+def _plan_with(*flags: str):
+    from suture_planner.apps.cli import _parser, problem_from_args
+    from suture_planner.core.optimizer import plan
+
+    problem = problem_from_args(_parser().parse_args(list(flags)))
+    return plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
+                mode=problem.mode, catalog=problem.catalog, needle_names=problem.needle_names,
+                domain=problem.domain)
+
+
+FLAG_SETTINGS = [
+    (["--tissue-angle", "2.6"], {"tissue_angle": 2.6}),
+    (["--tissue-angle-deg", "150"], {"tissue_angle": math.radians(150)}),
+    (["--entry-exit-distance", "18"], {"entry_exit_distance": 18.0, "depth_target": 9.0}),
+    (["--wound-width", "5"], {"wound_width": 5.0}),
+    (["--depth", "7"], {"depth_target": 7.0}),
+    *[([f"--{name.replace('_', '-')}-weight", "2.5"], {f"weights.{name}": 2.5})
+      for name in ("entry_angle", "entry_error", "depth", "symmetry", "exit_angle",
+                   "exit_error")],
+    (["--min-grasp-length", "9"], {"constraints.min_grasp_length": 9.0}),
+    (["--tissue-clearance", "7"], {"constraints.tissue_clearance": 7.0}),
+    (["--mode", "continuous"], {"mode": "continuous"}),
+    (["--diameter-min", "12"], {"diameter_min": 12.0}),
+    (["--diameter-max", "60"], {"diameter_max": 60.0}),
+]
+
+
+@pytest.fixture(scope="module")
+def default_inputs():
+    return _recorded_inputs(_plan_with())
+
+
+@pytest.mark.parametrize(("flags", "changed"), FLAG_SETTINGS, ids=lambda v: " ".join(v)
+                         if isinstance(v, list) else "")
+def test_each_flag_alone_changes_only_its_own_setting(flags, changed, default_inputs):
+    recorded = _recorded_inputs(_plan_with(*flags))
+    expected = {**default_inputs, **changed}
+    assert recorded["mode"] == expected.pop("mode")
+    assert {k: recorded[k] for k in expected} == pytest.approx(expected)
+
+
+def test_the_needle_and_catalog_flags_reach_the_search(tmp_path):
+    assert _plan_with("--needle", "Covidien C-17").needle.name == "Covidien C-17"
+    catalog = tmp_path / "n.csv"
+    catalog.write_text("name,shape,arc_length_mm\nOnly,1/2,45\n")
+    assert _plan_with("--catalog", str(catalog)).needle.name == "Only"
+
+
+def test_a_weight_in_a_config_file_is_a_weight_and_depth_is_the_depth(tmp_path):
+    config = tmp_path / "case.yaml"
+    config.write_text("depth: 7\ndepth_weight: 3\n")
+    recorded = _recorded_inputs(_plan_with("--config", str(config)))
+    assert recorded["depth_target"] == 7.0 and recorded["weights.depth"] == 3.0
