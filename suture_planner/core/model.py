@@ -27,6 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from suture_planner.core import validation
 from suture_planner.core.errors import InvalidInputError
 
 #: Needle shapes of the continuous search (fraction of a full circle).
@@ -67,26 +68,15 @@ _HALF_PI = 0.5 * math.pi
 
 def _finite(name: str, value: object) -> float:
     """Return ``value`` as a finite float or raise :class:`InvalidInputError` naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InvalidInputError(name, f"must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise InvalidInputError(name, f"must be finite, got {number!r}")
-    return number
+    return validation.finite(name, value)
 
 
-def _positive(name: str, value: object) -> float:
-    number = _finite(name, value)
-    if number <= 0.0:
-        raise InvalidInputError(name, f"must be > 0, got {number!r}")
-    return number
+def _positive(name: str, value: object, unit: str = "mm") -> float:
+    return validation.positive(name, value, unit)
 
 
-def _non_negative(name: str, value: object) -> float:
-    number = _finite(name, value)
-    if number < 0.0:
-        raise InvalidInputError(name, f"must be >= 0, got {number!r}")
-    return number
+def _non_negative(name: str, value: object, unit: str = "mm") -> float:
+    return validation.non_negative(name, value, unit)
 
 
 @dataclass(frozen=True)
@@ -156,7 +146,7 @@ class SutureWeights:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name), ""))
         if not any(getattr(self, name) > 0.0 for name in self.__dataclass_fields__):
             raise InvalidInputError("weights", "at least one weight must be > 0, all are 0")
 
