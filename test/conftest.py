@@ -81,10 +81,11 @@ class RunningProcess:
             self._log.flush()
         return self.log_path.read_text()
 
-    def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT first, as a terminal would, then SIGKILL; returns the exit status."""
+    def stop(self, timeout: float = 10.0, signum: int = 2) -> int:
+        """SIGINT (or ``signum``) first, as a terminal would, then SIGKILL; returns the exit
+        status."""
         if self.process.poll() is None:
-            self.process.send_signal(2)
+            self.process.send_signal(signum)
             try:
                 self.process.wait(timeout)
             except subprocess.TimeoutExpired:

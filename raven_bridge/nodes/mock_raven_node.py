@@ -60,6 +60,7 @@ from raven_bridge.robot.trajectory_checks import (
 from suture_planner.ros.ros_env import (
     argument_parser,
     ensure_localhost_discovery,
+    interrupt_on_sigterm,
     parse_node_arguments,
 )
 
@@ -471,6 +472,7 @@ def main(argv: list[str] | None = None) -> None:
         args=sys.argv if argv is None else argv,
         signal_handler_options=SignalHandlerOptions.NO,
     )
+    interrupt_on_sigterm()  # SIGTERM (ros2 launch's second try) ends it like SIGINT
     node = None
     executor = MultiThreadedExecutor(num_threads=4)
     try:

@@ -12,7 +12,11 @@ import sys
 import time
 from collections.abc import Sequence
 
-from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
+from suture_planner.ros.ros_env import (
+    argument_parser,
+    ensure_localhost_discovery,
+    interrupt_on_sigterm,
+)
 
 NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
 
@@ -30,6 +34,7 @@ def run_composed(ros_arguments: Sequence[str]) -> int:
     # As in mock_raven_node: on Ctrl-C the driver loop stops before the context goes.
     rclpy.init(args=["suture_bringup", *ros_arguments],
                signal_handler_options=SignalHandlerOptions.NO)
+    interrupt_on_sigterm()  # SIGTERM ends it like Ctrl-C: driver loop stopped, arms held
     nodes = [PlannerNode(), RavenIKNode(), MockRavenNode()]
     executor = MultiThreadedExecutor(num_threads=4)
     for node in nodes:

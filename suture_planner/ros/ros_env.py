@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import textwrap
 import time
@@ -55,31 +56,52 @@ def parse_node_arguments(
     return parser.parse_args(remove_ros_args(list(argv))[1:])
 
 
+def interrupt_on_sigterm() -> None:
+    """Let SIGTERM raise KeyboardInterrupt, as SIGINT does (main thread only).
+
+    ``ros2 launch`` sends SIGTERM when SIGINT has not ended a process in time, and so do
+    systemd and docker: an executable then takes the same clean way out as on Ctrl-C (arms
+    held, bag closed, exit 0) instead of dying on the signal.
+    """
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+
+
+#: Longest a node's spin waits in C before Python can see a signal [s].
+SPIN_STEP_S = 0.1
+
+
 def run_node(prog: str, description: str, make_node: Callable[[], Any],
              argv: Sequence[str] | None = None) -> int:
     """The life of a node executable: safe discovery, --help, init, spin, clean shutdown.
 
-    An invalid parameter (ValueError, InvalidInputError) ends it with status 2 and the reason.
+    SIGINT and SIGTERM end it with status 0, the node destroyed. An invalid parameter
+    (ValueError, InvalidInputError) ends it with status 2 and the reason.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     argv = list(sys.argv if argv is None else argv)
     ensure_localhost_discovery()
     parse_node_arguments(argument_parser(prog, description), argv)
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    interrupt_on_sigterm()
+    node = None
     try:
-        node = make_node()
-    except ValueError as error:
-        print(f"{prog}: invalid parameter {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
+        try:
+            node = make_node()
+        except ValueError as error:
+            print(f"{prog}: invalid parameter {error}", file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():  # short turns, so that a signal gets through
+            executor.spin_once(timeout_sec=SPIN_STEP_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 
@@ -134,23 +156,91 @@ def call_with_retries(client: Any, request: Any, spin_until: Callable[[Callable[
                 client.remove_pending_request(future)
 
 
-def declare_validated_parameters(node: Any, defaults: Mapping[str, Any],
+def parameter_descriptor(name: str, spec: Any) -> Any:
+    """The rcl_interfaces ParameterDescriptor of a contract ParameterSpec: its description
+    (with the unit), its range (integer or floating point) and whether it is read-only."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    descriptor = ParameterDescriptor(name=name, description=spec.description,
+                                     read_only=spec.read_only)
+    if spec.range is not None and isinstance(spec.default, int):
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.range[0]),
+                                                 to_value=int(spec.range[1]), step=1)]
+    elif spec.range is not None:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0)]
+    return descriptor
+
+
+def _is_double(default: Any) -> bool:
+    """Whether a default makes a double or double-array parameter."""
+    if isinstance(default, (list, tuple)):
+        return bool(default) and all(isinstance(v, float) for v in default)
+    return isinstance(default, float)
+
+
+def _as_double(value: Any) -> Any:
+    """An integer (or integer list) given for a double (array) parameter, as that double."""
+    if isinstance(value, (list, tuple)):
+        return [_as_double(v) for v in value]
+    return float(value) if isinstance(value, int) and not isinstance(value, bool) else value
+
+
+def integers_as_doubles(doubles: set[str]) -> Callable[[Sequence[Any]], list[Any]]:
+    """A pre-set callback: an integer (array) set on one of the ``doubles`` parameters is stored
+    as that double (array), so ``ros2 param set /node trajectory.handoff_dwell 3`` works."""
+    from rclpy.parameter import Parameter
+
+    widened = {Parameter.Type.INTEGER: Parameter.Type.DOUBLE,
+               Parameter.Type.INTEGER_ARRAY: Parameter.Type.DOUBLE_ARRAY}
+
+    def widen(parameters: Sequence[Any]) -> list[Any]:
+        return [Parameter(p.name, widened[p.type_], _as_double(p.value))
+                if p.name in doubles and p.type_ in widened else p for p in parameters]
+
+    return widen
+
+
+def _declare(node: Any, name: str, spec: Any) -> None:
+    """Declare one parameter with its descriptor. A double parameter is declared with dynamic
+    typing, so that an integer literal (``:=3``, ``0`` in YAML) is accepted at start as at run
+    time; ``build`` then sees it as a double, and refuses a value that is no number."""
+    from rclpy.exceptions import ParameterException
+
+    if not hasattr(spec, "description"):
+        node.declare_parameter(name, spec)
+        return
+    descriptor = parameter_descriptor(name, spec)
+    descriptor.dynamic_typing = _is_double(spec.default)
+    try:
+        node.declare_parameter(name, spec.default, descriptor)
+    except ParameterException as error:
+        raise ValueError(f"{name}: {error} ({spec.description})") from error
+
+
+def declare_validated_parameters(node: Any, parameters: Mapping[str, Any],
                                  build: Callable[[dict[str, Any]], Any],
                                  apply: Callable[[Any], None]) -> Any:
-    """Declare ``defaults`` on ``node`` and return ``build`` of their values.
+    """Declare ``parameters`` on ``node`` and return ``build`` of their values.
 
-    Every later change is accepted only if ``build`` of the whole new configuration succeeds;
-    it is then handed to ``apply``. A ValueError or TypeError refuses the change with its reason.
+    A parameter is a contract ParameterSpec (declared with its descriptor: description with the
+    unit, range, read_only) or a plain default. An integer set at run time on a double parameter
+    is taken as that double. Every later change is accepted only if ``build`` of the whole new
+    configuration succeeds; it is then handed to ``apply``. A ValueError or TypeError refuses the
+    change with its reason.
     """
     from rcl_interfaces.msg import SetParametersResult
 
-    for name, default in defaults.items():
-        node.declare_parameter(name, default)
+    for name, spec in parameters.items():
+        _declare(node, name, spec)
+    doubles = {name for name, spec in parameters.items()
+               if _is_double(getattr(spec, "default", None))}
 
     def values(changes: Sequence[Any] = ()) -> dict[str, Any]:
-        current = {name: node.get_parameter(name).value for name in defaults}
+        current = {name: node.get_parameter(name).value for name in parameters}
         current.update({parameter.name: parameter.value for parameter in changes})
-        return current
+        return {name: _as_double(value) if name in doubles else value
+                for name, value in current.items()}
 
     def validate(changes: Sequence[Any]) -> SetParametersResult:
         try:
@@ -160,5 +250,6 @@ def declare_validated_parameters(node: Any, defaults: Mapping[str, Any],
         return SetParametersResult(successful=True)
 
     configuration = build(values())
+    node.add_pre_set_parameters_callback(integers_as_doubles(doubles))
     node.add_on_set_parameters_callback(validate)
     return configuration

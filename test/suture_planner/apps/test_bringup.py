@@ -46,3 +46,16 @@ def test_bringup_serves_planner_ik_and_driver(start_process, ros, mode):
     children = node_children(bringup.process.pid)
     assert bringup.stop() == 0, bringup.output()
     assert not any(alive(pid) for pid in children), "node processes outlived suture_bringup"
+
+
+@pytest.mark.parametrize("mode", [[], ["--separate"]], ids=["composed", "separate"])
+def test_sigterm_stops_bringup_and_its_nodes_with_status_0(start_process, ros, mode):
+    """ros2 launch and service managers send SIGTERM: it ends bringup as Ctrl-C does."""
+    import signal
+
+    bringup = start_process("suture_bringup", *mode)
+    driver = ActionClient(ros.node, ExecuteTrajectory, "/right/execute_trajectory")
+    assert ros.spin_until(driver.server_is_ready, timeout=60.0), bringup.output()
+    children = node_children(bringup.process.pid)
+    assert bringup.stop(timeout=30.0, signum=signal.SIGTERM) == 0, bringup.output()
+    assert not any(alive(pid) for pid in children), "node processes outlived suture_bringup"

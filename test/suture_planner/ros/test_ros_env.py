@@ -1,7 +1,9 @@
 """ros_env: a service answer that raises becomes a failure response, and the error is named."""
 
+import signal
 import time
 
+import pytest
 from rclpy.logging import get_logger
 
 from suture_planner.ros.ros_env import answer_safely, ensure_localhost_discovery
@@ -44,3 +46,36 @@ def test_a_service_slower_than_one_attempt_is_still_heard(ros):
         done, timeout=seconds), timeout=1.2, attempts=3)
     assert answer is not None and answer.success, calls
     assert answer.message == "answer 1"
+
+
+# --- every node executable ends cleanly on SIGINT and on SIGTERM ---------------------------------
+
+def _ready(ros, executable: str):
+    """A predicate: the executable's main interface is up."""
+    from std_srvs.srv import Trigger
+    from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
+
+    from suture_planner.ros import contract
+
+    kind, name = {"planner_node": (PlanSuture, contract.PLAN_SUTURE_SERVICE),
+                  "raven_ik_node": (SolveTrajectoryIK, contract.SOLVE_IK_SERVICE),
+                  "mock_raven_node": (Trigger, contract.ESTOP_RESET_SERVICE)}[executable]
+    client = ros.node.create_client(kind, name)
+    return client.service_is_ready
+
+
+@pytest.mark.parametrize(("executable", "signum"), [
+    ("planner_node", signal.SIGINT), ("planner_node", signal.SIGTERM),  # ros_env.run_node
+    ("raven_ik_node", signal.SIGTERM),                                  # ros_env.run_node
+    ("mock_raven_node", signal.SIGINT), ("mock_raven_node", signal.SIGTERM),  # its own loop
+])
+def test_a_node_ends_with_status_0_on_sigint_and_sigterm(start_process, ros, executable, signum):
+    node = start_process(executable)
+    ready = _ready(ros, executable)
+    started = {"planner_node": "serving", "raven_ik_node": "serving",
+               "mock_raven_node": "mock Raven II"}[executable]  # logged once set up
+    assert ros.spin_until(lambda: ready() and started in node.output(), timeout=60.0), \
+        node.output()
+    assert node.stop(timeout=20.0, signum=signum) == 0, node.output()
+    if executable == "mock_raven_node":  # the driver loop was stopped on the way out
+        assert "loop:" in node.output(), node.output()
