@@ -23,7 +23,7 @@ from suture_msgs.msg import NeedleTrajectory as NeedleTrajectoryMsg
 from suture_msgs.msg import TissueGeometry as TissueGeometryMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from suture_planner.core import model
+from suture_planner.core import model, validation
 from suture_planner.core.catalog import NeedleSpec
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.trajectory import NeedleTrajectory, Phase
@@ -131,14 +131,19 @@ def to_m_transform(transform_mm: np.ndarray) -> np.ndarray:
 # --- request side: messages to model objects -------------------------------------------------
 
 def tissue_from_msg(msg: TissueGeometryMsg) -> tuple[model.TissueGeometry, np.ndarray]:
-    """The tissue geometry (mm) and the wound frame's pose in its parent frame (4x4, m)."""
+    """The tissue geometry (mm) and the wound frame's pose in its parent frame (4x4, m).
+
+    Lengths are checked in metres, as sent, before they are converted (see validation)."""
+    l_io = validation.length_in_metres("tissue.entry_exit_distance", msg.entry_exit_distance)
+    w_w = validation.length_in_metres("tissue.wound_width", msg.wound_width)
+    if w_w >= l_io:
+        raise InvalidInputError("tissue.wound_width", f"must be smaller than "
+                                f"tissue.entry_exit_distance ({l_io:g} m), got {w_w:g} m")
+    depth = validation.length_in_metres("tissue.desired_depth", msg.desired_depth,
+                                        allow_zero=True)
     with field_prefix("tissue"):
-        tissue = model.TissueGeometry(
-            tissue_angle=msg.tissue_angle,
-            entry_exit_distance=mm(msg.entry_exit_distance),
-            wound_width=mm(msg.wound_width),
-            desired_depth=mm(msg.desired_depth) or None,
-        )
+        tissue = model.TissueGeometry(tissue_angle=msg.tissue_angle, entry_exit_distance=mm(l_io),
+                                      wound_width=mm(w_w), desired_depth=mm(depth) or None)
     wound_pose = pose_to_matrix(msg.wound_frame.pose, "tissue.wound_frame.pose")
     return tissue, wound_pose
 
@@ -151,12 +156,14 @@ def weights_from_msg(msg: SutureWeights) -> model.SutureWeights:
         )
 
 
-def constraints_from_msg(msg: PlanningConstraints) -> model.PlanningConstraints:
-    with field_prefix("constraints"):
-        return model.PlanningConstraints(
-            min_grasp_length=mm(msg.min_grasp_length),
-            tissue_clearance=mm(msg.tissue_clearance),
-        )
+def constraints_from_msg(msg: PlanningConstraints, field: str = "constraints"
+                         ) -> model.PlanningConstraints:
+    """Planning constraints (m, checked as sent) in mm."""
+    lengths = {name: mm(validation.length_in_metres(f"{field}.{name}", getattr(msg, name),
+                                                    allow_zero=True))
+               for name in ("min_grasp_length", "tissue_clearance")}
+    with field_prefix(field):
+        return model.PlanningConstraints(**lengths)
 
 
 def parameters_from_msg(msg: SutureParameters) -> model.SutureParameters:

@@ -14,13 +14,12 @@ import time
 
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from suture_msgs.srv import PlanSuture
 from visualization_msgs.msg import MarkerArray
 
+from suture_planner.ros import contract
 from suture_planner.ros.planner_service import (
-    PARAMETER_DEFAULTS,
     PlanOutcome,
     answer_plan_request,
     settings_from_parameters,
@@ -28,15 +27,10 @@ from suture_planner.ros.planner_service import (
 from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
 from suture_planner.ros.visualization import plan_markers, tip_path
 
-SERVICE = "plan_suture"
-TIP_PATH_TOPIC = "planned_tip_path"
-MARKERS_TOPIC = "plan_markers"
 #: RViz output goes out once no request has arrived for IDLE_S, or MAX_DELAY_S after its plan.
 VISUALISATION_IDLE_S = 0.05
 VISUALISATION_MAX_DELAY_S = 1.0
 VISUALISATION_CHECK_S = 0.025
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                     reliability=ReliabilityPolicy.RELIABLE)
 
 
 class PlannerNode(Node):
@@ -45,10 +39,12 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner_node")
         self.settings = declare_validated_parameters(
-            self, PARAMETER_DEFAULTS, settings_from_parameters, self._use_settings)
-        self.path_publisher = self.create_publisher(Path, TIP_PATH_TOPIC, LATCHED)
-        self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED)
-        self.create_service(PlanSuture, SERVICE, self._serve)
+            self, contract.PLANNER_PARAMETERS, settings_from_parameters, self._use_settings)
+        self.path_publisher = self.create_publisher(Path, contract.TIP_PATH_TOPIC,
+                                                    contract.LATCHED_QOS)
+        self.marker_publisher = self.create_publisher(MarkerArray, contract.PLAN_MARKERS_TOPIC,
+                                                      contract.LATCHED_QOS)
+        self.create_service(PlanSuture, contract.PLAN_SUTURE_SERVICE, self._serve)
         # RViz output is built after the response has gone out, not on the request's clock.
         self._unpublished: tuple[PlanOutcome, Header] | None = None
         self._first_unpublished = self._last_request = time.monotonic()
@@ -57,7 +53,8 @@ class PlannerNode(Node):
                                                       self._publish_latest_plan)
         self._visualisation_timer.cancel()
         self.get_logger().info(
-            f"serving /{SERVICE} with {len(self.settings.catalog)} catalogue needles")
+            f"serving {contract.PLAN_SUTURE_SERVICE} with {len(self.settings.catalog)} catalogue "
+            f"needles; plans in {self.settings.default_frame} unless a request names a frame")
 
     def _use_settings(self, settings) -> None:
         self.settings = settings

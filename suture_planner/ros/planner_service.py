@@ -7,7 +7,6 @@ bad request: every problem becomes ``success=False`` with a message naming the f
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -16,6 +15,7 @@ import numpy as np
 from std_msgs.msg import Header
 from suture_msgs.srv import PlanSuture
 
+from suture_planner.core import validation
 from suture_planner.core.catalog import NeedleSpec, load_catalog
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
@@ -25,27 +25,19 @@ from suture_planner.core.trajectory import (
     TrajectoryOptions,
     generate_needle_trajectory,
 )
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 
-# ROS parameters of the planner node and their defaults (SI: m, rad, s).
-PARAMETER_DEFAULTS: dict[str, Any] = {
-    "catalog_file": "",
-    "search.diameter_min": 0.010,
-    "search.diameter_max": 0.077,
-    "default_weights.entry_angle": 1.0,
-    "default_weights.entry_error": 1.0,
-    "default_weights.depth": 1.0,
-    "default_weights.symmetry": 1.0,
-    "default_weights.exit_angle": 1.0,
-    "default_weights.exit_error": 1.0,
-    "default_constraints.min_grasp_length": 0.010,
-    "default_constraints.tissue_clearance": 0.008,
-    "trajectory.angle_step": math.radians(1.0),
-    "trajectory.angular_speed": math.radians(10.0),
-    "trajectory.approach_distance": 0.010,
-    "trajectory.approach_speed": 0.005,
-    "trajectory.retreat_distance": 0.010,
-    "trajectory.handoff_dwell": 2.0,
+# ROS parameters of the planner node and their defaults (SI: m, rad, s): see the contract.
+PARAMETER_DEFAULTS: dict[str, Any] = contract.defaults(contract.PLANNER_PARAMETERS)
+
+#: Trajectory parameters (SI) with their unit and TrajectoryOptions field (model units).
+_TRAJECTORY_FIELDS = {
+    "trajectory.angle_step": ("rad", "angle_step", 1.0),
+    "trajectory.angular_speed": ("rad/s", "angular_speed", 1.0),
+    "trajectory.approach_distance": ("m", "approach_distance_mm", conversions.MM_PER_M),
+    "trajectory.approach_speed": ("m/s", "approach_speed_mm_s", conversions.MM_PER_M),
+    "trajectory.retreat_distance": ("m", "retreat_distance_mm", conversions.MM_PER_M),
+    "trajectory.handoff_dwell": ("s", "handoff_dwell_s", 1.0),
 }
 
 MODES = {PlanSuture.Request.MODE_CATALOG: "catalog",
@@ -61,38 +53,42 @@ class PlannerSettings:
     weights: SutureWeights
     constraints: PlanningConstraints
     trajectory: TrajectoryOptions
+    default_frame: str = contract.ROBOT_FRAME
+    """Frame of a request whose wound frame names none, and so of its plan."""
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
-    """Validate parameter values (SI) into settings; InvalidInputError names the parameter."""
+    """Validate parameter values (SI, checked as given) into settings; InvalidInputError names
+    the parameter."""
     mm = conversions.mm
 
     def group(prefix: str) -> dict[str, Any]:
         return {key.split(".", 1)[1]: value for key, value in values.items()
                 if key.startswith(prefix + ".")}
 
+    if not values["default_frame"]:
+        raise InvalidInputError("default_frame", "must name a frame, got ''")
     with conversions.field_prefix("catalog_file"):
         catalog = load_catalog(values["catalog_file"] or None)
+    diameters = {name: validation.length_in_metres(f"search.{name}", value)
+                 for name, value in group("search").items()}
     with conversions.field_prefix("search"):
-        domain = SearchDomain(diameter_min=mm(values["search.diameter_min"]),
-                              diameter_max=mm(values["search.diameter_max"]))
+        domain = SearchDomain(**{name: mm(value) for name, value in diameters.items()})
     with conversions.field_prefix("default_weights"):
         weights = SutureWeights(**group("default_weights"))
+    lengths = {name: validation.length_in_metres(f"default_constraints.{name}", value,
+                                                 allow_zero=True)
+               for name, value in group("default_constraints").items()}
     with conversions.field_prefix("default_constraints"):
-        constraints = PlanningConstraints(**{k: mm(v) for k, v in
-                                             group("default_constraints").items()})
+        constraints = PlanningConstraints(**{k: mm(v) for k, v in lengths.items()})
+    options = {option: scale * validation.positive(name, values[name], unit)
+               for name, (unit, option, scale) in _TRAJECTORY_FIELDS.items()}
     try:
-        trajectory = TrajectoryOptions(
-            angle_step=values["trajectory.angle_step"],
-            angular_speed=values["trajectory.angular_speed"],
-            approach_distance_mm=mm(values["trajectory.approach_distance"]),
-            approach_speed_mm_s=mm(values["trajectory.approach_speed"]),
-            retreat_distance_mm=mm(values["trajectory.retreat_distance"]),
-            handoff_dwell_s=values["trajectory.handoff_dwell"],
-        )
+        trajectory = TrajectoryOptions(**options)
     except ValueError as error:
         raise InvalidInputError("trajectory", str(error)) from error
-    return PlannerSettings(catalog, domain, weights, constraints, trajectory)
+    return PlannerSettings(catalog, domain, weights, constraints, trajectory,
+                           values["default_frame"])
 
 
 @dataclass(frozen=True)
@@ -140,7 +136,8 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
         return None
 
     trajectory = generate_needle_trajectory(result, settings.trajectory)
-    header = Header(stamp=stamp, frame_id=request.tissue.wound_frame.header.frame_id)
+    frame_id = request.tissue.wound_frame.header.frame_id or settings.default_frame
+    header = Header(stamp=stamp, frame_id=frame_id)
     response.success = True
     response.message = result.message
     response.needle = conversions.needle_to_msg(result.needle)

@@ -205,3 +205,62 @@ def test_invalid_parameters_are_refused_with_a_reason(start_process, ros):
     assert coarse.success and abs(coarse.trajectory.rotation_angle[-1]
                                   - coarse.trajectory.rotation_angle[-2]) <= 0.05 + 1e-9
     assert node.process.poll() is None
+
+
+def test_errors_speak_the_message_units_and_millimetres_get_a_hint(planner, ros):
+    _, client = planner
+    negative = ros.call(client, paper_request(wound_width=-0.0055))
+    assert not negative.success
+    assert "tissue.wound_width: must be > 0 m, got -0.0055 m" in negative.message
+    in_mm = ros.call(client, paper_request(entry_exit_distance=16.0, wound_width=5.5))
+    assert not in_mm.success
+    assert "tissue.entry_exit_distance" in in_mm.message and "millimetres" in in_mm.message
+    assert "0.016 m" in in_mm.message
+
+
+def test_an_empty_frame_id_plans_in_raven_base_and_nothing_goes_out_without_a_frame(planner,
+                                                                                    ros):
+    _, client = planner
+    request = paper_request()
+    request.tissue.wound_frame.header.frame_id = ""
+    response = ros.call(client, request)
+    assert response.success, response.message
+    assert response.trajectory.header.frame_id == "raven_base"
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+    received = {}
+    ros.node.create_subscription(Path, "/planned_tip_path",
+                                 lambda m: received.setdefault("path", m), latched)
+    ros.node.create_subscription(MarkerArray, "/plan_markers",
+                                 lambda m: received.setdefault("markers", m), latched)
+    assert ros.spin_until(lambda: len(received) == 2, timeout=30.0)
+    assert received["path"].header.frame_id == "raven_base"
+    assert all(p.header.frame_id == "raven_base" for p in received["path"].poses)
+    assert all(m.header.frame_id == "raven_base" for m in received["markers"].markers)
+
+
+def test_parameters_are_described_with_units_and_ranges_and_take_integers(start_process, ros):
+    from rcl_interfaces.srv import DescribeParameters, GetParameters
+
+    node = start_process("planner_node", "--ros-args", "-p", "trajectory.handoff_dwell:=3")
+    describe = ros.node.create_client(DescribeParameters, "/planner_node/describe_parameters")
+    assert describe.wait_for_service(timeout_sec=30.0), node.output()
+    names = ["search.diameter_min", "trajectory.angular_speed", "default_frame"]
+    descriptors = ros.call(describe, DescribeParameters.Request(names=names)).descriptors
+    assert "[m]" in descriptors[0].description
+    assert descriptors[0].floating_point_range[0].to_value > 0.0
+    assert "[rad/s]" in descriptors[1].description
+    assert "frame" in descriptors[2].description
+    setter = ros.node.create_client(SetParameters, "/planner_node/set_parameters")
+    assert setter.wait_for_service(timeout_sec=30.0)
+    answer = ros.call(setter, SetParameters.Request(parameters=[
+        Parameter("trajectory.approach_speed", Parameter.Type.INTEGER, 0).to_parameter_msg()]))
+    assert not answer.results[0].successful  # 0 m/s: refused, in the parameter's unit
+    assert "trajectory.approach_speed: must be > 0 m/s, got 0 m/s" in answer.results[0].reason
+    answer = ros.call(setter, SetParameters.Request(parameters=[
+        Parameter("trajectory.handoff_dwell", Parameter.Type.INTEGER, 1).to_parameter_msg()]))
+    assert answer.results[0].successful, answer.results[0].reason
+    getter = ros.node.create_client(GetParameters, "/planner_node/get_parameters")
+    assert getter.wait_for_service(timeout_sec=30.0)
+    value = ros.call(getter, GetParameters.Request(names=["trajectory.handoff_dwell"])).values[0]
+    assert value.double_value == 1.0  # stored as the double it stands for

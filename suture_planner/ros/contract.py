@@ -1,0 +1,188 @@
+"""The package's ROS contract: names of topics, services, actions, frames and arms, the QoS
+profiles, and every node's parameters with their defaults, units and ranges.
+
+One place for what other programs rely on. The nodes, the trial runner and analysis, the tests
+and the docs import these names; ``test/suture_planner/ros/test_contract.py`` checks
+``config/*.yaml`` and the parameters each running node declares against this module.
+Parameters are SI (m, rad, s), like every message.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from raven_bridge.robot.joints import ARMS
+from suture_planner.core.workcell import ROBOT_FRAME
+
+__all__ = ["ARMS", "ROBOT_FRAME"]  # re-exported: their science-layer homes define them
+
+# --- frames ------------------------------------------------------------------------------------
+
+#: Each arm's base (its remote centre of motion, DH frame 0) in the URDF, fixed in ROBOT_FRAME.
+ARM_BASE_FRAMES: dict[str, str] = {arm: f"{arm}_base" for arm in ARMS}
+#: The wound frame of a plan (x across the wound toward the entry side, z out of the tissue).
+WOUND_FRAME = "wound"
+
+# --- services and actions ----------------------------------------------------------------------
+
+PLAN_SUTURE_SERVICE = "/plan_suture"                # suture_msgs/srv/PlanSuture
+SOLVE_IK_SERVICE = "/solve_trajectory_ik"           # suture_msgs/srv/SolveTrajectoryIK
+ESTOP_SERVICE = "/estop"                            # std_srvs/srv/Trigger: hold both arms
+ESTOP_RESET_SERVICE = "/estop_reset"                # std_srvs/srv/Trigger: allow motion again
+
+
+def execute_trajectory_action(arm: str) -> str:
+    """The ExecuteTrajectory action of one arm (suture_msgs/action/ExecuteTrajectory)."""
+    return f"/{arm}/execute_trajectory"
+
+
+# --- topics ------------------------------------------------------------------------------------
+
+TIP_PATH_TOPIC = "/planned_tip_path"                # nav_msgs/Path, latched
+PLAN_MARKERS_TOPIC = "/plan_markers"                # visualization_msgs/MarkerArray, latched
+JOINT_STATES_TOPIC = "/joint_states"                # sensor_msgs/JointState, both arms
+ARM_STATE_TOPICS = ("measured_js", "setpoint_js", "measured_cp")  # CRTK-style, per arm
+SERVO_TOPIC = "servo_jp"                            # sensor_msgs/JointState command, per arm
+
+
+def arm_topic(arm: str, topic: str) -> str:
+    """A per-arm topic, e.g. ``/left/measured_js``."""
+    return f"/{arm}/{topic}"
+
+
+MEASURED_JS_TOPICS: dict[str, str] = {arm: arm_topic(arm, "measured_js") for arm in ARMS}
+#: What the trial runner records of the live system, and writes itself.
+TRIAL_MARKER_TOPIC = "/trial/marker"
+TRIAL_PLAN_REQUEST_TOPIC = "/trial/plan_request"
+TRIAL_PLAN_RESPONSE_TOPIC = "/trial/plan_response"
+TRIAL_IK_TOPIC = "/trial/ik"
+
+# --- QoS ---------------------------------------------------------------------------------------
+
+#: The latest plan, kept for late joiners such as RViz (transient local, reliable, depth 1).
+LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         reliability=ReliabilityPolicy.RELIABLE)
+#: History of the driver's state publishers: 5 s of measured_js at 1 kHz, so that a reliable
+#: subscriber (a bag recorder) that falls behind for a while catches up instead of losing samples.
+STATE_QOS_DEPTH = 5000
+
+# --- parameters --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One ROS parameter: its default (which fixes its type), what it means with its unit,
+    the closed range a number must lie in (None: no range), and whether it is fixed at start."""
+
+    default: Any
+    description: str
+    range: tuple[float, float] | None = None
+    read_only: bool = False
+
+
+def _spec(default: Any, description: str, low: float | None = None, high: float | None = None,
+          read_only: bool = False) -> ParameterSpec:
+    return ParameterSpec(default, description, None if low is None else (low, high), read_only)
+
+
+_WEIGHT = "weight of the {} term in the cost, when a request sets use_node_defaults [1]"
+
+PLANNER_PARAMETERS: dict[str, ParameterSpec] = {
+    "catalog_file": _spec("", "needle catalogue file (CSV, YAML or JSON); '' = the built-in one"),
+    "default_frame": _spec(ROBOT_FRAME, "frame of a request whose wound_frame.header.frame_id "
+                                        "is empty, and so of its plan"),
+    "search.diameter_min": _spec(0.010, "smallest needle diameter d_c of the continuous "
+                                        "search [m]", 0.0, 0.5),
+    "search.diameter_max": _spec(0.077, "largest needle diameter d_c of the continuous "
+                                        "search [m]", 0.0, 0.5),
+    **{f"default_weights.{term}": _spec(1.0, _WEIGHT.format(term.replace("_", " ")), 0.0, 1e6)
+       for term in ("entry_angle", "entry_error", "depth", "symmetry", "exit_angle",
+                    "exit_error")},
+    "default_constraints.min_grasp_length": _spec(
+        0.010, "shortest graspable needle length outside the tissue at hand-off, l_ins [m]",
+        0.0, 0.2),
+    "default_constraints.tissue_clearance": _spec(
+        0.008, "clearance of the needle above the wound edges at bite and extraction, h_ti [m]",
+        0.0, 0.2),
+    "trajectory.angle_step": _spec(math.radians(1.0), "largest needle rotation between two "
+                                                      "trajectory samples [rad]", 0.0,
+                                   math.pi / 4),
+    "trajectory.angular_speed": _spec(math.radians(10.0), "nominal needle rotation speed "
+                                                          "[rad/s]", 0.0, 10.0),
+    "trajectory.approach_distance": _spec(0.010, "approach distance along the tissue normal "
+                                                 "before the bite [m]", 0.0, 0.2),
+    "trajectory.approach_speed": _spec(0.005, "approach and retreat speed along the tissue "
+                                              "normal [m/s]", 0.0, 0.2),
+    "trajectory.retreat_distance": _spec(0.010, "retreat distance along the tissue normal after "
+                                                "the extraction [m]", 0.0, 0.2),
+    "trajectory.handoff_dwell": _spec(2.0, "time both instruments hold the needle at the "
+                                           "hand-off [s]", 0.0, 60.0),
+}
+
+_POSE = "[x, y, z, qx, qy, qz, qw] (m, unit quaternion)"
+
+IK_PARAMETERS: dict[str, ParameterSpec] = {
+    "driver_arm": _spec("right", "arm that drives the needle until the hand-off: left (gold) or "
+                                 "right (green); a request may override it"),
+    "robot_frame": _spec(ROBOT_FRAME, "frame the joint trajectories are solved in, and that a "
+                                      "trajectory with an empty frame_id is taken to be in"),
+    **{f"{arm}.base_pose": _spec([0.0], f"pose of the {arm} arm's base in robot_frame as {_POSE}; "
+                                        "[0.0] = the URDF's") for arm in ARMS},
+    "grasp_offset": _spec([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], "pose of the trajectory's grasp "
+                          f"frame in the jaws' needle_grasp frame as {_POSE}"),
+    "grasp_opening": _spec(math.radians(10.0), "jaw opening jaw1 + jaw2 while holding the "
+                                               "needle [rad]", 0.0, math.radians(120.0)),
+    "release_opening": _spec(math.radians(40.0), "jaw opening jaw1 + jaw2 while not holding "
+                                                 "the needle [rad]", 0.0, math.radians(120.0)),
+}
+
+_PER_JOINT = " per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (rad; ins in m)"
+
+MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
+    "arms": _spec(list(ARMS), "arms to simulate, each with its <arm>/ topics and action",
+                  read_only=True),
+    "seed": _spec(0, "noise seed: the same seed and commands give the same samples",
+                  read_only=True),
+    "sim_rate": _spec(1000.0, "simulation loop rate [Hz]", read_only=True),
+    "publish_rate": _spec(1000.0, "<arm>/measured_js rate, a divisor of sim_rate [Hz]",
+                          read_only=True),
+    "state_rate": _spec(100.0, "<arm>/setpoint_js, <arm>/measured_cp and /joint_states rate "
+                               "[Hz]", read_only=True),
+    "feedback_rate": _spec(50.0, "ExecuteTrajectory feedback rate [Hz]", read_only=True),
+    "dynamics": _spec("first_order", "joint tracking model: first_order or second_order"),
+    "time_constant": _spec(0.01, "first_order: lag time constant, 0 = ideal tracking [s]"),
+    "bandwidth": _spec(20.0, "second_order: natural frequency [Hz]"),
+    "damping_ratio": _spec(1.0, "second_order: damping ratio [1]"),
+    "latency": _spec(0.002, "measurement delay, rounded to whole simulation steps [s]"),
+    "noise_std": _spec([2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
+                       "standard deviation of the measurement noise" + _PER_JOINT),
+    **{f"{arm}.joint_offset": _spec([0.0] * 7, "constant measurement error of the "
+                                               f"{arm} arm" + _PER_JOINT) for arm in ARMS},
+    "path_tolerance": _spec([0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2], "largest |measured - desired| "
+                            "while moving, 0 = not checked" + _PER_JOINT),
+    "goal_tolerance": _spec([0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02], "largest |measured - "
+                            "final| at the end, 0 = not checked" + _PER_JOINT),
+    "goal_time_tolerance": _spec(0.5, "time after the end to settle within goal_tolerance [s]"),
+    "start_tolerance": _spec(0.01, "largest distance of a point at time_from_start 0 from the "
+                                   "setpoint (rad; m for ins)"),
+    "servo_timeout": _spec(0.1, "no servo_jp for this long holds the arm and warns [s]"),
+}
+
+#: Node name -> its parameters, as config/<file>.yaml holds them.
+NODE_PARAMETERS: dict[str, dict[str, ParameterSpec]] = {
+    "planner_node": PLANNER_PARAMETERS,
+    "raven_ik_node": IK_PARAMETERS,
+    "mock_raven_node": MOCK_RAVEN_PARAMETERS,
+}
+#: Node name -> its parameter file in config/.
+PARAMETER_FILES: dict[str, str] = {"planner_node": "planner.yaml", "raven_ik_node": "raven_ik.yaml",
+                                   "mock_raven_node": "mock_raven.yaml"}
+
+
+def defaults(parameters: dict[str, ParameterSpec]) -> dict[str, Any]:
+    """The default of each parameter."""
+    return {name: spec.default for name, spec in parameters.items()}
