@@ -6,6 +6,9 @@ planner_node:
     # Needle catalogue: '' = the built-in catalogue (suture_planner/core/data); otherwise a CSV,
     # YAML or JSON file of the needles your hospital stocks (name, shape, arc_length_mm, ...).
     catalog_file: ''
+    # Frame of a request whose tissue.wound_frame.header.frame_id is empty, and so of its plan,
+    # tip path and markers (nothing is published with an empty frame_id).
+    default_frame: raven_base
     # Continuous search domain of the needle diameter d_c [m].
     search.diameter_min: 0.010
     search.diameter_max: 0.077

@@ -168,7 +168,7 @@ MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
                             "final| at the end, 0 = not checked" + _PER_JOINT),
     "goal_time_tolerance": _spec(0.5, "time after the end to settle within goal_tolerance [s]"),
     "start_tolerance": _spec(0.01, "largest distance of a point at time_from_start 0 from the "
-                                   "setpoint (rad; m for ins)"),
+                                   "setpoint [rad; m for ins]"),
     "servo_timeout": _spec(0.1, "no servo_jp for this long holds the arm and warns [s]"),
 }
 
