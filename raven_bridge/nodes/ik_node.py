@@ -9,6 +9,7 @@ jaw openings (see config/raven_ik.yaml).
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 import numpy as np
@@ -21,7 +22,13 @@ from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.trajectory import Phase
-from suture_planner.ros.conversions import joint_trajectory_msg, pose_to_matrix, trajectory_from_msg
+from suture_planner.ros import contract
+from suture_planner.ros.conversions import (
+    NeedleTrajectoryArrays,
+    joint_trajectory_msg,
+    pose_to_matrix,
+    trajectory_from_msg,
+)
 from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
 
 SERVICE = "solve_trajectory_ik"
@@ -58,6 +65,8 @@ class IKConfig:
             raise InvalidInputError("driver_arm", f"must be one of {ARMS}, got "
                                                   f"{values['driver_arm']!r}")
         self.driver_arm: str = values["driver_arm"]
+        if not values["robot_frame"]:
+            raise InvalidInputError("robot_frame", "must name a frame, got ''")
         self.robot_frame: str = values["robot_frame"]
         self.arms = {}
         for arm in ARMS:
@@ -67,10 +76,26 @@ class IKConfig:
         for name in ("grasp_opening", "release_opening"):
             if not 0.0 <= values[name] <= np.radians(120.0):
                 raise InvalidInputError(name, f"must be in [0, 120 deg] rad, got {values[name]}")
+        # Frames a trajectory may come in: those of the URDF fixed in raven_base (no tf here).
+        self.frames = {contract.ROBOT_FRAME: np.eye(4), self.robot_frame: np.eye(4),
+                       **{contract.ARM_BASE_FRAMES[arm]: self.arms[arm].base_transform
+                          for arm in ARMS}}
         self.options = BimanualOptions(
             grasp_opening=values["grasp_opening"], release_opening=values["release_opening"],
             grasp_offset=pose_parameter("grasp_offset", list(values["grasp_offset"])),
         )
+
+
+def in_robot_frame(trajectory: NeedleTrajectoryArrays, transform: np.ndarray
+                   ) -> NeedleTrajectoryArrays:
+    """A trajectory given in a frame whose pose in the robot frame is ``transform`` (4x4, m),
+    re-expressed in the robot frame."""
+    if np.array_equal(transform, np.eye(4)):
+        return trajectory
+    return dataclasses.replace(
+        trajectory, wound_pose=transform @ trajectory.wound_pose,
+        **{name: transform @ getattr(trajectory, name)
+           for name in ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")})
 
 
 def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
@@ -81,10 +106,11 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
     problems = []
     if driver not in ARMS:
         problems.append(f"driver_arm: must be one of {ARMS} or empty, got {driver!r}")
-    frame_id = request.trajectory.header.frame_id
-    if frame_id not in ("", config.robot_frame):
-        problems.append(f"trajectory.header.frame_id: must be {config.robot_frame!r} (no tf "
-                        f"lookup here), got {frame_id!r}")
+    frame_id = request.trajectory.header.frame_id or config.robot_frame
+    if frame_id not in config.frames:
+        problems.append(f"trajectory.header.frame_id: must be one of {sorted(config.frames)}, the "
+                        f"frames fixed in {contract.ROBOT_FRAME} (empty = {config.robot_frame}; "
+                        f"no tf lookup here), got {frame_id!r}")
     try:
         trajectory = trajectory_from_msg(request.trajectory)
     except InvalidInputError as error:
@@ -92,6 +118,7 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
     if problems:
         response.message = "; ".join(problems)
         return response
+    trajectory = in_robot_frame(trajectory, config.frames[frame_id])
     n = len(trajectory)
     receiver = next(a for a in ARMS if a != driver)
     targets = {

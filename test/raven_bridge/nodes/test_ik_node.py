@@ -96,3 +96,28 @@ def test_unreachable_pose_is_named_and_the_node_keeps_serving(nodes, ros):
     response = ros.call(ik_client, SolveTrajectoryIK.Request(
         trajectory=planned_trajectory(ros, plan_client, default_wound_pose()), driver_arm="left"))
     assert response.success, response.message
+
+
+def test_a_trajectory_in_an_arm_base_frame_is_solved_and_an_unknown_frame_is_refused(nodes, ros):
+    plan_client, ik_client, _ = nodes
+    in_base = ros.call(ik_client, SolveTrajectoryIK.Request(
+        trajectory=planned_trajectory(ros, plan_client, default_wound_pose())))
+    assert in_base.success, in_base.message
+    left_base = RavenArm("left").base_transform
+    request = plan_request(np.linalg.inv(left_base) @ default_wound_pose())
+    request.tissue.wound_frame.header.frame_id = "left_base"
+    planned = ros.call(plan_client, request)
+    assert planned.success and planned.trajectory.header.frame_id == "left_base"
+    in_left_base = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=planned.trajectory))
+    assert in_left_base.success, in_left_base.message
+    assert in_left_base.left.header.frame_id == ROBOT_FRAME
+    q_base = np.array([p.positions for p in in_base.left.points])
+    q_left = np.array([p.positions for p in in_left_base.left.points])
+    assert q_left.shape == q_base.shape and np.abs(q_left - q_base).max() < 1e-6
+
+    planned.trajectory.header.frame_id = "base"
+    refused = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=planned.trajectory))
+    assert not refused.success
+    assert "trajectory.header.frame_id" in refused.message and "'base'" in refused.message
+    for accepted in ("raven_base", "left_base", "right_base"):
+        assert accepted in refused.message
