@@ -50,15 +50,15 @@ from suture_planner.apps.trials.table import TableI, TipPath, plot_distributions
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.core.model import SutureParameters, TissueGeometry
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
-ARMS = ("left", "right")
-MARKER_TOPIC = "/trial/marker"
-PLAN_REQUEST_TOPIC = "/trial/plan_request"
-PLAN_RESPONSE_TOPIC = "/trial/plan_response"
-IK_TOPIC = "/trial/ik"
-JOINT_TOPICS = {arm: f"/{arm}/measured_js" for arm in ARMS}
+ARMS = contract.ARMS
+MARKER_TOPIC = contract.TRIAL_MARKER_TOPIC
+PLAN_REQUEST_TOPIC = contract.TRIAL_PLAN_REQUEST_TOPIC
+PLAN_RESPONSE_TOPIC = contract.TRIAL_PLAN_RESPONSE_TOPIC
+IK_TOPIC = contract.TRIAL_IK_TOPIC
+JOINT_TOPICS = contract.MEASURED_JS_TOPICS
 #: RavenArm frame whose pose the planned grasp poses prescribe.
 GRASP_FRAME = "needle_grasp"
 _DRIVER_NOTE = re.compile(r"\bdriver_arm\s*=\s*(left|right)\b")

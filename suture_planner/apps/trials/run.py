@@ -32,7 +32,6 @@ from suture_msgs.msg import TrialMarker
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory
 
-from raven_bridge.nodes.mock_raven_node import PARAMETER_DEFAULTS as DRIVER_DEFAULTS
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
@@ -44,7 +43,7 @@ from suture_planner.apps.trials.system import NodeProcess, start_node
 from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 from suture_planner.ros.ros_env import (
     argument_parser,
     call_with_retries,
@@ -53,13 +52,12 @@ from suture_planner.ros.ros_env import (
 )
 
 #: What the driver publishes without pause while it runs.
-DRIVER_STREAMS = (
-    *(f"/{arm}/{topic}" for arm in ARMS for topic in ("measured_js", "setpoint_js", "measured_cp")),
-    "/joint_states",
-)
-RECORDED_TOPICS = (*DRIVER_STREAMS, "/planned_tip_path", "/plan_markers")
+DRIVER_STREAMS = (*(contract.arm_topic(arm, topic) for arm in ARMS
+                    for topic in contract.ARM_STATE_TOPICS), contract.JOINT_STATES_TOPIC)
+RECORDED_TOPICS = (*DRIVER_STREAMS, contract.TIP_PATH_TOPIC, contract.PLAN_MARKERS_TOPIC)
 MARKER, PLAN_REQUEST, PLAN_RESPONSE, IK_RESPONSE = (
-    "/trial/marker", "/trial/plan_request", "/trial/plan_response", "/trial/ik")
+    contract.TRIAL_MARKER_TOPIC, contract.TRIAL_PLAN_REQUEST_TOPIC,
+    contract.TRIAL_PLAN_RESPONSE_TOPIC, contract.TRIAL_IK_TOPIC)
 CATCH_UP_TIMEOUT_S = 20.0  # after the END, for the recorder to write what was published before
 START_DELAY_S = 0.5  # both arms' goals start at the same stamp, this far ahead
 
@@ -105,7 +103,8 @@ class TrialOptions:
         # its tolerances allow for the error this trial was given.
         largest = np.max(np.abs(list(offsets.values())), axis=0)
         for name in ("path_tolerance", "goal_tolerance"):
-            parameters[name] = list(np.asarray(DRIVER_DEFAULTS[name]) + largest)
+            default = contract.MOCK_RAVEN_PARAMETERS[name].default
+            parameters[name] = list(np.asarray(default) + largest)
         return parameters
 
     def planner_parameters(self) -> dict[str, object]:
@@ -179,10 +178,10 @@ class TrialSession:
         self.node = rclpy.create_node("suture_trials", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.plan_client = self.node.create_client(PlanSuture, "/plan_suture")
-        self.ik_client = self.node.create_client(SolveTrajectoryIK, "/solve_trajectory_ik")
+        self.plan_client = self.node.create_client(PlanSuture, contract.PLAN_SUTURE_SERVICE)
+        self.ik_client = self.node.create_client(SolveTrajectoryIK, contract.SOLVE_IK_SERVICE)
         self.actions = {arm: ActionClient(self.node, ExecuteTrajectory,
-                                          f"/{arm}/execute_trajectory") for arm in ARMS}
+                                          contract.execute_trajectory_action(arm)) for arm in ARMS}
         self.registry = TypeRegistry()
         self.arms = {arm: RavenArm(arm) for arm in ARMS}  # joint limits for the moves
         self.writer: SharedBagWriter | None = None
