@@ -186,3 +186,30 @@ PARAMETER_FILES: dict[str, str] = {"planner_node": "planner.yaml", "raven_ik_nod
 def defaults(parameters: dict[str, ParameterSpec]) -> dict[str, Any]:
     """The default of each parameter."""
     return {name: spec.default for name, spec in parameters.items()}
+
+# --- launch/suture.launch.py -------------------------------------------------------------------
+
+#: Launch argument -> (default, what it does). File defaults are names in the package's config/.
+LAUNCH_ARGUMENTS: dict[str, tuple[str, str]] = {
+    "composed": ("false", "true: the three nodes in one process (as suture_bringup); "
+                          "false: one process each"),
+    "planner_params": (PARAMETER_FILES["planner_node"], "planner_node parameter file "
+                                                         "(a name in config/ or a path)"),
+    "ik_params": (PARAMETER_FILES["raven_ik_node"], "raven_ik_node parameter file"),
+    "driver_params": (PARAMETER_FILES["mock_raven_node"], "mock_raven_node parameter file"),
+    "driver_arm": ("", "arm that drives the needle until the hand-off, left or right "
+                       "(empty: the ik parameter file's)"),
+    "seed": ("", "mock driver: noise seed (empty: the driver file's)"),
+    "noise_std": ("", "mock driver: measurement noise per joint, e.g. "
+                      "[2.0e-4, 2.0e-4, 2.0e-5, 2.0e-4, 2.0e-4, 2.0e-4, 2.0e-4] (rad; m for ins)"),
+    "latency": ("", "mock driver: measurement delay [s]"),
+    "left_joint_offset": ("", "mock driver: constant joint error of the left arm, 7 values"),
+    "right_joint_offset": ("", "mock driver: constant joint error of the right arm, 7 values"),
+    "robot_state_publisher": ("auto", "publish the URDF's tf from /joint_states: auto (when "
+                                      "robot_state_publisher is installed), true or false"),
+}
+#: Launch arguments that set one mock_raven_node parameter each (when not empty).
+DRIVER_ERROR_ARGUMENTS: dict[str, str] = {
+    "seed": "seed", "noise_std": "noise_std", "latency": "latency",
+    "left_joint_offset": "left.joint_offset", "right_joint_offset": "right.joint_offset",
+}
