@@ -1,4 +1,8 @@
-"""Suture-plane figure of a plan: tissue, wound, desired/actual points, needle poses, depth."""
+"""Suture-plane figure of a plan: tissue, wound, desired/actual points, needle poses, depth.
+
+Also the figures' shared style: colour-blind-safe colours (Okabe & Ito's palette for the roles,
+Paul Tol's "muted" scheme for the trials) and the suture parameters named in words.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +17,21 @@ import numpy as np
 
 from suture_planner.core.optimizer import PlanResult
 
+#: Colours by role, from Okabe & Ito's colour-blind-safe palette ("Color Universal Design").
+COLOURS = {"needle": "#0072B2", "measured": "#D55E00", "desired": "#009E73",
+           "simulation": "#CC79A7", "paper": "#E69F00", "trials": "#56B4E9",
+           "planned": "#000000", "tissue": "#8C510A", "tissue_fill": "#F6E8C3",
+           "wound": "#543005"}
+#: Trial colours: Paul Tol's colour-blind-safe "muted" scheme (9 distinct colours).
+TRIAL_COLOURS = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77",
+                 "#CC6677", "#882255", "#AA4499")
+#: The six suture parameters in words, with their symbol.
+PARAMETER_TITLES = {"beta_in": "entry angle β_in", "e_in": "entry error e_in",
+                    "d_h": "depth d_h", "s_n": "symmetry offset s_n",
+                    "beta_out": "exit angle β_out", "e_out": "exit error e_out"}
+X_LABEL = "across the wound x [mm] (entry side > 0)"
+Y_LABEL = "height y [mm] (out of the tissue > 0)"
+
 
 def _needle_arc(center: np.ndarray, radius: float, tip_angle: float, arc: float,
                 samples: int = 80) -> np.ndarray:
@@ -21,71 +40,100 @@ def _needle_arc(center: np.ndarray, radius: float, tip_angle: float, arc: float,
     return np.stack([center[0] + radius * np.sin(omega), center[1] - radius * np.cos(omega)])
 
 
-def _draw_tissue(ax, result: PlanResult, reach: float) -> None:
+def _draw_tissue(ax, result: PlanResult, reach: float, bottom: float | None = None) -> None:
+    """Tissue surfaces and fill down to ``bottom`` (default -reach), wound edges, and the
+    desired entry and exit points, labelled."""
     tissue = result.tissue
+    bottom = -reach if bottom is None else bottom
     half = 0.5 * tissue.entry_exit_distance
     h_e, w = tissue.edge_height, 0.5 * tissue.wound_width
-    xs = np.array([w, reach])
+    far = h_e - (reach - w) * math.tan(tissue.phi)  # surface height at |x| = reach
+    ax.fill([reach, w, -w, -reach, -reach, reach], [far, h_e, h_e, far, bottom, bottom],
+            color=COLOURS["tissue_fill"], lw=0)
     for sign in (1.0, -1.0):
-        surface_y = h_e - (xs - w) * math.tan(tissue.phi)
-        ax.plot(sign * xs, surface_y, color="saddlebrown", lw=2,
+        ax.plot([sign * w, sign * reach], [h_e, far], color=COLOURS["tissue"], lw=2,
                 label="tissue surface" if sign > 0 else None)
-        ax.fill_between(sign * xs, surface_y, -reach, color="peachpuff", alpha=0.6, lw=0)
-    ax.fill_between([-w, w], h_e, -reach, color="peachpuff", alpha=0.6, lw=0)
     for x in (-w, w):
-        ax.plot([x, x], [h_e, h_e - 1.5], color="firebrick", lw=1.5)
-    ax.plot([], [], color="firebrick", lw=1.5, label="wound edges")
-    ax.plot([half, -half], [0, 0], "kx", ms=8, mew=2, label="desired entry/exit")
+        ax.plot([x, x], [h_e, h_e - 1.5], color=COLOURS["wound"], lw=1.5)
+    ax.plot([], [], color=COLOURS["wound"], lw=1.5, label="wound edges")
+    ax.plot([half, -half], [0, 0], "x", color=COLOURS["desired"], ms=9, mew=2.5,
+            label="desired entry / exit")
+    for x, name in ((half, "entry"), (-half, "exit")):
+        ax.annotate(name, (x, 0.0), xytext=(0, -16), textcoords="offset points", ha="center",
+                    fontsize=9, color=COLOURS["desired"], fontweight="bold")
+
+
+def _infeasible(result: PlanResult, reach: float):
+    fig, ax = plt.subplots(figsize=(6, 5), layout="constrained")
+    _draw_tissue(ax, result, reach)
+    ax.set_title("infeasible: " + result.message[:60], fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(Y_LABEL)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def _needle_poses(result: PlanResult) -> tuple[tuple[str, float], ...]:
+    """Tip angle of the needle at bite, hand-off and extraction (from straight down, rad)."""
+    tissue, params, arc = result.tissue, result.parameters, result.needle.arc_angle
+    omega_in = 0.5 * math.pi - tissue.phi - (params.beta_in - 0.5 * math.pi)
+    omega_out = (params.beta_out - 0.5 * math.pi) - (0.5 * math.pi - tissue.phi)
+    theta = omega_in - omega_out
+    # The tip leads clockwise (decreasing angle). Bite: tip at Ia. Hand-off: the arc in
+    # the tissue is centred on the needle (l_g outside on each side). Extraction: tail at Oa.
+    return (("bite", omega_in), ("hand-off", omega_out - 0.5 * (arc - theta)),
+            ("extraction", omega_out - arc))
+
+
+def _stitch(result: PlanResult, reach: float):
+    tissue, c, needle = result.tissue, result.center_mm, result.needle
+    r = needle.radius_mm
+    half_width = max(reach, r + abs(c[0]) + 2)
+    y_low = min(c[1] - r, 0.0) - 3.0
+    y_high = max(c[1] + r, tissue.edge_height) + 3.0
+    # Panels as tall as the data: no empty band between title and axes.
+    fig, axes = plt.subplots(1, 3, sharey=True, layout="constrained",
+                             figsize=(15, 15 / 3 * (y_high - y_low) / (2 * half_width) + 1.0))
+    circle = _needle_arc(c, r, 0.0, 2.0 * math.pi, 200)
+    for ax, (label, tip) in zip(axes, _needle_poses(result), strict=True):
+        _draw_tissue(ax, result, half_width, bottom=y_low)
+        ax.plot(circle[0], circle[1], ":", color=COLOURS["needle"], lw=1, label="needle path")
+        pts = _needle_arc(c, r, tip, needle.arc_angle)
+        ax.plot(pts[0], pts[1], color=COLOURS["needle"], lw=3, label="needle")
+        ax.plot(pts[0, 0], pts[1, 0], "^", color=COLOURS["needle"], ms=8, label="needle tip")
+        ax.plot(*np.stack([result.entry_point_mm, result.exit_point_mm]).T, "o",
+                color=COLOURS["measured"], ms=7, label="planned entry / exit")
+        ax.plot(*c, "+", color="k", ms=10, label="needle centre (s0, l0)")
+        ax.set_title(label)
+        ax.set_aspect("equal")
+        ax.set_xlim(-half_width, half_width)
+        ax.set_ylim(y_low, y_high)
+        ax.set_xlabel(X_LABEL)
+        ax.grid(alpha=0.3)
+    bottom = c[1] - r
+    axes[1].annotate("", xy=(c[0], bottom), xytext=(c[0], tissue.edge_height),
+                     arrowprops=dict(arrowstyle="<->", color="k"))
+    axes[1].text(c[0] + 0.5, bottom + 0.25 * (tissue.edge_height - bottom),
+                 f"d_h = {result.parameters.d_h:.2f} mm", fontsize=9)
+    axes[0].set_ylabel(Y_LABEL)
+    axes[0].legend(loc="upper left", fontsize=7)
+    fig.suptitle(f"{needle.name}: needle diameter d_c = {needle.diameter_mm:.2f} mm, centre "
+                 f"s0 = {c[0]:.2f} mm, l0 = {c[1]:.2f} mm; grasp length l_g = "
+                 f"{result.grasp_length_mm:.2f} mm; cost {result.cost:.3f}")
+    fig.supxlabel("s0: needle centre across the wound, from its midline;  l0: centre height "
+                  "above the desired entry and exit points;  l_g: needle length outside the "
+                  "tissue on each side at the hand-off;\nd_h: depth of the needle's lowest "
+                  "point below the wound edges;  cost: the weighted sum of the six normalised "
+                  "parameter errors (0 = every parameter at its ideal).", fontsize=8)
+    return fig
 
 
 def plot_plan(result: PlanResult, path: str | Path) -> Path:
     """Draw ``result`` in the suture plane (bite, hand-off, extraction) and save to ``path``."""
-    tissue = result.tissue
-    reach = max(1.5 * tissue.entry_exit_distance, 10.0)
-    if not (result.feasible and result.needle is not None):
-        fig, ax = plt.subplots(figsize=(6, 5))
-        _draw_tissue(ax, result, reach)
-        ax.set_title("infeasible: " + result.message[:60], fontsize=8)
-        ax.set_aspect("equal")
-        ax.legend(fontsize=7)
-    else:
-        c, needle, params = result.center_mm, result.needle, result.parameters
-        r, arc = needle.radius_mm, needle.arc_angle
-        omega_in = 0.5 * math.pi - tissue.phi - (params.beta_in - 0.5 * math.pi)
-        omega_out = (params.beta_out - 0.5 * math.pi) - (0.5 * math.pi - tissue.phi)
-        theta = omega_in - omega_out
-        # The tip leads clockwise (decreasing angle). Bite: tip at Ia. Hand-off: the arc in
-        # the tissue is centred on the needle (l_g outside on each side). Extraction: tail at Oa.
-        poses = (("bite", omega_in), ("hand-off", omega_out - 0.5 * (arc - theta)),
-                 ("extraction", omega_out - arc))
-        fig, axes = plt.subplots(1, 3, figsize=(15, 5.5), sharey=True)
-        circle = _needle_arc(c, r, 0.0, 2.0 * math.pi, 200)
-        bottom = c[1] - r
-        for ax, (label, tip) in zip(axes, poses, strict=True):
-            _draw_tissue(ax, result, reach)
-            ax.plot(circle[0], circle[1], ":", color="grey", lw=1, label="needle path")
-            pts = _needle_arc(c, r, tip, arc)
-            ax.plot(pts[0], pts[1], color="tab:blue", lw=3, label="needle")
-            ax.plot(pts[0, 0], pts[1, 0], "^", color="tab:blue", ms=7, label="needle tip")
-            ax.plot(*result.entry_point_mm, "o", color="tab:red", ms=6,
-                    label="actual entry/exit")
-            ax.plot(*result.exit_point_mm, "o", color="tab:red", ms=6)
-            ax.plot(*c, "+", color="k", ms=10)
-            ax.set_title(f"{label}")
-            ax.set_aspect("equal")
-            ax.set_xlim(-max(reach, r + abs(c[0]) + 2), max(reach, r + abs(c[0]) + 2))
-            ax.set_ylim(min(bottom, 0.0) - 3.0, max(c[1] + r, tissue.edge_height) + 3.0)
-            ax.set_xlabel("x (mm), entry side positive")
-            ax.grid(alpha=0.3)
-        axes[1].annotate("", xy=(c[0], bottom), xytext=(c[0], tissue.edge_height),
-                         arrowprops=dict(arrowstyle="<->", color="k"))
-        axes[1].text(c[0] + 0.5, 0.5 * (bottom + tissue.edge_height),
-                     f"d_h = {params.d_h:.2f} mm", fontsize=9)
-        axes[0].set_ylabel("y (mm)")
-        axes[0].legend(loc="upper left", fontsize=7)
-        fig.suptitle(f"{needle.name}: d_c = {needle.diameter_mm:.2f} mm, s0 = {c[0]:.2f} mm, "
-                     f"l0 = {c[1]:.2f} mm, l_g = {result.grasp_length_mm:.2f} mm, "
-                     f"cost {result.cost:.3f}")
+    reach = max(1.5 * result.tissue.entry_exit_distance, 10.0)
+    feasible = result.feasible and result.needle is not None
+    fig = _stitch(result, reach) if feasible else _infeasible(result, reach)
     path = Path(path)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

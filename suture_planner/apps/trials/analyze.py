@@ -253,6 +253,7 @@ class TrialResult:
     tip_path: np.ndarray
     measurement: Measurement | None
     error: str = ""
+    planned_phase: np.ndarray | None = None
 
 
 def planned_motion(response, label: str = "plan response") -> PlannedMotion:
@@ -308,7 +309,8 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
                                     planned.trajectory.wound_pose, planned.needle_radius_mm)
     common = dict(label=label, tissue=tissue,
                   simulation=conversions.parameters_from_msg(record.response.predicted),
-                  planned_tip_path=planned_tip, tip_path=tip)
+                  planned_tip_path=planned_tip, tip_path=tip,
+                  planned_phase=planned.trajectory.phase)
     try:
         return TrialResult(measurement=measure(tissue, tip, center), **common)
     except MeasurementError as error:
@@ -375,7 +377,7 @@ def write_outputs(analysis: Analysis, directory: Path | str) -> dict[str, Path]:
     paths["tip_paths"] = plot_tip_paths(
         first.tissue, first.planned_tip_path,
         [TipPath(r.label, r.tip_path, r.measurement) for r in analysis.trials],
-        directory / "tip_paths.png")
+        directory / "tip_paths.png", planned_phase=first.planned_phase)
     return paths
 
 

@@ -24,7 +24,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from suture_planner.apps.plot import _draw_tissue
+from suture_planner.apps.plot import (
+    COLOURS,
+    PARAMETER_TITLES,
+    TRIAL_COLOURS,
+    X_LABEL,
+    Y_LABEL,
+    _draw_tissue,
+)
 from suture_planner.core.measurement import Measurement
 from suture_planner.core.model import (
     PARAMETER_NAMES,
@@ -33,6 +40,7 @@ from suture_planner.core.model import (
     TissueGeometry,
 )
 from suture_planner.core.paper import PAPER_TABLE_I, PaperTable
+from suture_planner.core.trajectory import Phase
 
 
 def _array(parameters: SutureParameters) -> np.ndarray:
@@ -163,29 +171,46 @@ class TableI:
         return paths
 
 
+def _half_line(ax, x: float, y: float, colour: str, style: str, label: str | None) -> None:
+    """A reference value drawn across one half of a panel (ours at x = 0, paper at x = 1)."""
+    ax.hlines(y, x - 0.45, x + 0.45, colors=colour, linestyles=style, lw=1.8, label=label)
+
+
 def plot_distributions(table: TableI, path: Path | str) -> Path:
-    """One panel per parameter: the trials, their mean ± std, desired, simulation, paper."""
+    """One panel per parameter, ours on the left and the paper's on the right: the trials,
+    the experiment's mean ± std, the desired value and the simulation (the plan's prediction)."""
     values = table.values
-    mean, std = _array(table.experiment_mean), _array(table.experiment_std)
-    desired, simulation = _array(table.desired), _array(table.simulation)
-    paper_mean, paper_std = _array(table.paper.experiment_mean), _array(table.paper.experiment_std)
-    fig, axes = plt.subplots(1, len(PARAMETER_NAMES), figsize=(3.0 * len(PARAMETER_NAMES), 4.2))
-    jitter = np.linspace(-0.12, 0.12, len(values)) if len(values) > 1 else np.zeros(1)
+    ours = {"desired": _array(table.desired), "simulation": _array(table.simulation),
+            "mean": _array(table.experiment_mean), "std": _array(table.experiment_std)}
+    paper = {"desired": _array(table.paper.desired), "simulation": _array(table.paper.simulation),
+             "mean": _array(table.paper.experiment_mean),
+             "std": _array(table.paper.experiment_std)}
+    fig, axes = plt.subplots(1, len(PARAMETER_NAMES), figsize=(3.1 * len(PARAMETER_NAMES), 4.6),
+                             layout="constrained")
+    jitter = np.linspace(-0.2, 0.2, len(values)) if len(values) > 1 else np.zeros(1)
     for i, (ax, name) in enumerate(zip(axes, PARAMETER_NAMES, strict=True)):
-        ax.plot(jitter, values[:, i], "o", color="tab:blue", alpha=0.7, label="trials")
-        ax.errorbar(0.3, mean[i], yerr=np.nan_to_num(std[i]), fmt="s", color="tab:blue",
-                    capsize=4, label="experiment mean ± std")
-        ax.errorbar(1.0, paper_mean[i], yerr=paper_std[i], fmt="s", color="tab:orange",
-                    capsize=4, label="paper experiment mean ± std")
-        ax.axhline(desired[i], color="tab:green", ls="--", lw=1.2, label="desired")
-        ax.axhline(simulation[i], color="tab:purple", ls=":", lw=1.5, label="simulation (plan)")
-        ax.set_xticks([0.15, 1.0], ["ours", "paper"])
-        ax.set_xlim(-0.4, 1.4)
-        ax.set_title(f"{name} ({PARAMETER_UNITS[name]})")
+        first = i == 0
+        ax.plot(jitter - 0.1, values[:, i], "o", color=COLOURS["trials"], mec="k", mew=0.5,
+                label="trials (ours)" if first else None)
+        for x, column, colour, who in ((0.0, ours, COLOURS["needle"], "ours"),
+                                       (1.0, paper, COLOURS["paper"], "paper")):
+            _half_line(ax, x, column["desired"][i], COLOURS["desired"], "--",
+                       "desired" if first and who == "ours" else None)
+            _half_line(ax, x, column["simulation"][i], COLOURS["simulation"], ":",
+                       "simulation (planned)" if first and who == "ours" else None)
+            ax.errorbar(x + 0.25, column["mean"][i], yerr=np.nan_to_num(column["std"][i]),
+                        fmt="s", color=colour, capsize=4, ms=7,
+                        label=f"experiment mean ± std ({who})" if first else None)
+        ax.set_xticks([0.0, 1.0], [f"ours (n = {len(values)})",
+                                   f"paper (n = {table.paper.trials})"])
+        ax.set_xlim(-0.55, 1.55)
+        ax.set_title(PARAMETER_TITLES[name].rsplit(" ", 1)[0].capitalize())
+        ax.set_ylabel(f"{PARAMETER_TITLES[name]} [{PARAMETER_UNITS[name]}]")
         ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"Table I parameters over {len(values)} trial(s)")
-    fig.tight_layout()
+    fig.legend(loc="outside lower center", ncol=6, fontsize=8)
+    fig.suptitle(f"Table I: the six suture parameters over {len(values)} trial(s), ours beside "
+                 "Aghajani Pedram et al. 2017. Circles: single trials; squares: mean, bar: ± "
+                 "sample std; dashed: desired; dotted: the plan's prediction.", fontsize=9)
     return _save(fig, path)
 
 
@@ -198,30 +223,47 @@ class TipPath:
     measurement: Measurement | None
 
 
+def _mark_segment(ax, points: np.ndarray, name: str) -> None:
+    """Label a straight segment of the planned path with its name and direction."""
+    if len(points) < 2:
+        return
+    start, end = points[0], points[-1]
+    ax.annotate("", xy=end, xytext=start, arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5))
+    middle = 0.5 * (start + end)
+    ax.annotate(name, middle, xytext=(-8, 0), textcoords="offset points", ha="right",
+                va="center", fontsize=9, fontweight="bold")
+
+
 def plot_tip_paths(tissue: TissueGeometry, planned: np.ndarray, trials: Sequence[TipPath],
-                   path: Path | str) -> Path:
-    """Every trial's tip path over the planned one, with the tissue and the wound."""
-    fig, ax = plt.subplots(figsize=(8, 6.5))
+                   path: Path | str, planned_phase: np.ndarray | None = None) -> Path:
+    """Every trial's tip path over the planned one, with the tissue and the wound; with
+    ``planned_phase`` (a Phase per planned sample) the approach and retract are marked."""
+    fig, ax = plt.subplots(figsize=(9, 7), layout="constrained")
     reach = max(1.5 * tissue.entry_exit_distance, 10.0)
-    _draw_tissue(ax, SimpleNamespace(tissue=tissue), reach)  # plot.py draws from plan.tissue
-    ax.plot(planned[:, 0], planned[:, 1], color="k", lw=2.5, alpha=0.5, label="planned tip path")
-    colors = plt.get_cmap("tab10")
+    points = np.vstack([planned, *(trial.points for trial in trials)])
+    bottom = min(points[:, 1].min(), 0.0) - 2.0
+    _draw_tissue(ax, SimpleNamespace(tissue=tissue), reach, bottom)  # plot.py reads .tissue
+    ax.plot(planned[:, 0], planned[:, 1], color=COLOURS["planned"], lw=3, label="planned tip path")
+    if planned_phase is not None:
+        phase = np.asarray(planned_phase)
+        _mark_segment(ax, planned[phase == Phase.APPROACH], "approach")
+        _mark_segment(ax, planned[phase == Phase.RELEASE], "retract")
     for i, trial in enumerate(trials):
-        color = colors(i % 10)
-        ax.plot(trial.points[:, 0], trial.points[:, 1], color=color, lw=1, label=trial.label)
+        colour = TRIAL_COLOURS[i % len(TRIAL_COLOURS)]
+        ax.plot(trial.points[:, 0], trial.points[:, 1], color=colour, lw=1.2, label=trial.label)
         if trial.measurement is not None:
             ax.plot(*np.stack([trial.measurement.entry_point, trial.measurement.exit_point]).T,
-                    "o", color=color, ms=5)
-    ax.plot([], [], "o", color="grey", ms=5, label="measured entry/exit")
-    points = np.vstack([planned, *(trial.points for trial in trials)])
+                    "o", color=colour, mec="k", mew=0.8, ms=6)
+    ax.plot([], [], "o", color="w", mec="k", mew=0.8, ms=6,
+            label="measured entry / exit\n(in the trial's colour)")
     ax.set_xlim(-reach, reach)
-    ax.set_ylim(min(points[:, 1].min(), 0.0) - 2.0, max(points[:, 1].max(), 0.0) + 2.0)
+    ax.set_ylim(bottom, max(points[:, 1].max(), 0.0) + 2.0)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (mm), entry side positive")
-    ax.set_ylabel("y (mm), out of the tissue")
+    ax.set_xlabel(X_LABEL)
+    ax.set_ylabel(Y_LABEL)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title("needle tip paths in the suture plane")
+    ax.set_title("Needle tip paths in the suture plane: planned (black) and measured per trial")
     return _save(fig, path)
 
 
