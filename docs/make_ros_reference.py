@@ -31,10 +31,11 @@ def _range(spec: contract.ParameterSpec) -> str:
     return f"[{_value(float(low))}, {_value(float(high))}]".replace(f"{math.pi / 4:.6g}", "pi/4")
 
 
-def _parameters(node: str) -> list[str]:
-    lines = [f"### {node} (`config/{contract.PARAMETER_FILES[node]}`)", "",
+def _parameters(node: str, parameters: dict[str, contract.ParameterSpec], source: str
+                ) -> list[str]:
+    lines = [f"### {node} ({source})", "",
              "| parameter | default | range | what (unit) |", "|---|---|---|---|"]
-    for name, spec in contract.NODE_PARAMETERS[node].items():
+    for name, spec in parameters.items():
         fixed = " Read-only: set at start." if spec.read_only else ""
         lines.append(f"| `{name}` | `{_value(spec.default)}` | {_range(spec)} | "
                      f"{spec.description}.{fixed} |")
@@ -76,8 +77,10 @@ def render() -> str:
         "SI units. `ros2 param describe` shows each description and range; an integer is taken",
         "for a double (`ros2 param set /planner_node trajectory.handoff_dwell 3`).", "",
     ]
-    for node in contract.NODE_PARAMETERS:
-        lines += _parameters(node)
+    for node, parameters in contract.NODE_PARAMETERS.items():
+        lines += _parameters(node, parameters, f"`config/{contract.PARAMETER_FILES[node]}`")
+    lines += _parameters("suture_recorder", contract.RECORDER_PARAMETERS,
+                         "set by its `--discovery-period` and `--flush-interval` flags")
     lines += ["## Launch arguments (`launch/suture.launch.py`)", "",
               "| argument | default | what |", "|---|---|---|"]
     lines += [f"| `{name}` | `{_value(default)}` | {what} |"

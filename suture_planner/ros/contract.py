@@ -172,6 +172,15 @@ MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "servo_timeout": _spec(0.1, "no servo_jp for this long holds the arm and warns [s]"),
 }
 
+#: suture_recorder's settings (its --discovery-period and --flush-interval flags), shown as
+#: read-only parameters with the values in use.
+RECORDER_PARAMETERS: dict[str, ParameterSpec] = {
+    "discovery_period": _spec(0.5, "how often the recorder looks for new topics and publishers "
+                                   "[s]", read_only=True),
+    "flush_interval": _spec(1.0, "how often written data is handed to the OS, what a hard kill "
+                                 "can lose at most [s]", read_only=True),
+}
+
 #: Node name -> its parameters, as config/<file>.yaml holds them.
 NODE_PARAMETERS: dict[str, dict[str, ParameterSpec]] = {
     "planner_node": PLANNER_PARAMETERS,

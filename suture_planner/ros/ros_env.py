@@ -253,3 +253,12 @@ def declare_validated_parameters(node: Any, parameters: Mapping[str, Any],
     node.add_pre_set_parameters_callback(integers_as_doubles(doubles))
     node.add_on_set_parameters_callback(validate)
     return configuration
+
+
+def declare_reported_parameters(node: Any, parameters: Mapping[str, Any],
+                                values: Mapping[str, Any]) -> None:
+    """Declare settings that come from elsewhere (command-line flags) as read-only parameters
+    holding ``values``, so that ``ros2 param get/describe`` report what the node uses."""
+    for name, spec in parameters.items():
+        node.declare_parameter(name, values[name], parameter_descriptor(name, spec),
+                               ignore_override=True)

@@ -23,8 +23,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from suture_planner.apps.trials.bag import BagError, BagWriter, StopSignals, Storage, message_class
+from suture_planner.ros import contract
 from suture_planner.ros.ros_env import (
     argument_parser,
+    declare_reported_parameters,
     ensure_localhost_discovery,
     parse_node_arguments,
 )
@@ -64,6 +66,9 @@ class RecorderNode(Node):
         self.latest_source_ns: dict[str, int] = {}
         """Per topic, the newest publication time (source timestamp, ns) of the messages written."""
         self._skipped: set[str] = set()
+        declare_reported_parameters(self, contract.RECORDER_PARAMETERS, {
+            "discovery_period": float(discovery_period_s),
+            "flush_interval": float(writer.flush_interval_s)})
         self.create_timer(discovery_period_s, self.discover)
         self.create_timer(writer.flush_interval_s, writer.flush)
         self.get_logger().info(f"recording into {writer.path} ({writer.storage.value})")
@@ -148,9 +153,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="bag directory to create (default: trial_<date>_<time>)")
     parser.add_argument("-s", "--storage", choices=[s.value for s in Storage],
                         default=Storage.MCAP.value, help="storage plugin (default: mcap)")
-    parser.add_argument("--discovery-period", type=float, default=0.5, metavar="S",
+    parser.add_argument("--discovery-period", type=float, metavar="S",
+                        default=contract.RECORDER_PARAMETERS["discovery_period"].default,
                         help="how often to look for new topics and publishers [s]")
-    parser.add_argument("--flush-interval", type=float, default=1.0, metavar="S",
+    parser.add_argument("--flush-interval", type=float, metavar="S",
+                        default=contract.RECORDER_PARAMETERS["flush_interval"].default,
                         help="how often to hand written data to the OS (hard-kill safety) [s]")
     args = parse_node_arguments(parser, sys.argv if argv is None else argv)
     if not args.topics and not args.all:

@@ -88,3 +88,17 @@ def test_each_running_node_declares_the_contract_parameters(start_process, ros, 
     wrong = {name: (declared[name], spec.default) for name, spec in specs.items()
              if not _same_value(declared[name], spec.default)}
     assert not wrong, wrong
+
+
+def test_the_recorder_reports_its_settings_as_read_only_described_parameters(start_process, ros,
+                                                                              tmp_path):
+    from rcl_interfaces.srv import DescribeParameters
+
+    recorder = start_process("suture_recorder", "-o", str(tmp_path / "bag"),
+                             "--discovery-period", "0.25", "/joint_states")
+    declared = _declared(ros, "suture_recorder")
+    assert declared == {"discovery_period": 0.25, "flush_interval": 1.0}, recorder.output()
+    describe = ros.node.create_client(DescribeParameters, "/suture_recorder/describe_parameters")
+    assert describe.wait_for_service(timeout_sec=10.0)
+    descriptors = ros.call(describe, DescribeParameters.Request(names=list(declared))).descriptors
+    assert all(d.read_only and "[s]" in d.description for d in descriptors)
