@@ -2,9 +2,9 @@
 <!--
   Raven II surgical robot, both arms (left = gold, right = green), kinematic model.
 
-  Source: /work/shared/reference/raven2_kinematics.md ("the sheet"), built from S1
+  Source: docs/raven2.md (the facts, with their sources S1-S5), built from S1
   (uw-biorobotics/raven2 @ d2307c5, r2_kinematics.cpp/.h, defines.h, tools.cpp).
-  * Modified-DH tables of sheet §3 turned into URDF joints by the §4 recipe: every joint axis is
+  * Modified-DH tables of docs/raven2.md §3 turned into URDF joints by the §4 recipe: every joint axis is
     the child's z, joint variable = Raven software joint value (§1), DH offsets (205/180/25/-90 deg,
     constant theta3 = +-90 deg) baked into the joint origins as RotX(alpha_{i-1}) RotZ(offset_i).
   * Joint names are the CRTK names of §1: <arm>_shoulder, _elbow, _ins [m], _roll, _wrist,
@@ -29,7 +29,7 @@
   </link>
 
   <!-- ===================== left arm (gold, DH table 0) ===================== -->
-  <!-- Arm base = DH frame 0 at the RCM (sheet §7). Placement in raven_base is a site parameter (§9): default S5 spacing 0.1486 m along y, left arm at +y (ROS convention: x forward, y left, z up), x0 up, each z0 pointing toward the other arm so that the two workspaces overlap (with z0 pointing away, as S4 places its arms 0.6 m apart, the instruments of arms 0.15 m apart cannot meet); override via raven_bridge.model. -->
+  <!-- Arm base = DH frame 0 at the RCM (docs/raven2.md §7). Placement in raven_base is a site parameter (§9): default S5 spacing 0.1486 m along y, left arm at +y (ROS convention: x forward, y left, z up), x0 up, each z0 pointing toward the other arm so that the two workspaces overlap (with z0 pointing away, as S4 places its arms 0.6 m apart, the instruments of arms 0.15 m apart cannot meet); override via raven_bridge.model. -->
   <joint name="left_base_joint" type="fixed">
     <parent link="raven_base"/>
     <child link="left_base"/>
@@ -206,7 +206,7 @@
   </link>
 
   <!-- ===================== right arm (green, DH table 1) ===================== -->
-  <!-- Arm base = DH frame 0 at the RCM (sheet §7). Placement in raven_base is a site parameter (§9): default S5 spacing 0.1486 m along y, left arm at +y (ROS convention: x forward, y left, z up), x0 up, each z0 pointing toward the other arm so that the two workspaces overlap (with z0 pointing away, as S4 places its arms 0.6 m apart, the instruments of arms 0.15 m apart cannot meet); override via raven_bridge.model. -->
+  <!-- Arm base = DH frame 0 at the RCM (docs/raven2.md §7). Placement in raven_base is a site parameter (§9): default S5 spacing 0.1486 m along y, left arm at +y (ROS convention: x forward, y left, z up), x0 up, each z0 pointing toward the other arm so that the two workspaces overlap (with z0 pointing away, as S4 places its arms 0.6 m apart, the instruments of arms 0.15 m apart cannot meet); override via raven_bridge.model. -->
   <joint name="right_base_joint" type="fixed">
     <parent link="raven_base"/>
     <child link="right_base"/>

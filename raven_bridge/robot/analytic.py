@@ -1,4 +1,4 @@
-"""Closed-form Raven II IK (sheet §10), used only to seed the Pinocchio solver.
+"""Closed-form Raven II IK (docs/raven2.md §10), used only to seed the Pinocchio solver.
 
 Geometry from the modified-DH tables of §3 (S1 ``r2_kinematics``): frames 0–2 sit at the RCM,
 the wrist point is w = (q3 − 0.470)·z3 and the tool point is p = w + Lw·x5 with x5 ⟂ z6, so x5 is

@@ -1,7 +1,7 @@
 """Raven II software joints of one arm: names, limits, home, speed limits, jaw <-> grasp mapping.
 
-Joint order and CRTK names: sheet §1 (S1 ``defines.h``). Position limits: software limits of §6
-(RAVEN grasper, identical for both arms). Home: §7. Jaw <-> grasp-yaw mapping: §8.
+Joint order and CRTK names: docs/raven2.md §1 (S1 ``defines.h``). Position limits: software
+limits of §6 (RAVEN grasper, identical for both arms). Home: §7. Jaw <-> grasp-yaw mapping: §8.
 Velocity / acceleration limits are *not* given per joint by S1; the values below are
 conservative choices bounded by S1 ``defines.h`` ``V_MAX`` = 3 rad/s and ``A_MAX`` = 1 rad/s².
 Units: rad, insertion in m.
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 ARMS = ("left", "right")
-"""Arm names: left = gold (DH table 0), right = green (DH table 1) (sheet §1)."""
+"""Arm names: left = gold (DH table 0), right = green (DH table 1) (docs/raven2.md §1)."""
 
 JOINTS = ("shoulder", "elbow", "ins", "roll", "wrist", "jaw1", "jaw2")
 """The 7 software joints of one arm, in S1 order (insertion in m, others rad)."""
@@ -52,7 +52,7 @@ def check_arm(arm: str) -> str:
 
 
 def joint_names(arm: str) -> tuple[str, ...]:
-    """CRTK joint names of one arm, e.g. ``left_shoulder … left_jaw2`` (sheet §1)."""
+    """CRTK joint names of one arm, e.g. ``left_shoulder … left_jaw2`` (docs/raven2.md §1)."""
     return tuple(f"{check_arm(arm)}_{j}" for j in JOINTS)
 
 

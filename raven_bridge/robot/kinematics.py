@@ -1,9 +1,10 @@
 """``RavenArm``: forward and inverse kinematics of one Raven II arm on Pinocchio.
 
-Joint vectors are the 7 Raven software joints (sheet §1): shoulder, elbow, insertion [m], roll,
-wrist, jaw1, jaw2. Poses are 4x4 homogeneous transforms in metres of the tool frame (DH frame 6:
-jaw axis point, x = jaw bisector, §7) or the needle-grasp frame, in the ARM BASE frame (DH frame
-0 at the RCM) unless a method says ``base`` (the common ``raven_base`` frame of the URDF).
+Joint vectors are the 7 Raven software joints (docs/raven2.md §1): shoulder, elbow, insertion
+[m], roll, wrist, jaw1, jaw2. Poses are 4x4 homogeneous transforms in metres of the tool frame
+(DH frame 6: jaw axis point, x = jaw bisector, §7) or the needle-grasp frame, in the ARM BASE
+frame (DH frame 0 at the RCM) unless a method says ``base`` (the common ``raven_base`` frame of
+the URDF).
 
 IK solves the 6-DOF chain (shoulder … wrist + grasp yaw, §8) for a given jaw opening G and maps
 the yaw back to jaw1 = −yaw + G/2, jaw2 = yaw + G/2. Cold solves are seeded with the closed form

@@ -1,7 +1,7 @@
 """Locate and load the Raven II URDF (urdf/raven_ii.urdf) into Pinocchio.
 
 The URDF holds both arms under ``raven_base``; each arm's chain starts at its own base frame
-(DH frame 0 at the RCM, sheet §7). The base placement of each arm is a site parameter (§9):
+(DH frame 0 at the RCM, docs/raven2.md §7). The base placement of each arm is a site parameter (§9):
 :func:`urdf_xml` rewrites it for robot_state_publisher, :func:`load_arm_model` reduces the robot
 to one arm's 6-DOF kinematic chain (shoulder … wrist + grasp yaw) expressed in that arm's base.
 """

@@ -1,7 +1,7 @@
 """Measure the six suture parameters from a recorded needle-tip path in the suture plane (no ROS).
 
-Input: the tip path (N, 2), time-ordered, in the suture plane of ``shared/reference/
-suture_model.md`` (mm; x across the wound, + on the entry side; y up, out of the tissue) and the
+Input: the tip path (N, 2), time-ordered, in the suture plane of docs/model.md
+(mm; x across the wound, + on the entry side; y up, out of the tissue) and the
 :class:`~suture_planner.core.model.TissueGeometry`. The parameters are measured as the model
 defines them, so for a path on the model's own circle they equal
 :func:`~suture_planner.core.model.evaluate`:

@@ -1,7 +1,7 @@
 """Needle–tissue kinematics in the suture plane: inputs, six suture parameters, constraints.
 
-The model follows ``shared/reference/suture_model.md`` (a reconstruction of Aghajani Pedram et
-al., ICRA 2017). Units: mm and rad. Axes: x across the wound, positive on the entry side; y up.
+The model is the one docs/model.md states (our reconstruction of Aghajani Pedram et al.,
+ICRA 2017). Units: mm and rad. Axes: x across the wound, positive on the entry side; y up.
 
 Everything here is vectorised: :func:`evaluate` takes arrays of candidates
 ``(s0, l0, d_c, a_n)`` (broadcastable) and returns arrays.

@@ -1,9 +1,9 @@
 """The paper's acceptance case and published Table I: the one place these numbers live.
 
 Aghajani Pedram et al., "Optimal Needle Diameter, Shape, and Path in Autonomous Suturing"
-(SoCal Robotics Symposium 2017, arXiv 1901.04588; shared/seed/), Table I and Section III:
+(SoCal Robotics Symposium 2017, arXiv 1901.04588), Table I and Section III:
 gamma = 4 pi/5, l_io = 16 mm, w_w = 5.5 mm, all weights 1, Ethicon CTX needle, 8 trials on the
-Raven II; l_ins = 10 mm and h_ti = 8 mm from shared/reference/suture_model.md.
+Raven II; l_ins = 10 mm and h_ti = 8 mm as the paper's runs used them (docs/model.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""FK of the URDF model (RavenArm.fk) against an independent modified-DH FK of the sheet.
+"""FK of the URDF model (RavenArm.fk) against an independent modified-DH FK of docs/raven2.md.
 
-The DH code below is typed in from the facts sheet §3 and shares nothing with raven_bridge (no
+The DH code below is typed in from docs/raven2.md §3 and shares nothing with raven_bridge (no
 URDF, no Pinocchio). Row i = (α_{i−1}, a_{i−1}, d_i, θ_i), T_{i−1,i} = RotX(α)·TransX(a)·RotZ(θ)·
 TransZ(d) (§2).
 """
@@ -22,7 +22,7 @@ D4, LW = -0.470, 0.013
 
 
 def dh_table(arm: str, q: np.ndarray) -> list[tuple[float, float, float, float]]:
-    """Sheet §3 table for software joints q (7,): yaw = (jaw2 − jaw1)/2 (§8)."""
+    """docs/raven2.md §3 table for software joints q (7,): yaw = (jaw2 − jaw1)/2 (§8)."""
     q1, q2, q3, q4, q5, jaw1, jaw2 = q
     yaw = 0.5 * (jaw2 - jaw1)
     if arm == "left":
