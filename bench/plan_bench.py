@@ -27,9 +27,10 @@ import numpy as np
 from suture_planner import NeedleSpec, TissueGeometry, load_catalog, plan
 from suture_planner.core.model import STANDARD_SHAPES, evaluate
 from suture_planner.core.optimizer import clear_cache
+from suture_planner.core.paper import PAPER_TISSUE
 
 GEOMETRIES = {
-    "paper (4pi/5, 16, 5.5)": TissueGeometry(4 * math.pi / 5, 16.0, 5.5),
+    "paper (4pi/5, 16, 5.5)": PAPER_TISSUE,
     "flat (pi, 16, 5.5)": TissueGeometry(math.pi, 16.0, 5.5),
     "steep (pi/2, 12, 3)": TissueGeometry(math.pi / 2, 12.0, 3.0),
     "wide (0.9pi, 24, 8)": TissueGeometry(0.9 * math.pi, 24.0, 8.0),

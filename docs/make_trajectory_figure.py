@@ -21,6 +21,7 @@ from suture_planner.core.model import (
     entry_exit_points,
     evaluate,
 )
+from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     Phase,
@@ -55,7 +56,7 @@ class _Plan:
 
 def paper_plan() -> tuple[_Plan, TissueGeometry]:
     """Table I geometry with the CTX needle at s0 = 0, l0 = 7.97 mm."""
-    tissue = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+    tissue = PAPER_TISSUE
     constraints = PlanningConstraints(10.0, 8.0)
     d_c = 48 / (math.pi / 2)
     evaluation = evaluate(tissue, constraints, 0.0, 7.97, d_c, 0.5)

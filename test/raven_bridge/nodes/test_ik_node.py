@@ -2,24 +2,19 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 
 from raven_bridge.robot.kinematics import RavenArm
+from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
-from suture_planner.ros.conversions import poses_from_matrices, unpack_poses
+from suture_planner.ros.conversions import tissue_to_msg, unpack_poses
 
 
 def plan_request(wound_pose: np.ndarray) -> PlanSuture.Request:
     request = PlanSuture.Request()
-    request.tissue.tissue_angle = 4 * math.pi / 5
-    request.tissue.entry_exit_distance = 0.016
-    request.tissue.wound_width = 0.0055
-    request.tissue.wound_frame.header.frame_id = ROBOT_FRAME
-    request.tissue.wound_frame.pose = poses_from_matrices(wound_pose)[0]
+    request.tissue = tissue_to_msg(PAPER_TISSUE, wound_pose, ROBOT_FRAME)
     return request
 
 

@@ -16,9 +16,10 @@ from suture_planner.core.model import (
     evaluate,
 )
 from suture_planner.core.optimizer import plan
+from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.core.trajectory import TrajectoryOptions, generate_needle_trajectory
 
-PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+PAPER = PAPER_TISSUE
 LIMITS = PlanningConstraints()
 
 

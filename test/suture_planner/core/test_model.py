@@ -19,9 +19,10 @@ from suture_planner.core.model import (
     entry_exit_points,
     evaluate,
 )
+from suture_planner.core.paper import PAPER_TISSUE
 
 LIMITS = PlanningConstraints()
-PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+PAPER = PAPER_TISSUE
 
 
 def test_flat_tissue_hand_worked_case():

@@ -25,9 +25,9 @@ from suture_planner.core.model import (
     evaluate,
 )
 from suture_planner.core.optimizer import _Problem, _switching_l0, clear_cache
-from suture_planner.core.paper import PAPER_TABLE_I
+from suture_planner.core.paper import PAPER_TABLE_I, PAPER_TISSUE
 
-PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+PAPER = PAPER_TISSUE
 CTX = NeedleSpec("Ethicon CTX", "Ethicon", 0.5, 48.0)
 #: A catalogue of the size the planner must handle: 36 needles, the four shapes, d_c 10-77 mm.
 LARGE_CATALOG = [CTX] + [

@@ -23,6 +23,7 @@ from suture_planner.core.model import (
     entry_exit_points,
     evaluate,
 )
+from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     Phase,
@@ -93,7 +94,8 @@ def build_case(
 
 def paper_case() -> Case:
     """Table I: gamma = 4 pi/5, l_io = 16, w_w = 5.5, CTX (48 mm, 1/2 circle), s0 = 0, l0 = 7.97."""
-    case = build_case(4 * math.pi / 5, 16.0, 5.5, 0.5, 48 / (math.pi / 2), 0.0, 7.97, 10.0, 8.0)
+    case = build_case(PAPER_TISSUE.tissue_angle, PAPER_TISSUE.entry_exit_distance,
+                      PAPER_TISSUE.wound_width, 0.5, 48 / (math.pi / 2), 0.0, 7.97, 10.0, 8.0)
     assert case is not None
     return case
 
@@ -489,7 +491,7 @@ def test_zero_min_grasp_length_hands_off_as_the_tip_exits() -> None:
 
 
 def test_planner_result_is_accepted_and_matches_its_grasp_length() -> None:
-    tissue = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+    tissue = PAPER_TISSUE
     result = optimizer.plan(tissue, constraints=PlanningConstraints(10.0, 8.0))
     assert result.needle is not None
     trajectory = generate_needle_trajectory(result)
@@ -501,7 +503,7 @@ def test_planner_result_is_accepted_and_matches_its_grasp_length() -> None:
 
 
 def test_infeasible_planner_result_is_rejected() -> None:
-    tissue = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+    tissue = PAPER_TISSUE
     result = optimizer.plan(tissue, constraints=PlanningConstraints(100.0, 8.0))
     assert not result.feasible
     with pytest.raises(InvalidInputError) as raised:

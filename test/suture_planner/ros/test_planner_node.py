@@ -18,9 +18,12 @@ from suture_msgs.srv import PlanSuture
 from visualization_msgs.msg import MarkerArray
 
 from suture_planner import plan
-from suture_planner.core.model import TissueGeometry
+from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.conversions import metres
 
-PAPER = {"tissue_angle": 4 * math.pi / 5, "entry_exit_distance": 0.016, "wound_width": 0.0055}
+PAPER = {"tissue_angle": PAPER_TISSUE.tissue_angle,
+         "entry_exit_distance": metres(PAPER_TISSUE.entry_exit_distance),
+         "wound_width": metres(PAPER_TISSUE.wound_width)}
 
 
 def paper_request(**tissue_overrides) -> PlanSuture.Request:
@@ -41,7 +44,7 @@ def planner(start_process, ros):
 
 
 def assert_paper_plan(response: PlanSuture.Response) -> None:
-    expected = plan(TissueGeometry(PAPER["tissue_angle"], 16.0, 5.5))
+    expected = plan(PAPER_TISSUE)
     assert response.success, response.message
     assert "CTX" in response.needle.name
     assert response.needle.shape == 0.5

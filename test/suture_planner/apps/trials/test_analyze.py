@@ -31,8 +31,9 @@ from suture_planner.apps.trials.analyze import (
 )
 from suture_planner.apps.trials.bag import BagWriter, Storage, TypeRegistry
 from suture_planner.core.measurement import measure
-from suture_planner.core.model import PARAMETER_NAMES, PlanningConstraints, TissueGeometry, evaluate
+from suture_planner.core.model import PARAMETER_NAMES, PlanningConstraints, evaluate
 from suture_planner.core.optimizer import plan
+from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.core.trajectory import TrajectoryOptions, generate_needle_trajectory
 from suture_planner.ros import conversions
 from suture_planner.ros.planner_service import (
@@ -41,7 +42,7 @@ from suture_planner.ros.planner_service import (
     settings_from_parameters,
 )
 
-PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+PAPER = PAPER_TISSUE
 # Wound frame in the robot base frame (m): turned and tilted, 5-10 cm from the origin.
 WOUND_POSE_M = np.eye(4)
 WOUND_POSE_M[:3, :3] = Rotation.from_euler("zyx", [0.7, -0.3, 0.2]).as_matrix()

@@ -16,12 +16,12 @@ from suture_planner.apps.trials.table import (
     plot_tip_paths,
 )
 from suture_planner.core.measurement import measure, suture_plane
-from suture_planner.core.model import PARAMETER_NAMES, SutureParameters, TissueGeometry
+from suture_planner.core.model import PARAMETER_NAMES, SutureParameters
 from suture_planner.core.optimizer import plan
-from suture_planner.core.paper import PAPER_TABLE_I
+from suture_planner.core.paper import PAPER_TABLE_I, PAPER_TISSUE
 from suture_planner.core.trajectory import generate_needle_trajectory
 
-PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+PAPER = PAPER_TISSUE
 PNG = b"\x89PNG"
 
 
