@@ -23,19 +23,20 @@ def _needle_arc(center: np.ndarray, radius: float, tip_angle: float, arc: float,
 
 def _draw_tissue(ax, result: PlanResult, reach: float) -> None:
     tissue = result.tissue
-    half = 0.5 * tissue.entry_exit_distance
     h_e, w = tissue.edge_height, 0.5 * tissue.wound_width
-    xs = np.array([w, reach])
-    for sign in (1.0, -1.0):
-        surface_y = h_e - (xs - w) * math.tan(tissue.phi)
-        ax.plot(sign * xs, surface_y, color="saddlebrown", lw=2,
+    for sign, surface in zip((1.0, -1.0), tissue.surfaces(), strict=True):
+        # From the wound edge outward to |x| = reach, along the surface line.
+        overhang = (reach - abs(surface.desired[0])) / abs(surface.toward_wound[0])
+        line = surface.polyline(overhang)
+        ax.plot(line[:, 0], line[:, 1], color="saddlebrown", lw=2,
                 label="tissue surface" if sign > 0 else None)
-        ax.fill_between(sign * xs, surface_y, -reach, color="peachpuff", alpha=0.6, lw=0)
+        ax.fill_between(line[:, 0], line[:, 1], -reach, color="peachpuff", alpha=0.6, lw=0)
     ax.fill_between([-w, w], h_e, -reach, color="peachpuff", alpha=0.6, lw=0)
-    for x in (-w, w):
-        ax.plot([x, x], [h_e, h_e - 1.5], color="firebrick", lw=1.5)
+    for edge in tissue.edges():
+        ax.plot([edge[0], edge[0]], [h_e, h_e - 1.5], color="firebrick", lw=1.5)
     ax.plot([], [], color="firebrick", lw=1.5, label="wound edges")
-    ax.plot([half, -half], [0, 0], "kx", ms=8, mew=2, label="desired entry/exit")
+    desired = tissue.desired_points()
+    ax.plot(desired[:, 0], desired[:, 1], "kx", ms=8, mew=2, label="desired entry/exit")
 
 
 def plot_plan(result: PlanResult, path: str | Path) -> Path:

@@ -40,7 +40,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from suture_planner.core.errors import SuturePlannerError
-from suture_planner.core.model import SutureParameters, TissueGeometry
+from suture_planner.core.model import SurfaceLine, SutureParameters, TissueGeometry
 
 
 class MeasurementError(SuturePlannerError, ValueError):
@@ -76,39 +76,12 @@ class Measurement:
     exit_index: int
 
 
-@dataclass(frozen=True)
-class _Surface:
-    """One tissue surface line: desired point, air-side normal, direction toward the wound."""
-
-    desired: np.ndarray
-    normal: np.ndarray
-    toward_wound: np.ndarray
-    length: float  # offset of the wound edge from the desired point
-
-    def side(self, points: np.ndarray) -> np.ndarray:
-        """Signed distance of points to the line, + on the air side."""
-        return (points - self.desired) @ self.normal
-
-    def offset(self, points: np.ndarray) -> np.ndarray:
-        """Signed offset along the surface from the desired point, + toward the wound."""
-        return (points - self.desired) @ self.toward_wound
-
-
-def _surfaces(tissue: TissueGeometry) -> tuple[_Surface, _Surface]:
-    half = 0.5 * tissue.entry_exit_distance
-    c, s = math.cos(tissue.phi), math.sin(tissue.phi)
-    t = tissue.surface_length
-    entry = _Surface(np.array([half, 0.0]), np.array([s, c]), np.array([-c, s]), t)
-    exit_ = _Surface(np.array([-half, 0.0]), np.array([-s, c]), np.array([c, s]), t)
-    return entry, exit_
-
-
 def suture_plane(points_w: np.ndarray) -> np.ndarray:
     """Wound-frame points (..., 3) as suture-plane points (..., 2): (x, y) = (x_W, z_W)."""
     return np.asarray(points_w, dtype=float)[..., [0, 2]]
 
 
-def _first_crossing(surface: _Surface, path: np.ndarray, inward: bool, start: int
+def _first_crossing(surface: SurfaceLine, path: np.ndarray, inward: bool, start: int
                     ) -> tuple[int, np.ndarray] | None:
     """First segment k >= start crossing the surface (into the tissue if ``inward``) at a point
     on the tissue; returns k and the interpolated crossing point."""
@@ -169,7 +142,7 @@ def measure(tissue: TissueGeometry, tip_path: np.ndarray,
         raise MeasurementError(f"tip_path must have shape (N >= 3, 2), got {path.shape}")
     if not np.all(np.isfinite(path)):
         raise MeasurementError("tip_path has non-finite samples")
-    entry_surface, exit_surface = _surfaces(tissue)
+    entry_surface, exit_surface = tissue.surfaces()
     entry = _first_crossing(entry_surface, path, inward=True, start=0)
     if entry is None:
         raise MeasurementError("the tip path never enters the tissue through the entry-side "

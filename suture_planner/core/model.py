@@ -142,6 +142,57 @@ class TissueGeometry:
             return 0.5 * self.entry_exit_distance
         return self.desired_depth
 
+    def surfaces(self) -> tuple[SurfaceLine, SurfaceLine]:
+        """The entry-side and exit-side tissue surfaces, each from its desired point to its
+        wound edge: the one description of the tissue that the model's users draw and
+        measure against."""
+        half = 0.5 * self.entry_exit_distance
+        c, s = math.cos(self.phi), math.sin(self.phi)
+        t = self.surface_length
+        return (SurfaceLine(np.array([half, 0.0]), np.array([s, c]), np.array([-c, s]), t),
+                SurfaceLine(np.array([-half, 0.0]), np.array([-s, c]), np.array([c, s]), t))
+
+    def desired_points(self) -> np.ndarray:
+        """Desired entry ``Id`` and exit ``Od`` points, shape (2, 2)."""
+        half = 0.5 * self.entry_exit_distance
+        return np.array([[half, 0.0], [-half, 0.0]])
+
+    def edges(self) -> np.ndarray:
+        """Entry-side and exit-side wound edges ``(+-w_w/2, h_e)``, shape (2, 2)."""
+        half_width = 0.5 * self.wound_width
+        return np.array([[half_width, self.edge_height], [-half_width, self.edge_height]])
+
+
+@dataclass(frozen=True)
+class SurfaceLine:
+    """One tissue surface in the suture plane (mm): from its desired point ``desired``, along
+    the unit vector ``toward_wound``, to its wound edge ``length`` away; ``normal`` is the unit
+    normal pointing out of the tissue (air side)."""
+
+    desired: np.ndarray
+    normal: np.ndarray
+    toward_wound: np.ndarray
+    length: float
+
+    @property
+    def edge(self) -> np.ndarray:
+        """The wound edge at the surface's upper end."""
+        return self.desired + self.length * self.toward_wound
+
+    def side(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance of points (..., 2) to the line, + on the air side."""
+        return (np.asarray(points) - self.desired) @ self.normal
+
+    def offset(self, points: np.ndarray) -> np.ndarray:
+        """Signed offset of points along the surface from the desired point, + toward the
+        wound."""
+        return (np.asarray(points) - self.desired) @ self.toward_wound
+
+    def polyline(self, overhang: float) -> np.ndarray:
+        """Points (3, 2) of the surface drawn from ``overhang`` mm beyond the desired point
+        (away from the wound) up to the wound edge."""
+        return np.stack([self.desired - overhang * self.toward_wound, self.desired, self.edge])
+
 
 @dataclass(frozen=True)
 class SutureWeights:

@@ -54,19 +54,16 @@ def _marker(header: Header, marker_id: int, kind: int, rgba: tuple[float, float,
 def plan_markers(outcome: PlanOutcome, header: Header) -> MarkerArray:
     """Tissue surfaces, wound gap, needle arc at the bite, desired and actual entry/exit."""
     tissue = outcome.result.tissue
-    half = tissue.entry_exit_distance / 2
-    edge_x, edge_y = tissue.wound_width / 2, tissue.edge_height
-    overhang = 0.5 * half
-    slope = np.tan(tissue.phi)
-    entry_surface = np.array([[half + overhang, -overhang * slope], [half, 0.0], [edge_x, edge_y]])
-    exit_surface = entry_surface * np.array([-1.0, 1.0])
-    wound = np.array([[edge_x, edge_y], [edge_x, edge_y - tissue.entry_exit_distance],
-                      [-edge_x, edge_y - tissue.entry_exit_distance], [-edge_x, edge_y]])
+    overhang = 0.25 * tissue.entry_exit_distance
+    entry_surface, exit_surface = (s.polyline(overhang) for s in tissue.surfaces())
+    entry_edge, exit_edge = tissue.edges()
+    below = np.array([0.0, tissue.entry_exit_distance])
+    wound = np.stack([entry_edge, entry_edge - below, exit_edge - below, exit_edge])
     trajectory = outcome.trajectory
     bite = int(np.flatnonzero(trajectory.phase == Phase.BITE)[0])
     arc_lengths = np.linspace(0.0, trajectory.needle_radius_mm * trajectory.needle_arc_angle, 60)
     arc_xy = np.array([trajectory.needle_point_positions(s)[bite, [0, 2]] for s in arc_lengths])
-    desired = np.array([[half, 0.0], [-half, 0.0]])
+    desired = tissue.desired_points()
     actual = np.vstack([outcome.result.entry_point_mm, outcome.result.exit_point_mm])
 
     tissue_rgba = (0.9, 0.6, 0.6, 1.0)

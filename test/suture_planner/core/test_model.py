@@ -169,3 +169,22 @@ def test_bad_input_raises_typed_error_naming_the_field(build, field):
     assert info.value.field == field
     assert isinstance(info.value, ValueError)
     assert field in str(info.value) and info.value.reason
+
+
+@given(gamma=st.floats(0.3, math.pi), l_io=st.floats(4.0, 30.0), ratio=st.floats(0.05, 0.9))
+def test_surfaces_edges_and_desired_points_agree(gamma: float, l_io: float, ratio: float) -> None:
+    """Each surface runs from its desired point to its wound edge, at the tissue's inclination,
+    with its normal pointing out of the tissue, and the two sides mirror each other."""
+    tissue = TissueGeometry(gamma, l_io, ratio * l_io)
+    entry, exit_ = tissue.surfaces()
+    np.testing.assert_allclose(np.stack([entry.desired, exit_.desired]), tissue.desired_points())
+    np.testing.assert_allclose(np.stack([entry.edge, exit_.edge]), tissue.edges(), atol=1e-9)
+    for surface in (entry, exit_):
+        assert np.linalg.norm(surface.normal) == pytest.approx(1.0)
+        assert surface.normal @ surface.toward_wound == pytest.approx(0.0, abs=1e-12)
+        assert surface.normal[1] > 0.0  # air side is up
+        assert surface.side(surface.edge) == pytest.approx(0.0, abs=1e-9)
+        assert surface.offset(surface.edge) == pytest.approx(tissue.surface_length)
+    # The surfaces rise toward the wound by phi = (pi - gamma) / 2.
+    assert math.atan2(entry.toward_wound[1], -entry.toward_wound[0]) == pytest.approx(tissue.phi)
+    np.testing.assert_allclose(exit_.polyline(2.0) * [-1.0, 1.0], entry.polyline(2.0), atol=1e-12)

@@ -82,11 +82,9 @@ def build_case(
     )
     radius, arc_angle = d_c / 2, 2 * math.pi * shape
     plan = FakePlan(FakeNeedle(radius, arc_angle), np.array([s0, l0]), entry, exit_, constraints)
-    phi = tissue.phi
-    surfaces = (
-        (np.array([l_io / 2, 0.0]), np.array([math.sin(phi), math.cos(phi)])),
-        (np.array([-l_io / 2, 0.0]), np.array([-math.sin(phi), math.cos(phi)])),
-    )
+    entry_surface, exit_surface = tissue.surfaces()
+    surfaces = ((entry_surface.desired, entry_surface.normal),
+                (exit_surface.desired, exit_surface.normal))
     # The model's l_g = r (arc - theta) / 2 gives the central angle theta of the arc in tissue.
     arc_in_tissue = arc_angle - 2 * float(evaluation.grasp_length) / radius
     return Case(plan, surfaces, arc_in_tissue)
