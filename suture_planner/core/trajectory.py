@@ -251,6 +251,91 @@ def _check_on_circle(name: str, point: np.ndarray, center: np.ndarray, radius: f
         raise InvalidInputError(name, f"not on the needle circle (off by {off:.3g} mm)")
 
 
+@dataclass(frozen=True)
+class _StitchAngles:
+    """The needle and the rotation angles of one stitch, checked for a fixed-centre motion."""
+
+    radius: float
+    arc_angle: float
+    min_grasp: float
+    center: np.ndarray  # (x, y) in the suture plane, mm
+    bite_tip_angle: float  # polar angle of the tip at psi = 0
+    tip_exit_angle: float  # psi when the tip reaches the exit point
+    handoff_angle: float  # psi when the hand-off starts
+    final_angle: float  # psi when the tail leaves the exit point
+
+    @property
+    def tail_free_at_handoff(self) -> float:
+        """Needle length outside the entry side at hand-off, mm (negative: inside)."""
+        return self.radius * (self.arc_angle - self.tip_exit_angle) - self.min_grasp
+
+
+def _needle_of(plan: PlanLike) -> tuple[float, float, float]:
+    """Radius, arc angle and min_grasp_length of the plan, validated."""
+    needle = plan.needle
+    if needle is None:
+        raise InvalidInputError("needle", "the plan has no needle (no feasible plan was found)")
+    _require_positive("needle.radius_mm", needle.radius_mm)
+    arc_angle = needle.arc_angle
+    if not (_is_finite(arc_angle) and 0 < arc_angle < 2 * math.pi):
+        raise InvalidInputError("needle.arc_angle", f"must be in (0, 2 pi), got {arc_angle!r}")
+    min_grasp = plan.constraints.min_grasp_length
+    if not (_is_finite(min_grasp) and min_grasp >= 0):
+        raise InvalidInputError(
+            "constraints.min_grasp_length", f"must be a finite number >= 0, got {min_grasp!r}"
+        )
+    return float(needle.radius_mm), float(arc_angle), float(min_grasp)
+
+
+def _stitch_angles(plan: PlanLike) -> _StitchAngles:
+    """The stitch's angles; refuses points off the needle and motions that cannot be made."""
+    radius, arc_angle, min_grasp = _needle_of(plan)
+    center = np.asarray(plan.center_mm, dtype=float)
+    entry = np.asarray(plan.entry_point_mm, dtype=float)
+    exit_ = np.asarray(plan.exit_point_mm, dtype=float)
+    _check_on_circle("entry_point_mm", entry, center, radius)
+    _check_on_circle("exit_point_mm", exit_, center, radius)
+    bite_tip_angle = _polar_angle(entry, center)
+    tip_exit_angle = (bite_tip_angle - _polar_angle(exit_, center)) % (2 * math.pi)
+    if tip_exit_angle == 0:
+        raise InvalidInputError("exit_point_mm", "coincides with the entry point")
+    angles = _StitchAngles(radius, arc_angle, min_grasp, center, bite_tip_angle, tip_exit_angle,
+                           tip_exit_angle + min_grasp / radius, tip_exit_angle + arc_angle)
+    if angles.final_angle > 2 * math.pi:
+        raise InvalidInputError(
+            "plan",
+            "the tip would re-enter the tissue at the entry point before the tail leaves "
+            "the exit point (needle arc plus arc in tissue exceeds a full turn)",
+        )
+    if angles.tail_free_at_handoff < 0:
+        raise InvalidInputError(
+            "plan",
+            f"needle too short to hand off; the tail would be {-angles.tail_free_at_handoff:.3g}"
+            f" mm inside the tissue when the tip is out by min_grasp_length = {min_grasp} mm",
+        )
+    return angles
+
+
+def _grasp_offsets(options: TrajectoryOptions, angles: _StitchAngles) -> tuple[float, float]:
+    """Driver's grasp arc from the tail and receiver's from the tip (mm), both outside the
+    tissue at the hand-off."""
+    driver_offset = _grasp_offset(options.driver_grasp_offset_mm, angles.min_grasp)
+    receiver_offset = _grasp_offset(options.receiver_grasp_offset_mm, angles.min_grasp)
+    if driver_offset > angles.tail_free_at_handoff:
+        raise InvalidInputError(
+            "driver_grasp_offset_mm",
+            f"{driver_offset} mm from the tail is inside the tissue at hand-off; "
+            f"at most {angles.tail_free_at_handoff:.3g} mm for this plan",
+        )
+    if receiver_offset > angles.min_grasp:
+        raise InvalidInputError(
+            "receiver_grasp_offset_mm",
+            f"{receiver_offset} mm from the tip is inside the tissue at hand-off; "
+            f"at most min_grasp_length = {angles.min_grasp} mm",
+        )
+    return driver_offset, receiver_offset
+
+
 def generate_needle_trajectory(
     plan: PlanLike, options: TrajectoryOptions | None = None
 ) -> NeedleTrajectory:
@@ -261,90 +346,35 @@ def generate_needle_trajectory(
     would put a grasp inside the tissue.
     """
     options = options or TrajectoryOptions()
-    needle = plan.needle
-    if needle is None:
-        raise InvalidInputError("needle", "the plan has no needle (no feasible plan was found)")
-    _require_positive("needle.radius_mm", needle.radius_mm)
-    radius = float(needle.radius_mm)
-    arc_angle = needle.arc_angle
-    if not (_is_finite(arc_angle) and 0 < arc_angle < 2 * math.pi):
-        raise InvalidInputError("needle.arc_angle", f"must be in (0, 2 pi), got {arc_angle!r}")
-    arc_angle = float(arc_angle)
-    min_grasp = plan.constraints.min_grasp_length
-    if not (_is_finite(min_grasp) and min_grasp >= 0):
-        raise InvalidInputError(
-            "constraints.min_grasp_length", f"must be a finite number >= 0, got {min_grasp!r}"
-        )
-    min_grasp = float(min_grasp)
-    center = np.asarray(plan.center_mm, dtype=float)
-    entry = np.asarray(plan.entry_point_mm, dtype=float)
-    exit_ = np.asarray(plan.exit_point_mm, dtype=float)
-    _check_on_circle("entry_point_mm", entry, center, radius)
-    _check_on_circle("exit_point_mm", exit_, center, radius)
-
-    bite_tip_angle = _polar_angle(entry, center)
-    tip_exit_angle = (bite_tip_angle - _polar_angle(exit_, center)) % (2 * math.pi)
-    if tip_exit_angle == 0:
-        raise InvalidInputError("exit_point_mm", "coincides with the entry point")
-    handoff_angle = tip_exit_angle + min_grasp / radius
-    final_angle = tip_exit_angle + arc_angle
-    if final_angle > 2 * math.pi:
-        raise InvalidInputError(
-            "plan",
-            "the tip would re-enter the tissue at the entry point before the tail leaves "
-            "the exit point (needle arc plus arc in tissue exceeds a full turn)",
-        )
-    tail_free_at_handoff = radius * (arc_angle - tip_exit_angle) - min_grasp
-    if tail_free_at_handoff < 0:
-        raise InvalidInputError(
-            "plan",
-            f"needle too short to hand off; the tail would be {-tail_free_at_handoff:.3g} "
-            f"mm inside the tissue when the tip is out by min_grasp_length = {min_grasp} mm",
-        )
-    driver_offset = _grasp_offset(options.driver_grasp_offset_mm, min_grasp)
-    receiver_offset = _grasp_offset(options.receiver_grasp_offset_mm, min_grasp)
-    if driver_offset > tail_free_at_handoff:
-        raise InvalidInputError(
-            "driver_grasp_offset_mm",
-            f"{driver_offset} mm from the tail is inside the tissue at hand-off; "
-            f"at most {tail_free_at_handoff:.3g} mm for this plan",
-        )
-    if receiver_offset > min_grasp:
-        raise InvalidInputError(
-            "receiver_grasp_offset_mm",
-            f"{receiver_offset} mm from the tip is inside the tissue at hand-off; "
-            f"at most min_grasp_length = {min_grasp} mm",
-        )
-
-    psi, times, phase, lift, driver_grasping = _sample(
-        options, tip_exit_angle, handoff_angle, final_angle
-    )
-    receiver_grasping = phase >= Phase.HANDOFF
-    center_w = np.array([center[0], 0.0, center[1]])
-    needle_poses = _needle_poses(center_w, bite_tip_angle, psi, lift)
+    angles = _stitch_angles(plan)
+    driver_offset, receiver_offset = _grasp_offsets(options, angles)
+    samples = _sample(options, angles.tip_exit_angle, angles.handoff_angle, angles.final_angle)
+    receiver_grasping = samples.phase >= Phase.HANDOFF
+    center_w = np.array([angles.center[0], 0.0, angles.center[1]])
+    needle_poses = _needle_poses(center_w, angles.bite_tip_angle, samples.psi, samples.lift)
     handoff_needle_pose = _needle_poses(
-        center_w, bite_tip_angle, np.array([handoff_angle]), np.zeros(1)
+        center_w, angles.bite_tip_angle, np.array([angles.handoff_angle]), np.zeros(1)
     )[0]
-    driver_arc = radius * arc_angle - driver_offset
+    driver_arc = angles.radius * angles.arc_angle - driver_offset
 
     def grasp_poses(arc_from_tip: float, grasping: np.ndarray) -> np.ndarray:
-        offset = needle_to_grasp_transform(radius, arc_from_tip)
+        offset = needle_to_grasp_transform(angles.radius, arc_from_tip)
         held = handoff_needle_pose @ offset
         return np.where(grasping[:, None, None], needle_poses @ offset, held)
 
     return NeedleTrajectory(
-        times=times,
-        rotation_angle=psi,
-        phase=phase,
+        times=samples.times,
+        rotation_angle=samples.psi,
+        phase=samples.phase,
         needle_poses=needle_poses,
-        driver_grasp_poses=grasp_poses(driver_arc, driver_grasping),
+        driver_grasp_poses=grasp_poses(driver_arc, samples.driver_grasping),
         receiver_grasp_poses=grasp_poses(receiver_offset, receiver_grasping),
-        driver_grasping=driver_grasping,
+        driver_grasping=samples.driver_grasping,
         receiver_grasping=receiver_grasping,
-        needle_radius_mm=radius,
-        needle_arc_angle=arc_angle,
-        tip_exit_angle=tip_exit_angle,
-        handoff_angle=handoff_angle,
+        needle_radius_mm=angles.radius,
+        needle_arc_angle=angles.arc_angle,
+        tip_exit_angle=angles.tip_exit_angle,
+        handoff_angle=angles.handoff_angle,
         driver_grasp_arc_mm=driver_arc,
         receiver_grasp_arc_mm=receiver_offset,
     )
@@ -382,10 +412,40 @@ def _grasp_offset(configured: float | None, min_grasp: float) -> float:
     return min_grasp / 2 if configured is None else float(configured)
 
 
+@dataclass(frozen=True)
+class _Samples:
+    """Per-sample rotation psi, time, phase, centre lift along z_W and driver-grasp flag."""
+
+    psi: np.ndarray
+    times: np.ndarray
+    phase: np.ndarray
+    lift: np.ndarray
+    driver_grasping: np.ndarray
+
+    @classmethod
+    def join(cls, segments: list[tuple[Phase, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+             ) -> _Samples:
+        """Concatenate (phase, psi, time, lift, driver grasping) segments in order."""
+        phase = np.concatenate([np.full(psi.size, int(name)) for name, psi, *_ in segments])
+        psi, times, lift, grasping = (
+            np.concatenate([segment[column] for segment in segments]) for column in range(1, 5)
+        )
+        return cls(psi, times, phase, lift, grasping)
+
+
+def _segment(phase: Phase, psi: np.ndarray, times: np.ndarray, lift: np.ndarray | None = None,
+             driver_grasping: bool | np.ndarray = True
+             ) -> tuple[Phase, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One phase's samples; no lift and a constant driver grasp unless given."""
+    lift = np.zeros_like(psi) if lift is None else lift
+    grasping = np.broadcast_to(np.asarray(driver_grasping, dtype=bool), psi.shape)
+    return phase, psi, times, lift, grasping
+
+
 def _sample(
     options: TrajectoryOptions, tip_exit_angle: float, handoff_angle: float, final_angle: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per-sample psi, time, phase, centre lift along z_W and driver-grasp flag.
+) -> _Samples:
+    """The samples of every phase.
 
     Every phase starts one sample after the previous one ends, so times strictly increase; the
     rotation phases include their end angle, and DRIVE includes the tip-exit angle.
@@ -397,12 +457,8 @@ def _sample(
 
     # Fractions of the approach still to go: 1, ..., > 0 (the bite sample is the 0).
     approach_left = 1.0 - np.concatenate(([0.0], _fractions(approach_time, time_step)[:-1]))
-    drive = np.concatenate(
-        (
-            _angles_after(0.0, tip_exit_angle, options.angle_step),
-            _angles_after(tip_exit_angle, handoff_angle, options.angle_step),
-        )
-    )
+    drive = np.concatenate((_angles_after(0.0, tip_exit_angle, options.angle_step),
+                            _angles_after(tip_exit_angle, handoff_angle, options.angle_step)))
     handoff_done = _fractions(options.handoff_dwell_s, time_step, minimum=2)
     extraction = _angles_after(handoff_angle, final_angle, options.angle_step)
     retreat_done = _fractions(retreat_time, time_step)
@@ -411,48 +467,21 @@ def _sample(
     handoff_start = bite_time + handoff_angle / speed
     extraction_start = handoff_start + options.handoff_dwell_s
     release_start = extraction_start + (final_angle - handoff_angle) / speed
-    # (phase, psi, time, lift, driver grasping); the driver lets go halfway through the
-    # hand-off dwell, after the receiver has closed at its start.
-    segments = (
-        (
-            Phase.APPROACH,
-            np.zeros_like(approach_left),
-            approach_time * (1.0 - approach_left),
-            options.approach_distance_mm * approach_left,
-            np.ones_like(approach_left, dtype=bool),
-        ),
-        (Phase.BITE, np.zeros(1), np.array([bite_time]), np.zeros(1), np.ones(1, dtype=bool)),
-        (
-            Phase.DRIVE,
-            drive,
-            bite_time + drive / speed,
-            np.zeros_like(drive),
-            np.ones_like(drive, dtype=bool),
-        ),
-        (
-            Phase.HANDOFF,
-            np.full_like(handoff_done, handoff_angle),
-            handoff_start + options.handoff_dwell_s * handoff_done,
-            np.zeros_like(handoff_done),
-            handoff_done <= 0.5,
-        ),
-        (
-            Phase.EXTRACTION,
-            extraction,
-            extraction_start + (extraction - handoff_angle) / speed,
-            np.zeros_like(extraction),
-            np.zeros_like(extraction, dtype=bool),
-        ),
-        (
-            Phase.RELEASE,
-            np.full_like(retreat_done, final_angle),
-            release_start + retreat_time * retreat_done,
-            options.retreat_distance_mm * retreat_done,
-            np.zeros_like(retreat_done, dtype=bool),
-        ),
-    )
-    phase = np.concatenate([np.full(segment[1].size, int(segment[0])) for segment in segments])
-    psi, times, lift, driver_grasping = (
-        np.concatenate([segment[column] for segment in segments]) for column in range(1, 5)
-    )
-    return psi, times, phase, lift, driver_grasping
+    # The driver lets go halfway through the hand-off dwell, after the receiver has closed at
+    # its start.
+    return _Samples.join([
+        _segment(Phase.APPROACH, np.zeros_like(approach_left),
+                 approach_time * (1.0 - approach_left),
+                 options.approach_distance_mm * approach_left),
+        _segment(Phase.BITE, np.zeros(1), np.array([bite_time])),
+        _segment(Phase.DRIVE, drive, bite_time + drive / speed),
+        _segment(Phase.HANDOFF, np.full_like(handoff_done, handoff_angle),
+                 handoff_start + options.handoff_dwell_s * handoff_done,
+                 driver_grasping=handoff_done <= 0.5),
+        _segment(Phase.EXTRACTION, extraction,
+                 extraction_start + (extraction - handoff_angle) / speed,
+                 driver_grasping=False),
+        _segment(Phase.RELEASE, np.full_like(retreat_done, final_angle),
+                 release_start + retreat_time * retreat_done,
+                 options.retreat_distance_mm * retreat_done, driver_grasping=False),
+    ])
