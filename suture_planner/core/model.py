@@ -336,37 +336,20 @@ def evaluate(
     """
     s0, l0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
     shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
-    half = 0.5 * tissue.entry_exit_distance
-    phi = tissue.phi
-    sin_phi, cos_phi = math.sin(phi), math.cos(phi)
     r = 0.5 * d_c
-
-    # Signed distance from C to each surface line (+ on the air side); alpha = asin(delta/r).
-    l0_cos = l0 * cos_phi
-    delta_in = l0_cos - (half - s0) * sin_phi
-    delta_out = l0_cos - (half + s0) * sin_phi
-    reach_in = r - np.abs(delta_in)
-    reach_out = r - np.abs(delta_out)
-    with np.errstate(invalid="ignore"):
-        alpha_in = np.arcsin(delta_in / r)
-        alpha_out = np.arcsin(delta_out / r)
-        half_chord_in = np.sqrt(r * r - delta_in * delta_in)  # r cos(alpha_in)
-        half_chord_out = np.sqrt(r * r - delta_out * delta_out)
-    foot = l0 * sin_phi
-    entry_offset = (half - s0) * cos_phi + foot - half_chord_in
-    exit_offset = (half + s0) * cos_phi + foot - half_chord_out
-
-    theta = tissue.tissue_angle - alpha_in - alpha_out  # central angle of the arc in tissue
+    side_in = _side(tissue, l0, 0.5 * tissue.entry_exit_distance - s0, r)
+    side_out = _side(tissue, l0, 0.5 * tissue.entry_exit_distance + s0, r)
+    theta = tissue.tissue_angle - side_in.alpha - side_out.alpha  # central angle in tissue
     arc = 2.0 * math.pi * a_n  # needle arc angle
     grasp_length = 0.5 * r * (arc - theta)
 
     # Height of the tail at bite, l0 - r cos(omega_in + arc) with omega_in = pi/2 - phi -
     # alpha_in the angle of Ia from straight down; expanded so no further trigonometry of the
     # full grid is needed. The tip at extraction is the mirror image.
-    lead = _HALF_PI - phi + arc
+    lead = _HALF_PI - tissue.phi + arc
     cos_lead, sin_lead = np.cos(lead), np.sin(lead)
-    tail_at_bite = l0 - cos_lead * half_chord_in - sin_lead * delta_in
-    tip_at_extraction = l0 - cos_lead * half_chord_out - sin_lead * delta_out
+    tail_at_bite = l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta
+    tip_at_extraction = l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta
     clearance = tissue.edge_height + constraints.tissue_clearance
     t = tissue.surface_length
 
@@ -375,10 +358,10 @@ def evaluate(
 
     margins = {
         name: full(value) for name, value in (
-            ("entry_reach", reach_in),
-            ("exit_reach", reach_out),
-            ("entry_on_tissue", t - entry_offset),
-            ("exit_on_tissue", t - exit_offset),
+            ("entry_reach", side_in.reach),
+            ("exit_reach", side_out.reach),
+            ("entry_on_tissue", t - side_in.offset),
+            ("exit_on_tissue", t - side_out.offset),
             ("passes_under_wound", theta),
             ("grasp_switching", grasp_length - constraints.min_grasp_length),
             ("bite_clearance", tail_at_bite - clearance),
@@ -386,15 +369,38 @@ def evaluate(
         )
     }
     return Evaluation(
-        beta_in=full(_HALF_PI + alpha_in),
-        entry_offset=full(entry_offset),
+        beta_in=full(_HALF_PI + side_in.alpha),
+        entry_offset=full(side_in.offset),
         d_h=full(tissue.edge_height - (l0 - r)),
         s_n=full(np.abs(s0)),
-        beta_out=full(_HALF_PI + alpha_out),
-        exit_offset=full(exit_offset),
+        beta_out=full(_HALF_PI + side_out.alpha),
+        exit_offset=full(side_out.offset),
         grasp_length=full(grasp_length),
         margins=margins,
     )
+
+
+@dataclass(frozen=True)
+class _Side:
+    """Where the needle circle meets one tissue surface line (arrays, broadcast shapes)."""
+
+    delta: np.ndarray  # signed distance from C to the line, + on the air side
+    reach: np.ndarray  # r - |delta|: >= 0 when the circle meets the line
+    alpha: np.ndarray  # asin(delta / r); NaN where the circle misses the line
+    half_chord: np.ndarray  # r cos(alpha)
+    offset: np.ndarray  # signed offset of the crossing from the desired point, + to the wound
+
+
+def _side(tissue: TissueGeometry, l0: np.ndarray, run: np.ndarray, r: np.ndarray) -> _Side:
+    """The circle of radius ``r`` about ``C`` against the surface whose desired point lies
+    ``run`` along x from C's foot (``l_io/2 - s0`` on the entry side, ``l_io/2 + s0`` exit)."""
+    sin_phi, cos_phi = math.sin(tissue.phi), math.cos(tissue.phi)
+    delta = l0 * cos_phi - run * sin_phi
+    with np.errstate(invalid="ignore"):
+        alpha = np.arcsin(delta / r)
+        half_chord = np.sqrt(r * r - delta * delta)
+    offset = run * cos_phi + l0 * sin_phi - half_chord
+    return _Side(delta, r - np.abs(delta), alpha, half_chord, offset)
 
 
 def deviations_and_feasibility(
