@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import reprlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -188,8 +189,8 @@ def select_needles(needles: Sequence[NeedleSpec], names: Iterable[str]) -> tuple
         if len(matches) != 1:
             known = ", ".join(n.name for n in needles)
             reason = "ambiguous" if matches else "unknown"
-            raise CatalogError("needle_names", f"{reason} needle {wanted!r}; catalogue has: "
-                                               f"{known}")
+            raise CatalogError("needle_names", f"{reason} needle {reprlib.repr(wanted)}; "
+                                               f"catalogue has: {known}")
         if matches[0] not in chosen:
             chosen.append(matches[0])
     if not chosen:

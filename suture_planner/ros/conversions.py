@@ -47,7 +47,8 @@ def field_prefix(prefix: str) -> Iterator[None]:
     try:
         yield
     except InvalidInputError as error:
-        raise InvalidInputError(f"{prefix}.{error.field}", error.reason) from error
+        field = error.field if error.field == prefix else f"{prefix}.{error.field}"
+        raise InvalidInputError(field, error.reason) from error
 
 
 # --- poses -------------------------------------------------------------------------------------
@@ -58,13 +59,13 @@ def pose_to_matrix(pose: Pose, field: str = "pose") -> np.ndarray:
     p = np.array([pose.position.x, pose.position.y, pose.position.z])
     if not np.all(np.isfinite(p)):
         raise InvalidInputError(f"{field}.position", f"must be finite, got {p.tolist()}")
-    norm = np.linalg.norm(q)
-    if not np.isfinite(norm) or norm < 1e-9:
+    scale = np.max(np.abs(q))  # scaled first: a norm of 1e200 or 1e-200 must not overflow
+    if not np.isfinite(scale) or scale == 0.0:
         raise InvalidInputError(
             f"{field}.orientation", f"must be a non-zero finite quaternion, got {q.tolist()}"
         )
     matrix = np.eye(4)
-    matrix[:3, :3] = Rotation.from_quat(q / norm).as_matrix()
+    matrix[:3, :3] = Rotation.from_quat(q / scale).as_matrix()
     matrix[:3, 3] = p
     return matrix
 

@@ -48,6 +48,12 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "trajectory.handoff_dwell": 2.0,
 }
 
+#: The request fields that decide each kinematic constraint, to name in a refusal.
+CONSTRAINT_FIELDS = {"grasp_switching": "constraints.min_grasp_length",
+                     "bite_clearance": "constraints.tissue_clearance",
+                     "extraction_clearance": "constraints.tissue_clearance"}
+TISSUE_FIELDS = "tissue.tissue_angle, tissue.entry_exit_distance, tissue.wound_width"
+
 MODES = {PlanSuture.Request.MODE_CATALOG: "catalog",
          PlanSuture.Request.MODE_CONTINUOUS: "continuous"}
 
@@ -136,7 +142,7 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
                       needle_names=list(request.needle_names) or None, domain=settings.domain)
     if not result.feasible:
         response.success = False
-        response.message = result.message
+        response.message = _infeasible_message(request, result)
         return None
 
     trajectory = generate_needle_trajectory(result, settings.trajectory)
@@ -152,3 +158,15 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
     response.alternative_costs = [float(a.cost) for a in result.alternatives]
     response.trajectory = conversions.trajectory_to_msg(trajectory, wound_pose, header)
     return PlanOutcome(result, trajectory, wound_pose, header.frame_id)
+
+
+def _infeasible_message(request: PlanSuture.Request, result: PlanResult) -> str:
+    """Why no plan exists, naming the request fields behind the most eliminating constraints."""
+    worst = sorted(result.eliminated_by, key=lambda name: -result.eliminated_by[name])[:3]
+    fields = [TISSUE_FIELDS, *dict.fromkeys(CONSTRAINT_FIELDS[name] for name in worst
+                                            if name in CONSTRAINT_FIELDS)]
+    if request.use_node_defaults:
+        fields = [f.replace("constraints.", "the node's default_constraints.") for f in fields]
+    if request.needle_names and request.mode == PlanSuture.Request.MODE_CATALOG:
+        fields.append("needle_names")
+    return f"no feasible plan; fields to change: {'; '.join(fields)} ({result.message})"
