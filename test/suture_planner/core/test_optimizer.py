@@ -206,7 +206,7 @@ def test_infeasible_geometry_is_reported_not_raised():
     ({"weights": {"depth": -2.0}}, "depth"),
     ({"weights": {"speed": 1.0}}, "weights"),
     ({"constraints": PlanningConstraints(tissue_clearance=1.0), "catalog": [{"name": "x"}]},
-     "catalog[0].shape"),
+     "catalog row 1, name 'x', column shape"),
 ])
 def test_plan_bad_input(kwargs, field):
     with pytest.raises(InvalidInputError) as info:
