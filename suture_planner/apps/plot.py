@@ -42,25 +42,29 @@ def _needle_arc(center: np.ndarray, radius: float, tip_angle: float, arc: float,
 
 def _draw_tissue(ax, result: PlanResult, reach: float, bottom: float | None = None) -> None:
     """Tissue surfaces and fill down to ``bottom`` (default -reach), wound edges, and the
-    desired entry and exit points, labelled."""
+    desired entry and exit points, labelled (from TissueGeometry's surfaces, edges, points)."""
     tissue = result.tissue
     bottom = -reach if bottom is None else bottom
-    half = 0.5 * tissue.entry_exit_distance
-    h_e, w = tissue.edge_height, 0.5 * tissue.wound_width
-    far = h_e - (reach - w) * math.tan(tissue.phi)  # surface height at |x| = reach
-    ax.fill([reach, w, -w, -reach, -reach, reach], [far, h_e, h_e, far, bottom, bottom],
+    lines = []
+    for surface in tissue.surfaces():  # entry side, then exit side
+        # From |x| = reach to the wound edge, along the surface line.
+        overhang = (reach - abs(surface.desired[0])) / abs(surface.toward_wound[0])
+        lines.append(surface.polyline(overhang))
+    outline = np.vstack([lines[0], lines[1][::-1]])  # entry outer ... edge, exit edge ... outer
+    ax.fill([*outline[:, 0], outline[-1, 0], outline[0, 0]], [*outline[:, 1], bottom, bottom],
             color=COLOURS["tissue_fill"], lw=0)
-    for sign in (1.0, -1.0):
-        ax.plot([sign * w, sign * reach], [h_e, far], color=COLOURS["tissue"], lw=2,
-                label="tissue surface" if sign > 0 else None)
-    for x in (-w, w):
-        ax.plot([x, x], [h_e, h_e - 1.5], color=COLOURS["wound"], lw=1.5)
+    for i, line in enumerate(lines):
+        ax.plot(line[:, 0], line[:, 1], color=COLOURS["tissue"], lw=2,
+                label="tissue surface" if i == 0 else None)
+    for edge in tissue.edges():
+        ax.plot([edge[0], edge[0]], [edge[1], edge[1] - 1.5], color=COLOURS["wound"], lw=1.5)
     ax.plot([], [], color=COLOURS["wound"], lw=1.5, label="wound edges")
-    ax.plot([half, -half], [0, 0], "x", color=COLOURS["desired"], ms=9, mew=2.5,
+    desired = tissue.desired_points()
+    ax.plot(desired[:, 0], desired[:, 1], "x", color=COLOURS["desired"], ms=9, mew=2.5,
             label="desired entry / exit")
-    for x, name in ((half, "entry"), (-half, "exit")):
-        ax.annotate(name, (x, 0.0), xytext=(0, -16), textcoords="offset points", ha="center",
-                    fontsize=9, color=COLOURS["desired"], fontweight="bold")
+    for point, name in zip(desired, ("entry", "exit"), strict=True):
+        ax.annotate(name, tuple(point), xytext=(0, -16), textcoords="offset points",
+                    ha="center", fontsize=9, color=COLOURS["desired"], fontweight="bold")
 
 
 def _infeasible(result: PlanResult, reach: float):

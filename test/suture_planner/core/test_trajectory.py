@@ -23,6 +23,7 @@ from suture_planner.core.model import (
     entry_exit_points,
     evaluate,
 )
+from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     Phase,
@@ -81,11 +82,9 @@ def build_case(
     )
     radius, arc_angle = d_c / 2, 2 * math.pi * shape
     plan = FakePlan(FakeNeedle(radius, arc_angle), np.array([s0, l0]), entry, exit_, constraints)
-    phi = tissue.phi
-    surfaces = (
-        (np.array([l_io / 2, 0.0]), np.array([math.sin(phi), math.cos(phi)])),
-        (np.array([-l_io / 2, 0.0]), np.array([-math.sin(phi), math.cos(phi)])),
-    )
+    entry_surface, exit_surface = tissue.surfaces()
+    surfaces = ((entry_surface.desired, entry_surface.normal),
+                (exit_surface.desired, exit_surface.normal))
     # The model's l_g = r (arc - theta) / 2 gives the central angle theta of the arc in tissue.
     arc_in_tissue = arc_angle - 2 * float(evaluation.grasp_length) / radius
     return Case(plan, surfaces, arc_in_tissue)
@@ -93,7 +92,8 @@ def build_case(
 
 def paper_case() -> Case:
     """Table I: gamma = 4 pi/5, l_io = 16, w_w = 5.5, CTX (48 mm, 1/2 circle), s0 = 0, l0 = 7.97."""
-    case = build_case(4 * math.pi / 5, 16.0, 5.5, 0.5, 48 / (math.pi / 2), 0.0, 7.97, 10.0, 8.0)
+    case = build_case(PAPER_TISSUE.tissue_angle, PAPER_TISSUE.entry_exit_distance,
+                      PAPER_TISSUE.wound_width, 0.5, 48 / (math.pi / 2), 0.0, 7.97, 10.0, 8.0)
     assert case is not None
     return case
 
@@ -489,7 +489,7 @@ def test_zero_min_grasp_length_hands_off_as_the_tip_exits() -> None:
 
 
 def test_planner_result_is_accepted_and_matches_its_grasp_length() -> None:
-    tissue = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+    tissue = PAPER_TISSUE
     result = optimizer.plan(tissue, constraints=PlanningConstraints(10.0, 8.0))
     assert result.needle is not None
     trajectory = generate_needle_trajectory(result)
@@ -501,7 +501,7 @@ def test_planner_result_is_accepted_and_matches_its_grasp_length() -> None:
 
 
 def test_infeasible_planner_result_is_rejected() -> None:
-    tissue = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+    tissue = PAPER_TISSUE
     result = optimizer.plan(tissue, constraints=PlanningConstraints(100.0, 8.0))
     assert not result.feasible
     with pytest.raises(InvalidInputError) as raised:
