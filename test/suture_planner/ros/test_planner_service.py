@@ -177,7 +177,8 @@ def check_answer(request: PlanSuture.Request, response: PlanSuture.Response) -> 
         wanted = {name.strip().casefold() for name in request.needle_names}
         assert response.needle.name.casefold() in wanted, response.needle.name
     trajectory = conversions.trajectory_from_msg(response.trajectory)
-    assert trajectory.frame_id == request.tissue.wound_frame.header.frame_id
+    # An empty frame means the node's default_frame: nothing goes out without a frame.
+    assert trajectory.frame_id == (request.tissue.wound_frame.header.frame_id or "raven_base")
     assert np.all(np.isfinite(trajectory.needle_poses))
 
 
