@@ -61,7 +61,14 @@ def _ready(ros, executable: str):
                   "raven_ik_node": (SolveTrajectoryIK, contract.SOLVE_IK_SERVICE),
                   "mock_raven_node": (Trigger, contract.ESTOP_RESET_SERVICE)}[executable]
     client = ros.node.create_client(kind, name)
-    return client.service_is_ready
+    if executable != "mock_raven_node":
+        return client.service_is_ready
+    from sensor_msgs.msg import JointState
+
+    samples = []  # the driver loop runs once measured_js comes
+    ros.node.create_subscription(JointState, contract.MEASURED_JS_TOPICS["left"],
+                                 samples.append, 10)
+    return lambda: client.service_is_ready() and bool(samples)
 
 
 @pytest.mark.parametrize(("executable", "signum"), [
