@@ -58,3 +58,58 @@ def test_invalid_input_and_timeout(planner):
     result = console("--service", "/no_such_planner", "--timeout", "1")
     assert result.returncode == 3
     assert "/no_such_planner" in result.stderr
+
+
+# --- every suture_console flag reaches the request field its name says (in process) -------------
+
+def _request(*flags: str) -> PlanSuture.Request:
+    from suture_planner.apps.cli import problem_from_args
+    from suture_planner.apps.console import _parser, build_request, wound_pose_from_args
+
+    args = _parser().parse_args(list(flags))
+    return build_request(problem_from_args(args), wound_pose_from_args(args.wound_pose),
+                         args.frame, args.use_node_defaults)
+
+
+def _fields(request: PlanSuture.Request) -> dict:
+    from suture_planner.ros.conversions import message_to_dict
+
+    def flat(tree, prefix=""):
+        out = {}
+        for key, value in tree.items():
+            out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict)
+                       else {f"{prefix}{key}": value})
+        return out
+
+    return flat(message_to_dict(request))
+
+
+CONSOLE_FLAGS = [
+    (["--tissue-angle", "2.6"], {"tissue.tissue_angle": 2.6}),
+    (["--entry-exit-distance", "18"], {"tissue.entry_exit_distance": 0.018}),
+    (["--wound-width", "5"], {"tissue.wound_width": 0.005}),
+    (["--depth", "7"], {"tissue.desired_depth": 0.007}),
+    (["--depth-weight", "3"], {"weights.depth": 3.0}),
+    (["--exit-error-weight", "2"], {"weights.exit_error": 2.0}),
+    (["--min-grasp-length", "9"], {"constraints.min_grasp_length": 0.009}),
+    (["--tissue-clearance", "7"], {"constraints.tissue_clearance": 0.007}),
+    (["--mode", "continuous"], {"mode": PlanSuture.Request.MODE_CONTINUOUS}),
+    (["--needle", "Covidien C-17"], {"needle_names": ["Covidien C-17"]}),
+    (["--frame", "left_base"], {"tissue.wound_frame.header.frame_id": "left_base"}),
+    (["--wound-pose", "0.01", "0.02", "0.03", "0", "0", "0", "1"],
+     {"tissue.wound_frame.pose.position.x": 0.01, "tissue.wound_frame.pose.position.y": 0.02,
+      "tissue.wound_frame.pose.position.z": 0.03, "tissue.wound_frame.pose.orientation.x": 0.0,
+      "tissue.wound_frame.pose.orientation.y": 0.0, "tissue.wound_frame.pose.orientation.z": 0.0,
+      "tissue.wound_frame.pose.orientation.w": 1.0}),
+    (["--use-node-defaults"], {"use_node_defaults": True}),
+]
+
+
+@pytest.mark.parametrize(("flags", "changed"), CONSOLE_FLAGS, ids=lambda v: " ".join(v)
+                         if isinstance(v, list) else "")
+def test_each_console_flag_alone_changes_only_its_request_field(flags, changed):
+    default, request = _fields(_request()), _fields(_request(*flags))
+    assert {k for k in request if request[k] != default[k]} <= set(changed)
+    for key, value in changed.items():
+        expected = pytest.approx(value) if isinstance(value, float) else value
+        assert request[key] == expected, key
