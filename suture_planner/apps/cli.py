@@ -137,13 +137,23 @@ def _desired_depth(depth: object) -> float | None:
                                           "l_io / 2") from None
 
 
+def _wound_length(options: dict[str, Any], name: str) -> object:
+    """l_io or w_w (mm) as given, checked for a value in metres by mistake; else the paper's."""
+    if name not in options:
+        return getattr(PAPER_TISSUE, name)
+    value = options[name]
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
+        return validation.length_in_millimetres(name, value)
+    return value  # TissueGeometry names what is wrong with it
+
+
 def problem_from_args(args: argparse.Namespace) -> Problem:
     """Validate the stitch's options; raises InvalidInputError naming the field."""
     o = _options(args)
     tissue = TissueGeometry(
         tissue_angle=o.get("tissue_angle", PAPER_TISSUE.tissue_angle),
-        entry_exit_distance=o.get("entry_exit_distance", PAPER_TISSUE.entry_exit_distance),
-        wound_width=o.get("wound_width", PAPER_TISSUE.wound_width),
+        entry_exit_distance=_wound_length(o, "entry_exit_distance"),
+        wound_width=_wound_length(o, "wound_width"),
         desired_depth=_desired_depth(o.get("depth")))
     weights = SutureWeights(**{name: o[option] for option, name in WEIGHT_OPTIONS.items()
                                if option in o})

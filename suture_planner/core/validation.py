@@ -16,6 +16,8 @@ from suture_planner.core.errors import InvalidInputError
 
 #: A suture length above this many metres is no wound: it was most likely given in millimetres.
 LARGEST_LENGTH_M = 0.2
+#: A wound length below this many millimetres was most likely given in metres.
+SMALLEST_WOUND_MM = 0.2
 
 
 def _bound(relation: str, number: float, unit: str) -> str:
@@ -57,4 +59,14 @@ def length_in_metres(field: str, value: object, *, allow_zero: bool = False) -> 
         raise InvalidInputError(
             field, f"must be in metres, got {number:g} m (> {LARGEST_LENGTH_M:g} m); it looks "
                    f"like millimetres: {number:g} mm = {number / 1000.0:g} m")
+    return number
+
+
+def length_in_millimetres(field: str, value: object) -> float:
+    """A wound length given in millimetres: > 0, and not so small it must be metres."""
+    number = positive(field, value, "mm")
+    if number < SMALLEST_WOUND_MM:
+        raise InvalidInputError(
+            field, f"must be in millimetres, got {number:g} mm (< {SMALLEST_WOUND_MM:g} mm); it "
+                   f"looks like metres: {number:g} m = {number * 1000.0:g} mm")
     return number

@@ -50,6 +50,7 @@ def test_needle_restriction_and_catalog_file(tmp_path):
     (["--entry-exit-distance", "nan"], "entry_exit_distance"),
     (["--depth-weight", "-1"], "depth"),
     (["--depth", "0"], "depth"),
+    (["--entry-exit-distance", "0.016"], "entry_exit_distance"),
     (["--min-grasp-length", "-3"], "min_grasp_length"),
     (["--needle", "nope"], "needle_names"),
     (["--catalog", "/no/such.csv"], "catalog"),
@@ -130,3 +131,10 @@ def test_a_weight_in_a_config_file_is_a_weight_and_depth_is_the_depth(tmp_path):
     config.write_text("depth: 7\ndepth_weight: 3\n")
     recorded = _recorded_inputs(_plan_with("--config", str(config)))
     assert recorded["depth_target"] == 7.0 and recorded["weights.depth"] == 3.0
+
+
+def test_lengths_given_in_metres_get_the_hint():
+    proc = run("--entry-exit-distance", "0.016", "--wound-width", "0.0055")
+    assert proc.returncode == 2
+    assert "entry_exit_distance" in proc.stderr and "looks like metres" in proc.stderr
+    assert "16 mm" in proc.stderr
