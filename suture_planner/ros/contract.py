@@ -96,9 +96,9 @@ PLANNER_PARAMETERS: dict[str, ParameterSpec] = {
     "default_frame": _spec(ROBOT_FRAME, "frame of a request whose wound_frame.header.frame_id "
                                         "is empty, and so of its plan"),
     "search.diameter_min": _spec(0.010, "smallest needle diameter d_c of the continuous "
-                                        "search [m]", 0.0, 0.5),
+                                        "search [m]", 0.0, 0.2),
     "search.diameter_max": _spec(0.077, "largest needle diameter d_c of the continuous "
-                                        "search [m]", 0.0, 0.5),
+                                        "search [m]", 0.0, 0.2),
     **{f"default_weights.{term}": _spec(1.0, _WEIGHT.format(term.replace("_", " ")), 0.0, 1e6)
        for term in ("entry_angle", "entry_error", "depth", "symmetry", "exit_angle",
                     "exit_error")},
