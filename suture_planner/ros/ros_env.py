@@ -205,17 +205,23 @@ def _declare(node: Any, name: str, spec: Any) -> None:
     """Declare one parameter with its descriptor. A double parameter is declared with dynamic
     typing, so that an integer literal (``:=3``, ``0`` in YAML) is accepted at start as at run
     time; ``build`` then sees it as a double, and refuses a value that is no number."""
+    from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.exceptions import ParameterException
 
-    if not hasattr(spec, "description"):
-        node.declare_parameter(name, spec)
-        return
-    descriptor = parameter_descriptor(name, spec)
-    descriptor.dynamic_typing = _is_double(spec.default)
+    described = hasattr(spec, "description")
+    default = _default(spec)
+    descriptor = parameter_descriptor(name, spec) if described else ParameterDescriptor()
+    descriptor.dynamic_typing = _is_double(default)
     try:
-        node.declare_parameter(name, spec.default, descriptor)
+        node.declare_parameter(name, default, descriptor)
     except ParameterException as error:
-        raise ValueError(f"{name}: {error} ({spec.description})") from error
+        meaning = f" ({spec.description})" if described else ""
+        raise ValueError(f"{name}: {error}{meaning}") from error
+
+
+def _default(spec: Any) -> Any:
+    """The default of a contract ParameterSpec, or the plain default given instead."""
+    return spec.default if hasattr(spec, "description") else spec
 
 
 def declare_validated_parameters(node: Any, parameters: Mapping[str, Any],
@@ -233,8 +239,7 @@ def declare_validated_parameters(node: Any, parameters: Mapping[str, Any],
 
     for name, spec in parameters.items():
         _declare(node, name, spec)
-    doubles = {name for name, spec in parameters.items()
-               if _is_double(getattr(spec, "default", None))}
+    doubles = {name for name, spec in parameters.items() if _is_double(_default(spec))}
 
     def values(changes: Sequence[Any] = ()) -> dict[str, Any]:
         current = {name: node.get_parameter(name).value for name in parameters}
