@@ -86,3 +86,28 @@ def test_a_node_ends_with_status_0_on_sigint_and_sigterm(start_process, ros, exe
     assert node.stop(timeout=20.0, signum=signum) == 0, node.output()
     if executable == "mock_raven_node":  # the driver loop was stopped on the way out
         assert "loop:" in node.output(), node.output()
+
+
+def test_a_double_parameter_takes_an_integer_at_start_and_at_run_time(ros):
+    """Plain defaults and contract specs alike: 3 for a double is 3.0, stored as a double."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from suture_planner.ros.contract import ParameterSpec
+    from suture_planner.ros.ros_env import declare_validated_parameters
+
+    node = Node("integer_check", context=ros.context, parameter_overrides=[
+        Parameter("plain", value=3), Parameter("described", value=[1, 2])])
+    try:
+        seen = []
+        built = declare_validated_parameters(
+            node, {"plain": 1.0, "described": ParameterSpec([0.5, 0.5], "two lengths [m]")},
+            lambda values: dict(values), seen.append)
+        assert built == {"plain": 3.0, "described": [1.0, 2.0]}
+        assert all(isinstance(v, float) for v in [built["plain"], *built["described"]])
+        result = node.set_parameters([Parameter("plain", value=4)])[0]
+        assert result.successful, result.reason
+        assert node.get_parameter("plain").value == 4.0 and seen[-1]["plain"] == 4.0
+        assert node.get_parameter("plain").type_ == Parameter.Type.DOUBLE
+    finally:
+        node.destroy_node()
