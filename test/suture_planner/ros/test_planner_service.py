@@ -177,7 +177,9 @@ def check_answer(request: PlanSuture.Request, response: PlanSuture.Response) -> 
         wanted = {name.strip().casefold() for name in request.needle_names}
         assert response.needle.name.casefold() in wanted, response.needle.name
     trajectory = conversions.trajectory_from_msg(response.trajectory)
-    assert trajectory.frame_id == request.tissue.wound_frame.header.frame_id
+    # An empty wound frame means the node's default frame: nothing goes out with frame ''.
+    expected_frame = request.tissue.wound_frame.header.frame_id or NODE_SETTINGS.default_frame
+    assert trajectory.frame_id == expected_frame
     assert np.all(np.isfinite(trajectory.needle_poses))
 
 
