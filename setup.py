@@ -16,7 +16,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.csv")),
         (f"share/{PACKAGE}/urdf", glob("urdf/*.urdf")),
     ],
     install_requires=["setuptools"],
@@ -28,6 +28,8 @@ setup(
     entry_points={
         "console_scripts": [
             "suture-plan = suture_planner.apps.cli:main",
+            "suture-catalog = suture_planner.apps.catalog_cli:main",
+            "suture-map = suture_planner.apps.map_cli:main",
             "planner_node = suture_planner.ros.planner_node:main",
             "suture_console = suture_planner.apps.console:main",
             "raven_ik_node = raven_bridge.nodes.ik_node:main",

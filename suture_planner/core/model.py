@@ -120,6 +120,9 @@ class TissueGeometry:
         object.__setattr__(self, "wound_width", w_w)
         object.__setattr__(self, "desired_depth", depth)
 
+    # The geometry below is written with numpy functions so that a sweep of tissues holding
+    # arrays (core/selection_map.py) reuses these very properties.
+
     @property
     def phi(self) -> float:
         """Inclination of each surface, rising toward the wound: ``(pi - gamma) / 2``."""
@@ -128,12 +131,12 @@ class TissueGeometry:
     @property
     def surface_length(self) -> float:
         """Length ``t`` of each tissue surface from the desired point to the wound edge."""
-        return (self.entry_exit_distance - self.wound_width) / (2.0 * math.cos(self.phi))
+        return (self.entry_exit_distance - self.wound_width) / (2.0 * np.cos(self.phi))
 
     @property
     def edge_height(self) -> float:
         """Height ``h_e`` of the wound edges above the desired entry/exit points."""
-        return self.surface_length * math.sin(self.phi)
+        return self.surface_length * np.sin(self.phi)
 
     @property
     def depth_target(self) -> float:
@@ -290,6 +293,7 @@ def evaluate(
 
     Inputs broadcast against each other; intermediate values keep the smallest shape they
     need (the angles do not depend on ``a_n``), so a grid passed as orthogonal axes is cheap.
+    ``tissue`` may hold arrays that broadcast with the candidates (a sweep of geometries).
     Candidates whose circle misses a surface get NaN parameters and NaN margins (a NaN
     margin counts as violated: feasibility tests ``margin >= 0``).
     """
@@ -297,7 +301,7 @@ def evaluate(
     shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
     half = 0.5 * tissue.entry_exit_distance
     phi = tissue.phi
-    sin_phi, cos_phi = math.sin(phi), math.cos(phi)
+    sin_phi, cos_phi = np.sin(phi), np.cos(phi)
     r = 0.5 * d_c
 
     # Signed distance from C to each surface line (+ on the air side); alpha = asin(delta/r).
@@ -370,7 +374,8 @@ def deviations_and_feasibility(
     Same formulas as :func:`evaluate`, with the entry and exit sides computed together along
     a leading axis of length 2. Each ``margin >= 0`` test is written as the equivalent
     comparison of its two terms, so feasibility agrees bit for bit; the errors agree to
-    rounding. Inputs broadcast.
+    rounding. Inputs broadcast; ``tissue`` may hold arrays (a sweep), no more dimensions
+    than the candidates, if it hashes by identity (the constants are cached per tissue).
     """
     k = _kernel_constants(tissue, constraints)
     ndim = max(np.ndim(v) for v in (s0, l0, d_c, a_n))
@@ -417,7 +422,7 @@ def _kernel_constants(tissue: TissueGeometry,
                       constraints: PlanningConstraints) -> _KernelConstants:
     phi = tissue.phi
     return _KernelConstants(
-        half=0.5 * tissue.entry_exit_distance, sin_phi=math.sin(phi), cos_phi=math.cos(phi),
+        half=0.5 * tissue.entry_exit_distance, sin_phi=np.sin(phi), cos_phi=np.cos(phi),
         surface_length=tissue.surface_length,
         clearance=tissue.edge_height + constraints.tissue_clearance,
         depth_offset=tissue.edge_height - tissue.depth_target, lead=_HALF_PI - phi)
