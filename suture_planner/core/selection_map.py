@@ -213,7 +213,11 @@ def _normalization(tissues: _Tissues, constraints: PlanningConstraints,
         value = np.take_along_axis(dev, quantity[rows][None, :, None], axis=0)[0]
         return np.where(ok, sign[rows][:, None] * value, np.inf)
 
-    _, f = _compass(objective, x[:, :3], cells, lower, upper, _NORMALIZATION_TOLERANCE_MM)
+    f = np.full(len(x), np.inf)
+    searched = np.flatnonzero(any_feasible[owner])  # the others have no start point
+    _, f[searched] = _compass(lambda rows, trial: objective(searched[rows], trial),
+                              x[searched, :3], cells[searched], lower[searched],
+                              upper[searched], _NORMALIZATION_TOLERANCE_MM)
     extreme = (sign * f).reshape(4, 2, count)
     minimum, maximum = np.full((count, 6), np.nan), np.full((count, 6), np.nan)
     for i in range(4):
