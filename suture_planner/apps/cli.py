@@ -65,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--plot", metavar="FILE.png", help="draw the suture plane to FILE")
+    o.add_argument("--plot-best", type=int, metavar="N",
+                   help="with --plot: draw the best N needles side by side instead (e.g. 3)")
     o.add_argument("--compare-paper", action="store_true",
                    help="also print the Table I comparison (markdown)")
     return p
@@ -152,10 +154,16 @@ def run(argv: Sequence[str] | None = None) -> int:
     except InvalidInputError as exc:
         print(f"suture-plan: error: {exc}", file=sys.stderr)
         return 2
+    if args.plot_best is not None and not (args.plot and args.plot_best >= 1):
+        print("suture-plan: error: plot_best: needs --plot and N >= 1", file=sys.stderr)
+        return 2
     if args.plot:
-        from suture_planner.apps.plot import plot_plan
+        from suture_planner.apps.plot import plot_best_needles, plot_plan
 
-        plot_plan(result, args.plot)
+        if args.plot_best:
+            plot_best_needles(result, args.plot, args.plot_best)
+        else:
+            plot_plan(result, args.plot)
     if args.json:
         print(json.dumps(to_dict(result)))
     else:

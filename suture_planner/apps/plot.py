@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from suture_planner.core.catalog import NeedleSpec
+from suture_planner.core.model import entry_exit_points, evaluate
 from suture_planner.core.optimizer import PlanResult
 
 
@@ -36,6 +39,74 @@ def _draw_tissue(ax, result: PlanResult, reach: float) -> None:
         ax.plot([x, x], [h_e, h_e - 1.5], color="firebrick", lw=1.5)
     ax.plot([], [], color="firebrick", lw=1.5, label="wound edges")
     ax.plot([half, -half], [0, 0], "kx", ms=8, mew=2, label="desired entry/exit")
+
+
+def _ranked(result: PlanResult, count: int) -> list[tuple[NeedleSpec, float, np.ndarray]]:
+    """The best ``count`` needles of distinct geometry: (needle, cost, centre)."""
+    ranked, seen = [], set()
+    for needle, cost, center in [(result.needle, result.cost, result.center_mm)] + [
+            (a.needle, a.cost, a.center_mm) for a in result.alternatives]:
+        if needle.geometry not in seen and len(ranked) < count:
+            seen.add(needle.geometry)
+            ranked.append((needle, cost, center))
+    return ranked
+
+
+def _draw_needle_choice(ax, result: PlanResult, rank: int, needle: NeedleSpec, cost: float,
+                        center: np.ndarray, limits: tuple[float, float, float]) -> None:
+    """One panel: the needle at bite on its path, with the entry and exit it makes."""
+    tissue = result.tissue
+    ev = evaluate(tissue, result.constraints, center[0], center[1], needle.diameter_mm,
+                  needle.shape)
+    entry, exit_ = entry_exit_points(tissue, float(ev.entry_offset), float(ev.exit_offset))
+    r = needle.radius_mm
+    omega_in = 0.5 * math.pi - tissue.phi - (float(ev.beta_in) - 0.5 * math.pi)
+    half_width, bottom, top = limits
+    _draw_tissue(ax, result, half_width)
+    circle = _needle_arc(center, r, 0.0, 2.0 * math.pi, 200)
+    ax.plot(circle[0], circle[1], ":", color="grey", lw=1, label="needle path")
+    pts = _needle_arc(center, r, omega_in, needle.arc_angle)
+    ax.plot(pts[0], pts[1], color="tab:blue", lw=3, label="needle at bite")
+    ax.plot(*entry, "o", color="tab:red", ms=6, label="actual entry/exit")
+    ax.plot(*exit_, "o", color="tab:red", ms=6)
+    ax.plot(*center, "+", color="k", ms=10)
+    ax.set_xlim(-half_width, half_width)
+    ax.set_ylim(bottom, top)
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x (mm), entry side positive")
+    shape = _shape_text(needle.shape)
+    ax.set_title(f"{rank}. {needle.code or needle.name}: {shape}, {needle.arc_length_mm:g} mm"
+                 f" (d_c {needle.diameter_mm:.1f} mm)\ncost {cost:.4f}, d_h "
+                 f"{tissue.edge_height - (center[1] - r):.2f} mm", fontsize=9)
+
+
+def _shape_text(shape: float) -> str:
+    return f"{Fraction(shape).limit_denominator(64)} circle"
+
+
+def plot_best_needles(result: PlanResult, path: str | Path, count: int = 3) -> Path:
+    """Draw the ``count`` best needles of ``result`` (distinct geometries) side by side, each
+    at bite on its own optimal path, and save to ``path``."""
+    if not (result.feasible and result.needle is not None):
+        return plot_plan(result, path)
+    ranked = _ranked(result, count)
+    tissue = result.tissue
+    limits = (max([1.5 * tissue.entry_exit_distance, 10.0]
+                  + [n.radius_mm + abs(c[0]) + 2.0 for n, _, c in ranked]),
+              min([0.0] + [c[1] - n.radius_mm for n, _, c in ranked]) - 3.0,
+              max([tissue.edge_height] + [c[1] + n.radius_mm for n, _, c in ranked]) + 3.0)
+    fig, axes = plt.subplots(1, len(ranked), figsize=(5.5 * len(ranked), 5.5), squeeze=False)
+    for rank, (ax, (needle, cost, center)) in enumerate(zip(axes[0], ranked, strict=True), 1):
+        _draw_needle_choice(ax, result, rank, needle, cost, center, limits)
+    axes[0, 0].set_ylabel("y (mm)")
+    axes[0, 0].legend(loc="upper left", fontsize=7)
+    fig.suptitle(f"The best {len(ranked)} needles ({result.mode} mode), each at its own "
+                 "optimal position")
+    path = Path(path)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
 
 
 def plot_plan(result: PlanResult, path: str | Path) -> Path:

@@ -56,3 +56,12 @@ def test_bad_input_exits_2_naming_the_field(args, field):
     proc = run(*args)
     assert proc.returncode == 2
     assert field in proc.stderr and "error" in proc.stderr
+
+
+def test_plot_of_the_best_three_needles(tmp_path):
+    png = tmp_path / "best.png"
+    proc = run("--plot", str(png), "--plot-best", "3")
+    assert proc.returncode == 0, proc.stderr
+    assert png.stat().st_size > 10_000
+    proc = run("--plot-best", "3")
+    assert proc.returncode == 2 and "plot_best" in proc.stderr
