@@ -43,7 +43,8 @@ def plot_selection_map(result: SelectionMap, path: str | Path) -> Path:
     """Draw ``result`` to ``path`` (PNG): distance across, tissue angle up, one panel per
     wound width; infeasible cells grey, the paper's case starred."""
     labels = sorted({int(v) for v in np.unique(result.winner)})
-    colours = plt.get_cmap("tab10").colors + plt.get_cmap("Set3").colors
+    colours = [c for c in plt.get_cmap("tab10").colors + plt.get_cmap("Set3").colors
+               if len(set(c)) > 1]  # no greys: grey means "no needle"
     palette = {}
     for k, label in enumerate(v for v in labels if v >= 0):
         palette[label] = colours[k % len(colours)]
