@@ -40,6 +40,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _sweep(minimum: float, maximum: float, count: float, name: str) -> np.ndarray:
+    """``count`` evenly spaced values from ``minimum`` to ``maximum`` (flag ``name``)."""
     if not (count >= 1 and float(count).is_integer()):
         raise InvalidInputError(name, f"N must be a whole number >= 1, got {count:g}")
     if not (math.isfinite(minimum) and math.isfinite(maximum) and minimum <= maximum):

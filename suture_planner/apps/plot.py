@@ -82,6 +82,7 @@ def _draw_needle_choice(ax, result: PlanResult, rank: int, needle: NeedleSpec, c
 
 
 def _shape_text(shape: float) -> str:
+    """``0.375`` -> ``'3/8 circle'``."""
     return f"{Fraction(shape).limit_denominator(64)} circle"
 
 

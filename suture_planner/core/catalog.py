@@ -111,6 +111,7 @@ def _text(entry: Mapping[str, Any], key: str) -> str:
 
 
 def _arc_length(value: Any, where: str) -> float:
+    """A stated arc length (mm), finite and > 0."""
     try:
         if isinstance(value, bool):
             raise TypeError
@@ -174,6 +175,7 @@ def needle_from_mapping(entry: Mapping[str, Any], where: str) -> NeedleSpec:
 
 
 def _parse_text(text: str, suffix: str, path: Path) -> list[Any]:
+    """Rows of a catalogue file's text; a syntax error becomes one line naming the file."""
     try:
         if suffix == ".csv":
             return list(csv.DictReader(text.splitlines()))

@@ -1,7 +1,8 @@
 """Needle selection map: which catalogue needle the planner picks over a sweep of wounds.
 
-The sweep runs the planner's model (:func:`~suture_planner.core.model.evaluate`, given arrays
-of tissues) and its rules for every geometry at once, vectorised over the whole sweep:
+The sweep runs the planner's model kernel
+(:func:`~suture_planner.core.model.deviations_and_feasibility`, given arrays of tissues; the
+depth target is the default ``l_io / 2``) and its rules for every geometry at once:
 
 * the cost of a candidate is ``sum_i lambda_i (Delta_i - min_i) / (max_i - min_i)``, with the
   min and max of each error over the feasible *continuous* domain of that geometry; a geometry
@@ -11,7 +12,8 @@ of tissues) and its rules for every geometry at once, vectorised over the whole 
 
 The search is a coarse grid and a compass search per needle (and per normalisation extreme),
 as in the planner but with fewer points and plainer steps, so close races may go the other
-way; docs/catalog.md gives the measured agreement with ``plan()``.
+way: those cells (and cells without a needle next to one with) are handed to ``plan()``
+itself. docs/catalog.md gives the measured agreement with ``plan()``.
 """
 
 from __future__ import annotations
@@ -228,6 +230,7 @@ def _normalization(tissues: _Tissues, constraints: PlanningConstraints,
 
 
 def _all(tissues: _Tissues) -> np.ndarray:
+    """Indices of every tissue of a flat sweep."""
     return np.arange(len(tissues.tissue_angle))
 
 
@@ -364,6 +367,7 @@ def _settle_with_planner(cells: np.ndarray, w, a, d, needles, weights, constrain
 
 
 def _checked_axes(tissue_angles, entry_exit_distances, wound_widths):
+    """The three sweep axes as float arrays; raises InvalidInputError naming a bad one."""
     axes = tuple(np.asarray(v, dtype=float).reshape(-1) for v in
                  (tissue_angles, entry_exit_distances, wound_widths))
     for name, values in zip(("tissue_angles", "entry_exit_distances", "wound_widths"), axes,
