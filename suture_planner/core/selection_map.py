@@ -270,14 +270,48 @@ def _needle_starts(tissues: _Tissues, constraints: PlanningConstraints, weights:
     return tuple(np.concatenate(part) for part in zip(*starts, strict=True))
 
 
+#: Heights (mm) above the grasp-switching boundary probed at s0 = 0: a needle that only just
+#: fits may be feasible in an l0 band narrower than the coarse grid's step there.
+_BOUNDARY_HEIGHTS_MM = np.array([1e-6, 0.01, 0.03, 0.1, 0.3, 1.0])
+
+
+def _boundary_starts(tissues: _Tissues, constraints: PlanningConstraints,
+                     minimum: np.ndarray, scale: np.ndarray, geometries: np.ndarray):
+    """The best feasible point just above the grasp-switching boundary ``l_g = l_ins`` at
+    ``s0 = 0`` of each needle geometry in every tissue (closed form: at s0 = 0 both crossing
+    angles equal ``alpha = (gamma - arc) / 2 + l_ins / r``); rows (s0, l0), tissue, needle."""
+    flat = [np.asarray(v).reshape(-1, 1, 1) for v in
+            (tissues.tissue_angle, tissues.entry_exit_distance)]
+    gamma, l_io = flat
+    phi = 0.5 * (math.pi - gamma)
+    r = 0.5 * geometries[:, 1, None]
+    alpha = 0.5 * (gamma - 2.0 * math.pi * geometries[:, 0, None]) \
+        + constraints.min_grasp_length / r
+    with np.errstate(invalid="ignore"):
+        l0 = (r * np.sin(alpha) + 0.5 * l_io * np.sin(phi)) / np.cos(phi) \
+            + _BOUNDARY_HEIGHTS_MM
+    l0 = np.where(np.abs(alpha) < 0.5 * math.pi, l0, np.nan)
+    deviations, feasible = _model_terms(tissues.take(_all(tissues), 3), constraints,
+                                        np.zeros(1), l0, geometries[:, 1, None],
+                                        geometries[:, 0, None])
+    shifted = deviations - minimum.T.reshape(6, -1, 1, 1)
+    cost = np.where(feasible, np.einsum("gi,igjk->gjk", scale, shifted), np.inf)
+    best = np.argmin(cost, axis=2)
+    g, j = np.nonzero(np.isfinite(np.take_along_axis(cost, best[..., None], axis=2)[..., 0]))
+    x = np.stack([np.zeros(g.size), l0[g, j, best[g, j]]], -1)
+    return x, g, j
+
+
 def _needle_costs(tissues: _Tissues, constraints: PlanningConstraints, weights: SutureWeights,
                   minimum: np.ndarray, maximum: np.ndarray,
                   geometries: np.ndarray) -> np.ndarray:
     """Best cost of each needle geometry ``(shape, diameter)`` in every tissue, ``(G, N)``
     (+inf: infeasible): coarse (s0, l0) grid, then a compass search from its best points."""
     scale = _cost_scale(weights, maximum - minimum)
-    x, owner, needle = _needle_starts(tissues.take(_all(tissues), 4), constraints, weights,
-                                      minimum, maximum - minimum, geometries)
+    starts = (_needle_starts(tissues.take(_all(tissues), 4), constraints, weights, minimum,
+                             maximum - minimum, geometries),
+              _boundary_starts(tissues, constraints, minimum, scale, geometries))
+    x, owner, needle = (np.concatenate(part) for part in zip(*starts, strict=True))
     best = np.full((len(minimum), len(geometries)), np.inf)
     if len(x) == 0:
         return best
@@ -348,14 +382,20 @@ def _close_races(costs: np.ndarray, winner: np.ndarray) -> np.ndarray:
 
 
 def _settle_with_planner(cells: np.ndarray, w, a, d, needles, weights, constraints, domain,
-                         winner: np.ndarray, row_costs: np.ndarray) -> None:
-    """Replace the sweep's answer at ``cells`` (flat indices) by ``plan()``'s, in place."""
+                         winner: np.ndarray, row_costs: np.ndarray) -> np.ndarray:
+    """Replace the sweep's answer at ``cells`` (flat indices) by ``plan()``'s, in place;
+    except where ``plan()`` finds no needle and the sweep found one (a feasible point of the
+    model that the planner's grid stepped over). Returns the cells kept."""
     rows = {needle: i for i, needle in enumerate(needles)}
     flat_costs = row_costs.reshape(-1, len(needles))
+    kept = []
     for cell in cells:
         result = plan(TissueGeometry(float(a.flat[cell]), float(d.flat[cell]),
                                      float(w.flat[cell])), weights=weights,
                       constraints=constraints, catalog=needles, domain=domain)
+        if not result.feasible and result.normalization is not None and winner.flat[cell] >= 0:
+            kept.append(cell)
+            continue
         flat_costs[cell] = np.nan if result.normalization is None else np.inf
         if result.feasible:
             flat_costs[cell, rows[result.needle]] = result.cost
@@ -364,6 +404,7 @@ def _settle_with_planner(cells: np.ndarray, w, a, d, needles, weights, constrain
             winner.flat[cell] = rows[result.needle]
         else:
             winner.flat[cell] = NO_COST if result.normalization is None else NO_NEEDLE
+    return np.array(kept, dtype=int)
 
 
 def _checked_axes(tissue_angles, entry_exit_distances, wound_widths):
@@ -406,7 +447,8 @@ def selection_map(tissue_angles: Sequence[float], entry_exit_distances: Sequence
     settled = np.zeros(winner.shape, dtype=bool)
     if settle_close_races:
         settled = _close_races(costs, winner)
-        _settle_with_planner(np.flatnonzero(settled), w, a, d, needles, weights, constraints,
-                             domain, winner, row_costs)
+        kept = _settle_with_planner(np.flatnonzero(settled), w, a, d, needles, weights,
+                                    constraints, domain, winner, row_costs)
+        settled.flat[kept] = False
     return SelectionMap(angles, distances, widths, needles, winner, row_costs, settled,
                         weights, constraints, time.perf_counter() - started)

@@ -7,7 +7,12 @@ import pytest
 
 from suture_planner.core.catalog import load_catalog, select_needles
 from suture_planner.core.errors import InvalidInputError
-from suture_planner.core.model import PlanningConstraints, SutureWeights, TissueGeometry
+from suture_planner.core.model import (
+    PlanningConstraints,
+    SutureWeights,
+    TissueGeometry,
+    evaluate,
+)
 from suture_planner.core.optimizer import plan
 from suture_planner.core.selection_map import INVALID, NO_COST, NO_NEEDLE, selection_map
 
@@ -73,3 +78,18 @@ def test_bad_sweep_is_refused_naming_the_field(kwargs, field):
     with pytest.raises(InvalidInputError) as info:
         selection_map(**arguments)
     assert info.value.field == field
+
+
+def test_a_needle_that_fits_only_in_a_thin_band_is_found():
+    """B. Braun HR 26 fits the paper's wound only within ~0.1 mm of l0 (a dense grid of the
+    model shows it); the sweep finds it, however coarse its grid."""
+    tissue = TissueGeometry(math.radians(144.0), 16.0, 5.5)
+    hr26 = select_needles(load_catalog(), ["HR 26"])
+    s0 = np.linspace(-8.0, 8.0, 401)[None, :]
+    l0 = np.linspace(-16.0, 32.0, 4801)[:, None]
+    dense = evaluate(tissue, PlanningConstraints(), s0, l0, hr26[0].diameter_mm, 0.5)
+    band = l0[:, 0][dense.feasible.any(axis=1)]
+    assert band.size and band.max() - band.min() < 0.5
+    result = selection_map([tissue.tissue_angle], [16.0], [5.5], catalog=hr26,
+                           settle_close_races=False)
+    assert result.winner_at(0, 0, 0) == hr26[0]
