@@ -63,6 +63,9 @@ MIRRORED_CONSTRAINT: dict[str, str] = {
 }
 
 _HALF_PI = 0.5 * math.pi
+#: Largest accepted weight. Weights are relative (only their ratios matter), and a bound keeps
+#: every cost finite and far from floating-point overflow.
+MAX_WEIGHT = 1e6
 
 
 def _finite(name: str, value: object) -> float:
@@ -145,7 +148,8 @@ class TissueGeometry:
 
 @dataclass(frozen=True)
 class SutureWeights:
-    """Weights ``lambda_i`` of the six normalised errors; non-negative, not all zero."""
+    """Weights ``lambda_i`` of the six normalised errors: relative, each in ``[0, 1e6]``
+    (:data:`MAX_WEIGHT`), not all zero; a larger value is refused, naming the field."""
 
     entry_angle: float = 1.0
     entry_error: float = 1.0
@@ -156,7 +160,11 @@ class SutureWeights:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+            weight = _non_negative(name, getattr(self, name))
+            if weight > MAX_WEIGHT:
+                raise InvalidInputError(name, f"must be <= {MAX_WEIGHT:g} (weights are "
+                                              f"relative: scale them down), got {weight!r}")
+            object.__setattr__(self, name, weight)
         if not any(getattr(self, name) > 0.0 for name in self.__dataclass_fields__):
             raise InvalidInputError("weights", "at least one weight must be > 0, all are 0")
 

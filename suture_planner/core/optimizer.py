@@ -32,6 +32,15 @@ from functools import lru_cache
 
 import numpy as np
 
+from suture_planner.core.boundaries import (
+    CONSTRAINT_ROOTS,
+    MIRRORED_ROOT,
+    ROOT_KINDS,
+    LineSegments,
+    all_roots,
+    line_segments,
+    root_l0,
+)
 from suture_planner.core.catalog import (
     CatalogSource,
     NeedleSpec,
@@ -54,6 +63,7 @@ from suture_planner.core.model import (
     entry_exit_points,
     evaluate,
 )
+from suture_planner.core.needle_reports import NeedleReport, needle_reports
 
 #: Refinement stops when every search step is below this (mm); positions are then known to
 #: a few thousandths of a millimetre, well inside the 0.01 mm requirement.
@@ -68,12 +78,19 @@ ACTIVE_TOLERANCE = 1e-2
 _GRID_S0 = 9
 _GRID_L0 = 33
 _GRID_DIAMETER = 24
-# Pattern-search stencil half widths (points per axis = 2m + 1).
-_STENCIL_2D = 4
-_STENCIL_3D = 3
+# Lines of constant s0 per catalogue needle, over [0, l_io/2] (continuous mode: _GRID_S0).
+_LINES_S0 = 33
+_CATALOG_LINE_STRIDE = (_LINES_S0 - 1) // (_GRID_S0 - 1)  # its lines on the coarse grid
+# Points sampled on each of the first few feasible segments of a line (fractions of it).
+_SAMPLE_FRACTIONS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+_SEGMENTS_SAMPLED = 2
+# Curves (active constraints, errors' kinks) searched along, per needle or shape and side.
+_CURVES_PER_GROUP = 4
+# Distance (mm) by which points at a root are moved into the segment they belong to.
+_NUDGE_MM = 1e-7
+# Pattern-search stencil half width (points per axis = 2m + 1).
+_STENCIL = 2
 _MAX_ITERATIONS = 60
-_STARTS_PER_GROUP = {"catalog": 3, "continuous": 2}  # refined coarse local minima per
-# needle (catalogue) or shape (continuous) and side
 
 _HALF_PI = 0.5 * math.pi
 _MIRROR_ROWS = np.array([4, 5, 2, 3, 0, 1])  # parameter index of the mirrored candidate
@@ -142,6 +159,7 @@ class PlanResult:
     normalization: Normalization | None = None
     constraint_margins: dict[str, float] = field(default_factory=dict)
     nearest_needles: tuple[NeedleSpec, ...] = ()
+    needle_reports: tuple[NeedleReport, ...] = ()
 
 
 class _Problem:
@@ -276,198 +294,319 @@ def _grid_steps(problem: _Problem, half_width: int) -> np.ndarray:
     return cells / half_width
 
 
-@dataclass
-class _Grid:
-    """A coarse half grid (s0 >= 0) given by broadcastable axes, with its evaluation."""
+@dataclass(frozen=True)
+class _GridCounts:
+    """The coarse grid (every ``stride``-th ``s0`` line x a coarse ``l0`` axis, mirrors
+    included), read off the exact segments of the lines: how many candidates each
+    constraint eliminates, how many are feasible, and how many there are."""
 
-    axes: tuple[np.ndarray, ...]  # s0, l0, d_c, a_n, each shaped to broadcast
-    shape: tuple[int, ...]
-    deviations: np.ndarray  # (6, *shape)
-    feasible: np.ndarray
-    violations: dict[str, int]  # full-domain counts (mirrors included)
-    logical_size: int  # candidates covered, mirrors included
+    violations: dict[str, int]
+    feasible: int
+    size: int
 
     @classmethod
-    def build(cls, problem: _Problem, s0, l0, d_c, a_n) -> _Grid:
-        axes = tuple(np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
-        ev = problem.evaluate(*axes)
-        shape = ev.beta_in.shape
-        off_axis = np.broadcast_to(axes[0] > 0.0, shape)  # points with a distinct mirror
-        violated = {name: ~(m >= 0.0) for name, m in ev.margins.items()}  # NaN: violated
+    def from_lines(cls, lines: _Lines, l0_axis: np.ndarray, stride: int) -> _GridCounts:
+        seg = lines.segments
+        start = seg.start[..., ::stride]
+        at = l0_axis.reshape((-1,) + (1,) * start.ndim)
+        index = np.clip(np.count_nonzero(start[None] <= at, axis=1) - 1, 0, len(start) - 1)
+
+        def on_grid(flags: np.ndarray) -> np.ndarray:
+            return np.take_along_axis(flags[..., ::stride], index, axis=0)
+
+        off_axis = np.broadcast_to(np.broadcast_to(lines.s0, lines.shape)[..., ::stride] > 0.0,
+                                   index.shape)  # points with a distinct mirror
+        violated = {name: on_grid(v) for name, v in seg.violated.items()}
         counts = {name: int(np.count_nonzero(v)) for name, v in violated.items()}
         counts_off = {name: int(np.count_nonzero(v & off_axis)) for name, v in violated.items()}
-        violations = {name: counts[name] + counts_off[MIRRORED_CONSTRAINT[name]]
-                      for name in CONSTRAINT_NAMES}
-        size = int(np.prod(shape))
-        return cls(axes, shape, ev.deviations(problem.tissue), ev.feasible, violations,
-                   size + int(np.count_nonzero(off_axis)))
-
-    def points(self, flat_index: np.ndarray) -> np.ndarray:
-        """Candidate rows ``(s0, l0, d_c, a_n)`` at flat grid indices."""
-        index = np.unravel_index(flat_index, self.shape)
-        return np.stack([np.broadcast_to(axis, self.shape)[index] for axis in self.axes],
-                        axis=-1)
-
-    def feasible_count(self) -> int:
-        off_axis = np.broadcast_to(self.axes[0] > 0.0, self.shape)
-        return int(np.count_nonzero(self.feasible) +
-                   np.count_nonzero(self.feasible & off_axis))
-
-    def costs(self, problem: _Problem) -> tuple[np.ndarray, np.ndarray]:
-        """Costs at ``+s0`` and at the mirrored ``-s0`` of every grid point."""
-        return (problem.cost_from(self.deviations, self.feasible, problem.weights.as_array()),
-                problem.cost_from(self.deviations, self.feasible,
-                                  problem.weights.mirrored().as_array()))
+        feasible = on_grid(seg.feasible)
+        return cls({name: counts[name] + counts_off[MIRRORED_CONSTRAINT[name]]
+                    for name in CONSTRAINT_NAMES},
+                   int(np.count_nonzero(feasible) + np.count_nonzero(feasible & off_axis)),
+                   int(index.size + np.count_nonzero(off_axis)))
 
 
-def _local_minima(cost: np.ndarray) -> np.ndarray:
-    """Mask of grid points no worse than any axis neighbour (first axis = groups, skipped)."""
-    mask = np.isfinite(cost)
-    for axis in range(1, cost.ndim):
-        if cost.shape[axis] < 2:
-            continue
-        padded = np.moveaxis(cost, axis, -1)
-        before = np.concatenate([np.full((*padded.shape[:-1], 1), np.inf), padded[..., :-1]],
-                                axis=-1)
-        after = np.concatenate([padded[..., 1:], np.full((*padded.shape[:-1], 1), np.inf)],
-                               axis=-1)
-        mask &= np.moveaxis((padded <= before) & (padded <= after), -1, axis)
-    return mask
+@dataclass(frozen=True)
+class _Starts:
+    """Search starts: rows ``(s0, l0, d_c, a_n)``, the root each follows (``-1``: none), the
+    group (needle geometry or shape) and the initial steps of ``(s0, l0, d_c)``."""
+
+    x: np.ndarray
+    kind: np.ndarray
+    group: np.ndarray
+    step: np.ndarray
+
+    @staticmethod
+    def join(parts: list[_Starts]) -> _Starts:
+        return _Starts(*(np.concatenate([getattr(p, f) for p in parts])
+                         for f in ("x", "kind", "group", "step")))
 
 
-def _best_starts(grid: _Grid, problem: _Problem, keep: int) -> tuple[np.ndarray, np.ndarray]:
-    """The best ``keep`` coarse local minima of each side for every group
-    (first grid axis), so that separate basins of the non-convex cost are all refined.
+def _root_rows(problem: _Problem, kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
+               a_n: np.ndarray) -> np.ndarray:
+    """``l0`` of the root of ``kind`` (per element; 0 where ``kind < 0``)."""
+    s0, d_c, a_n, kind = np.broadcast_arrays(s0, d_c, a_n, kind)
+    l0 = np.zeros(s0.shape)
+    for k in np.unique(kind[kind >= 0]):
+        sel = kind == k
+        l0[sel] = root_l0(problem.tissue, problem.constraints, int(k), s0[sel], d_c[sel],
+                          a_n[sel])
+    return l0
 
-    Returns start rows (k, 4) and their group index; mirrored starts get ``-s0``. With
-    entry/exit-symmetric weights both sides are mirror images, so only ``s0 >= 0`` is used
-    (the refinement itself still crosses s0 = 0 freely).
+
+def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) -> Objective:
+    """``objective`` in coordinates where each start's ``l0`` column is the height above the
+    root of its ``kind`` (a constraint boundary or an error's kink), so moves in ``s0`` and
+    ``d_c`` slide along that curve; plain ``l0`` where ``kind < 0``. Centres outside the
+    ``l0`` domain cost +inf."""
+    low, high = problem.lower[1], problem.upper[1]
+
+    def shifted(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
+        s0, height, d_c, a_n = columns
+        kinds = kind[rows].reshape((-1,) + (1,) * (height.ndim - 1))
+        l0 = height + _root_rows(problem, kinds, s0, d_c, a_n)
+        value = objective((s0, l0, d_c, a_n), rows)
+        return np.where((l0 >= low) & (l0 <= high), value, np.inf)
+
+    return shifted
+
+
+def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tuple[int, ...],
+            tolerance: float = STEP_TOLERANCE_MM) -> tuple[np.ndarray, np.ndarray]:
+    """Pattern search of ``objective`` from ``starts``, each following its root; returns
+    the final rows in plain coordinates and their objective values."""
+    x = starts.x.copy()
+    x[:, 1] -= _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
+    lower, upper = problem.lower.copy(), problem.upper.copy()
+    span = upper[1] - lower[1]
+    lower[1], upper[1] = -span, span  # a height above a root may be negative
+    x, f = _pattern_search(_following_roots(problem, objective, starts.kind), x,
+                           starts.step[:, list(free)], free, lower, upper, _STENCIL, tolerance)
+    x[:, 1] += _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
+    return x, f
+
+
+@dataclass(frozen=True)
+class _Lines:
+    """Lines ``(s0, d_c, a_n)`` (first axis: group) cut into exact ``l0`` segments."""
+
+    s0: np.ndarray  # broadcastable to the line shape
+    d_c: np.ndarray
+    a_n: np.ndarray
+    segments: LineSegments
+    steps: np.ndarray  # initial search steps of (s0, l0, d_c) for starts on these lines
+
+    @classmethod
+    def build(cls, problem: _Problem, s0, d_c, a_n, s0_count: int,
+              d_c_spacing: float) -> _Lines:
+        segments = line_segments(problem.tissue, problem.constraints, s0, d_c, a_n)
+        problem.evaluations += segments.start.size
+        s0_spacing = problem.upper[0] / (s0_count - 1)
+        steps = np.array([s0_spacing, s0_spacing, d_c_spacing]) / _STENCIL
+        return cls(s0, d_c, a_n, segments, steps)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return self.segments.start.shape[1:]
+
+    def usable(self) -> _Lines:
+        """The lines with a feasible segment, as one flat axis."""
+        keep = self.segments.feasible.any(axis=0)
+        seg = self.segments
+
+        def take(v: np.ndarray) -> np.ndarray:
+            return np.broadcast_to(v, seg.start.shape)[:, keep]
+
+        segments = LineSegments(take(seg.start), take(seg.end), take(seg.feasible),
+                                {name: take(v) for name, v in seg.violated.items()},
+                                take(seg.low_root), take(seg.high_root))
+        s0, d_c, a_n = (np.broadcast_to(v, self.shape)[keep] for v in (self.s0, self.d_c,
+                                                                       self.a_n))
+        return _Lines(s0, d_c, a_n, segments, self.steps)
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Points spread over the first :data:`_SEGMENTS_SAMPLED` feasible segments of each
+        line, ends nudged inside: ``l0`` and root kind (the end's root, else -1), shape
+        ``(points, *lines)``, and whether each is usable."""
+        seg = self.segments
+        pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
+        start, end = (np.take_along_axis(v, pick, axis=0) for v in (seg.start, seg.end))
+        usable = np.take_along_axis(seg.feasible, pick, axis=0)
+        width = end - start
+        nudge = np.minimum(_NUDGE_MM, 0.5 * width)
+        frac = _SAMPLE_FRACTIONS.reshape((-1,) + (1,) * width.ndim)
+        l0 = start + np.clip(frac * width, nudge, width - nudge)
+        kind = np.full(l0.shape, -1)
+        kind[0] = np.take_along_axis(seg.low_root, pick, axis=0)
+        kind[-1] = np.take_along_axis(seg.high_root, pick, axis=0)
+        shape = (-1, *self.shape)
+        usable = np.broadcast_to(usable, l0.shape)
+        return l0.reshape(shape), kind.reshape(shape), usable.reshape(shape)
+
+    def point_rows(self, l0: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Rows ``(s0, l0, d_c, a_n)`` of points at flat ``index`` into ``l0`` (points, *lines)."""
+        full = l0.shape
+        columns = [np.broadcast_to(v, full) for v in (self.s0, l0, self.d_c, self.a_n)]
+        return np.stack([c.reshape(-1)[index] for c in columns], axis=-1)
+
+
+def _sides(problem: _Problem) -> list[tuple[float, np.ndarray]]:
+    """``(sign of s0, weights)`` of the sides to search: the lines lie at ``s0 >= 0``, and
+    their mirror at ``-s0`` costs the same with mirrored weights (only needed when the
+    weights are not entry/exit symmetric)."""
+    sides = [(1.0, problem.weights.as_array())]
+    if problem.weights != problem.weights.mirrored():
+        sides.append((-1.0, problem.weights.mirrored().as_array()))
+    return sides
+
+
+def _line_starts(problem: _Problem, lines: _Lines) -> _Starts:
+    """The best sampled point of each group and side: a plain start (kind -1)."""
+    l0, _, usable = lines.samples()
+    deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
+    deviations = np.stack(np.broadcast_arrays(*deviations))
+    feasible &= usable
+    groups = lines.shape[0]
+    parts = []
+    for sign, weights in _sides(problem):
+        cost = np.moveaxis(problem.cost_from(deviations, feasible, weights), 1, 0)
+        flat = cost.reshape(groups, -1)
+        best = np.argmin(flat, axis=1)
+        found = np.flatnonzero(np.isfinite(flat[np.arange(groups), best]))
+        per_group = flat.shape[1] // l0.shape[0]
+        point, rest = np.divmod(best[found], per_group)
+        rows = lines.point_rows(l0, point * (groups * per_group) + found * per_group + rest)
+        rows[:, 0] *= sign
+        parts.append(_Starts(rows, np.full(len(found), -1), found,
+                             np.tile(lines.steps, (len(found), 1))))
+    return _Starts.join(parts)
+
+
+def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
+    """Starts on the curves where a constraint is active or an error has a kink: for each
+    group and side, the :data:`_CURVES_PER_GROUP` root kinds whose best point on the lines
+    (nudged to either side of the root) costs least, each to be searched along its curve."""
+    roots = all_roots(problem.tissue, problem.constraints, lines.s0, lines.d_c, lines.a_n)
+    l0 = np.stack([roots - _NUDGE_MM, roots + _NUDGE_MM])  # (2, kinds, groups, ...)
+    l0[(l0 < problem.lower[1]) | (l0 > problem.upper[1])] = np.nan
+    deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
+    deviations = np.stack(np.broadcast_arrays(*deviations))
+    kinds, groups = l0.shape[1], l0.shape[2]
+    per_line = l0[0, 0].size // groups
+    columns = [np.broadcast_to(v, lines.shape).reshape(groups, per_line)
+               for v in (lines.s0, lines.d_c, lines.a_n)]
+    parts = []
+    for sign, weights in _sides(problem):
+        cost = problem.cost_from(deviations, feasible, weights).reshape(2, kinds, groups, -1)
+        cost = np.moveaxis(cost, 0, 2).reshape(kinds, groups, -1)  # kind, group, nudge+line
+        arg = np.argmin(cost, axis=2)
+        value = np.take_along_axis(cost, arg[:, :, None], axis=2)[:, :, 0]
+        top = np.argsort(value, axis=0, kind="stable")[:_CURVES_PER_GROUP]  # (keep, groups)
+        group = np.broadcast_to(np.arange(groups), top.shape)
+        chosen = np.isfinite(value[top, group])
+        kind, group = top[chosen], group[chosen]
+        nudge, line = np.divmod(arg[kind, group], per_line)
+        l0_rows = l0.reshape(2, kinds, groups, per_line)[nudge, kind, group, line]
+        rows = np.stack([sign * columns[0][group, line], l0_rows, columns[1][group, line],
+                         columns[2][group, line]], axis=-1)
+        parts.append(_Starts(rows, MIRRORED_ROOT[kind] if sign < 0 else kind, group,
+                             np.tile(lines.steps, (len(kind), 1))))
+    return _Starts.join(parts)
+
+
+def _best_per_group(x: np.ndarray, f: np.ndarray, groups: np.ndarray
+                    ) -> dict[int, tuple[np.ndarray, float]]:
+    best: dict[int, tuple[np.ndarray, float]] = {}
+    for row, group, cost in zip(x, groups, f, strict=True):
+        if np.isfinite(cost) and (group not in best or cost < best[group][1]):
+            best[int(group)] = (row, float(cost))
+    return best
+
+
+def _refine(problem: _Problem, lines: _Lines, free: tuple[int, ...]
+            ) -> dict[int, tuple[np.ndarray, float]]:
+    """The best row and cost per group of the lines, to :data:`STEP_TOLERANCE_MM`.
+
+    Plain starts search every free coordinate; starts on a curve (an active constraint or
+    an error's kink) search along it, with ``l0`` following the curve. Between them they
+    cover an optimum inside the feasible set, on a boundary, in a kink's valley, and at a
+    corner where curves meet (a corner is a kink of the cost along either curve).
     """
-    cost_plus, cost_minus = grid.costs(problem)
-    sides = ((1.0, cost_plus),) if problem.weights == problem.weights.mirrored() else \
-        ((1.0, cost_plus), (-1.0, cost_minus))
-    n_groups = grid.shape[0]
-    per_group = int(np.prod(grid.shape[1:]))
-    keep = min(keep, per_group)
-    rows, groups = [], []
-    for sign, cost in sides:
-        candidates = np.where(_local_minima(cost), cost, np.inf).reshape(n_groups, per_group)
-        order = np.argsort(candidates, axis=1, kind="stable")[:, :keep]
-        chosen = np.isfinite(np.take_along_axis(candidates, order, axis=1))
-        group_index = np.repeat(np.arange(n_groups), keep).reshape(n_groups, keep)[chosen]
-        start = grid.points(group_index * per_group + order[chosen])
-        start[:, 0] *= sign
-        rows.append(start)
-        groups.append(group_index)
-    return np.concatenate(rows), np.concatenate(groups)
+    objective = _weighted_errors(problem, problem.cost_scale())
+    plain = _line_starts(problem, lines)
+    curves = _curve_starts(problem, lines)
+    x_plain, _ = _search(problem, objective, plain, free)
+    x_curve, _ = _search(problem, objective, curves, tuple(d for d in free if d != 1))
+    x = np.concatenate([x_plain, x_curve])
+    return _best_per_group(x, problem.cost(x), np.concatenate([plain.group, curves.group]))
 
 
-def _normalization(problem: _Problem, grid: _Grid) -> Normalization | None:
-    """Min/max of each |error| over the feasible continuous domain (grid, then refined).
+def _extreme_candidates(problem: _Problem, lines: _Lines) -> tuple[np.ndarray, np.ndarray]:
+    """Where each error can be extreme on the lines: the ends of their feasible segments
+    (nudged inside) and the errors' kinks and stationary points; ``l0`` and root kind, shape
+    ``(points, *lines)``. Between these points every error is monotone or convex in ``l0``."""
+    seg = lines.segments
+    pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
+    start, end = (np.take_along_axis(v, pick, axis=0) for v in (seg.start, seg.end))
+    nudge = np.minimum(_NUDGE_MM, 0.5 * (end - start))
+    first_kink = len(CONSTRAINT_ROOTS)
+    kinks = all_roots(problem.tissue, problem.constraints, lines.s0, lines.d_c, lines.a_n,
+                      first=first_kink)
+    kinks[(kinks < problem.lower[1]) | (kinks > problem.upper[1])] = np.nan  # off the domain
+    kink_kinds = np.broadcast_to(
+        np.arange(first_kink, len(ROOT_KINDS)).reshape((-1,) + (1,) * (kinks.ndim - 1)),
+        kinks.shape)
+    l0 = np.concatenate([start + nudge, end - nudge, kinks])
+    kind = np.concatenate([np.take_along_axis(seg.low_root, pick, axis=0),
+                           np.take_along_axis(seg.high_root, pick, axis=0), kink_kinds])
+    return l0, kind
 
-    The exit-side extremes equal the mirrored entry-side ones, so four quantities (beta, e,
-    d_h, s_n) are refined, each for its min and its max, in one batched pattern search.
-    """
-    feasible = grid.feasible
-    if not feasible.any():
-        return None
-    which, signs, starts = [], [], []
+
+def _extreme_starts(problem: _Problem, lines: _Lines) -> tuple[_Starts, np.ndarray]:
+    """For each of beta, e, d_h, s_n and each of min and max: the extreme root candidate of
+    the lines (entry side, or the exit side seen from the mirror), as a start following
+    its root; with the signs (+1 min, -1 max)."""
+    l0, kind = _extreme_candidates(problem, lines)
+    deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
+    rows, kinds, signs = [], [], []
     for i in range(4):
-        mirror = _MIRROR_ROWS[i]
-        for sign in (1.0, -1.0):  # +1: minimise the error, -1: maximise it
-            candidates = np.where(feasible, sign * grid.deviations[i], np.inf).ravel()
-            mirrored = np.where(feasible, sign * grid.deviations[mirror], np.inf).ravel()
-            k_own, k_mirror = int(np.argmin(candidates)), int(np.argmin(mirrored))
-            if candidates[k_own] <= mirrored[k_mirror]:
-                start = grid.points(np.array([k_own]))[0]
-            else:  # the extreme of the exit-side error, seen from the mirrored candidate
-                start = grid.points(np.array([k_mirror]))[0]
-                start[0] = -start[0]
-            which.append(i)
+        for sign in (1.0, -1.0):
+            own = np.where(feasible, sign * deviations[i], np.inf).ravel()
+            mirror = np.where(feasible, sign * deviations[_MIRROR_ROWS[i]], np.inf).ravel()
+            use_mirror = bool(mirror.min() < own.min())
+            index = int(np.argmin(mirror if use_mirror else own))
+            row = lines.point_rows(l0, np.array([index]))[0]
+            k = int(kind.reshape(-1)[index])
+            if use_mirror:
+                row[0], k = -row[0], int(MIRRORED_ROOT[k])
+            rows.append(row)
+            kinds.append(k)
             signs.append(sign)
-            starts.append(start)
-    which_arr, sign_arr = np.array(which), np.array(signs)
-    one_hot = np.zeros((len(starts), 6))
-    one_hot[np.arange(len(starts)), which_arr] = sign_arr
-    steps = np.tile(_grid_steps(problem, _STENCIL_3D), (len(starts), 1))
-    _, f = _pattern_search(_weighted_errors(problem, one_hot), np.array(starts), steps,
-                           (0, 1, 2), problem.lower, problem.upper, _STENCIL_3D,
-                           NORMALIZATION_TOLERANCE_MM)
-    extreme = sign_arr * f
+    count = len(rows)
+    starts = _Starts(np.array(rows), np.array(kinds), np.arange(count),
+                     np.tile(lines.steps, (count, 1)))
+    return starts, np.array(signs)
+
+
+def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Min and max of the six errors over the feasible part of the lines, refined off the
+    lines by a search along the root each extreme lies on."""
+    starts, signs = _extreme_starts(problem, lines.usable())
+    one_hot = np.zeros((len(signs), 6))
+    which = np.repeat(np.arange(4), 2)
+    one_hot[np.arange(len(signs)), which] = signs
+    _, f = _search(problem, _weighted_errors(problem, one_hot), starts, free,
+                   NORMALIZATION_TOLERANCE_MM)
     minimum, maximum = np.empty(6), np.empty(6)
-    for i, sign, value in zip(which_arr, sign_arr, extreme, strict=True):
+    for i, sign, value in zip(which, signs, signs * f, strict=True):
         target = minimum if sign > 0 else maximum
         target[i] = target[_MIRROR_ROWS[i]] = value
-    return Normalization(minimum, maximum)
+    return minimum, maximum
 
 
-def _switching_l0(problem: _Problem, s0: np.ndarray, d_c: np.ndarray,
-                  a_n: np.ndarray) -> np.ndarray:
-    """``l0`` putting the needle on the switching boundary ``l_g = l_ins``; NaN if none.
-
-    ``l_g = l_ins`` fixes ``alpha_in + alpha_out = K``, and ``s0`` fixes ``sin(alpha_in) -
-    sin(alpha_out) = 2 s0 sin(phi) / r``, so the sum-to-product identity gives
-    ``(alpha_in - alpha_out) / 2 = asin(s0 sin(phi) / (r cos(K/2)))`` in closed form (unique:
-    ``l_g`` grows with ``l0``). The target is ``l_g = l_ins + 1e-7 mm`` so that rounding never
-    lands just outside.
-    """
-    tissue = problem.tissue
-    phi = tissue.phi
-    r = 0.5 * d_c
-    half_sum = (0.5 * (tissue.tissue_angle - 2.0 * math.pi * a_n)
-                + (problem.constraints.min_grasp_length + 1e-7) / r)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = s0 * math.sin(phi) / (r * np.cos(half_sum))
-    half_diff = np.arcsin(np.clip(ratio, -1.0, 1.0))
-    alpha_in, alpha_out = half_sum + half_diff, half_sum - half_diff
-    valid = ((np.abs(ratio) <= 1.0) & (np.abs(half_sum) < _HALF_PI)
-             & (np.abs(alpha_in) <= _HALF_PI) & (np.abs(alpha_out) <= _HALF_PI))
-    l0 = (r * np.sin(alpha_in) + (0.5 * tissue.entry_exit_distance - s0) * math.sin(phi)) \
-        / math.cos(phi)
-    return np.where(valid, l0, np.nan)
-
-
-def _along_switching_boundary(problem: _Problem, objective: Objective,
-                              first: int) -> Objective:
-    """``objective`` where the starts from ``first`` on search in sheared coordinates: their
-    ``l0`` column is the height above the switching boundary ``l_g = l_ins``, so moves in
-    ``s0`` and ``d_c`` follow that boundary."""
-
-    def sheared(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
-        s0, height, d_c, a_n = columns
-        k = int(np.searchsorted(rows, first))
-        if k < len(rows):
-            tail = slice(k, None)
-            l0 = height.copy()
-            l0[tail] += _switching_l0(problem, s0[tail], d_c[tail], a_n[tail])
-            columns = (s0, l0, d_c, a_n)
-        return objective(columns, rows)
-
-    return sheared
-
-
-def _refine(problem: _Problem, starts: np.ndarray, free: tuple[int, ...],
-            half_width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Constrained refinement of every start to :data:`STEP_TOLERANCE_MM`; returns the
-    refined rows and their costs.
-
-    Two searches run from each start, in one batch, and the better result is kept: one in
-    ``(s0, l0, d_c)`` and one in coordinates sheared along the switching boundary
-    ``l_g = l_ins``, starting on it (a compass search in the plain coordinates stalls on that
-    curved, oblique boundary, where the paper's optimum lies).
-    """
-    n = len(starts)
-    steps = np.tile(_grid_steps(problem, half_width)[list(free)], (2 * n, 1))
-    objective = _along_switching_boundary(problem, _weighted_errors(problem,
-                                                                    problem.cost_scale()), n)
-    on_boundary = starts.copy()
-    on_boundary[:, 1] = 0.0
-    x, f = _pattern_search(objective, np.concatenate([starts, on_boundary]), steps, free,
-                           problem.lower, problem.upper, half_width)
-    sheared = x[n:]
-    sheared[:, 1] += _switching_l0(problem, sheared[:, 0], sheared[:, 2], sheared[:, 3])
-    x = np.where((f[n:] < f[:n])[:, None], sheared, x[:n])
-    return x, problem.cost(x)
+def _widened(norm: Normalization, minimum: np.ndarray, maximum: np.ndarray) -> Normalization:
+    return Normalization(np.fmin(norm.minimum, minimum), np.fmax(norm.maximum, maximum))
 
 
 @dataclass(frozen=True)
@@ -489,44 +628,68 @@ def _shape_label(shape: float) -> str:
     return str(Fraction(shape).limit_denominator(64))
 
 
-def _solve_continuous(problem: _Problem, grid: _Grid) -> list[_Candidate]:
+def _solve_continuous(problem: _Problem, lines: _Lines) -> list[_Candidate]:
     """Best candidate of each shape, best first."""
-    starts, groups = _best_starts(grid, problem, _STARTS_PER_GROUP["continuous"])
-    if starts.size == 0:
-        return []
-    x, f = _refine(problem, starts, (0, 1, 2), _STENCIL_3D)
-    best: dict[int, _Candidate] = {}
-    for row, group, cost in zip(x, groups, f, strict=True):
-        if np.isfinite(cost) and (group not in best or cost < best[group].cost):
-            best[group] = _Candidate(_continuous_needle(row[3], row[2]), row, float(cost))
-    return sorted(best.values(), key=lambda c: c.cost)
+    best = _refine(problem, lines, (0, 1, 2))
+    found = [_Candidate(_continuous_needle(row[3], row[2]), row, cost)
+             for row, cost in best.values()]
+    return sorted(found, key=lambda c: c.cost)
 
 
-def _solve_catalog(problem: _Problem, needles: tuple[NeedleSpec, ...]
-                   ) -> tuple[list[_Candidate], _Grid]:
-    """Best position of every needle, ranked by cost then catalogue order (infeasible needles
-    left out). Needles of identical geometry (shape, arc length) are solved once."""
-    geometries = sorted({(n.shape, n.arc_length_mm) for n in needles})
-    key = {geometry: i for i, geometry in enumerate(geometries)}
-    s0_axis, l0_axis = _half_axes(problem)
+@dataclass(frozen=True)
+class _CatalogSearch:
+    """Outcome of the catalogue search: needles ranked (usable only), the coarse grid (for
+    the elimination counts) and one report per needle."""
+
+    ranked: list[_Candidate]
+    grid: _GridCounts
+    reports: tuple[NeedleReport, ...]
+
+
+def _catalog_lines(problem: _Problem, geometries: list[tuple[float, float]]) -> _Lines:
+    """Lines along ``s0 >= 0`` for every needle geometry ``(shape, arc length)``."""
     shapes = np.array([g[0] for g in geometries])
     diameters = np.array([g[1] for g in geometries]) / (math.pi * shapes)
-    grid = _Grid.build(problem, s0_axis[None, None, :], l0_axis[None, :, None],
-                       diameters[:, None, None], shapes[:, None, None])
-    starts, groups = _best_starts(grid, problem, _STARTS_PER_GROUP["catalog"])
-    if starts.size == 0:
-        return [], grid
-    x, f = _refine(problem, starts, (0, 1), _STENCIL_2D)
-    best: dict[int, tuple[np.ndarray, float]] = {}
-    for row, group, cost in zip(x, groups, f, strict=True):
-        if np.isfinite(cost) and (group not in best or cost < best[group][1]):
-            best[group] = (row, float(cost))
-    ranked = sorted(
-        (best[key[(n.shape, n.arc_length_mm)]][1], index, n)
-        for index, n in enumerate(needles) if key[(n.shape, n.arc_length_mm)] in best
-    )
-    return [_Candidate(n, best[key[(n.shape, n.arc_length_mm)]][0], cost)
-            for cost, _, n in ranked], grid
+    s0_axis = np.linspace(0.0, problem.upper[0], _LINES_S0)
+    return _Lines.build(problem, s0_axis[None, :], diameters[:, None], shapes[:, None],
+                        _LINES_S0, 0.0)
+
+
+def _outside_domain(problem: _Problem, lines: _Lines) -> np.ndarray:
+    """Groups of ``lines`` whose needle lies outside the continuous domain."""
+    d_c, a_n = lines.d_c[:, 0], lines.a_n[:, 0]
+    domain = problem.domain
+    inside = ((d_c >= domain.diameter_min) & (d_c <= domain.diameter_max)
+              & np.isin(a_n, domain.shapes))
+    return np.flatnonzero(~inside & lines.segments.feasible.any(axis=(0, 2)))
+
+
+def _widen_for_outsiders(problem: _Problem, lines: _Lines) -> None:
+    """Extend the normalisation with the errors of usable needles outside the continuous
+    domain (their range is not in it, and a cost below zero must not happen)."""
+    outside = _outside_domain(problem, lines)
+    if outside.size:
+        sub = _Lines(lines.s0, lines.d_c[outside], lines.a_n[outside],
+                     line_segments(problem.tissue, problem.constraints, lines.s0,
+                                   lines.d_c[outside], lines.a_n[outside]), lines.steps)
+        problem.normalization = _widened(problem.normalization, *_extremes(problem, sub, (0, 1)))
+
+
+def _solve_catalog(problem: _Problem, needles: tuple[NeedleSpec, ...]) -> _CatalogSearch:
+    """Best position of every needle, ranked by cost then catalogue order, with a report per
+    needle. Needles of identical geometry (shape, arc length) are solved once."""
+    geometries = sorted({(n.shape, n.arc_length_mm) for n in needles})
+    group_of = {n: geometries.index((n.shape, n.arc_length_mm)) for n in needles}
+    lines = _catalog_lines(problem, geometries)
+    _widen_for_outsiders(problem, lines)
+    grid = _GridCounts.from_lines(lines, _half_axes(problem)[1], _CATALOG_LINE_STRIDE)
+    best = _refine(problem, lines, (0, 1))
+    ranked = sorted((best[group_of[n]][1], index, n) for index, n in enumerate(needles)
+                    if group_of[n] in best)
+    reports = needle_reports(needles, group_of, lines.segments, lines.s0[0],
+                             {g: cost for g, (_, cost) in best.items()})
+    return _CatalogSearch([_Candidate(n, best[group_of[n]][0], cost) for cost, _, n in ranked],
+                          grid, reports)
 
 
 def _parameters_at(problem: _Problem, x: np.ndarray
@@ -538,23 +701,38 @@ def _parameters_at(problem: _Problem, x: np.ndarray
     return ev, [SutureParameters(*(float(c[k]) for c in columns)) for k in range(len(x))]
 
 
+@dataclass(frozen=True)
+class _ContinuousSetup:
+    """What one geometry needs whatever the weights and catalogue: the coarse grid (for the
+    elimination counts), the continuous lines, the normalisation (``None``: nothing is
+    feasible) and the model evaluations spent."""
+
+    grid: _GridCounts
+    lines: _Lines
+    normalization: Normalization | None
+    evaluations: int
+
+
 @lru_cache(maxsize=4)
-def _continuous_grid(tissue: TissueGeometry, constraints: PlanningConstraints,
-                     domain: SearchDomain) -> tuple[_Grid, Normalization | None, int]:
-    """Coarse continuous grid and normalisation of one geometry (cached: weights and the
-    catalogue do not enter). Returns them with the number of model evaluations spent."""
+def _continuous_setup(tissue: TissueGeometry, constraints: PlanningConstraints,
+                      domain: SearchDomain) -> _ContinuousSetup:
+    """Coarse grid, lines and normalisation of one geometry (cached per geometry)."""
     problem = _Problem(tissue, SutureWeights(), constraints, domain)
     s0_axis, l0_axis = _half_axes(problem)
     shapes = np.array(domain.shapes)
     diameters = np.linspace(domain.diameter_min, domain.diameter_max, _GRID_DIAMETER)
-    grid = _Grid.build(problem, s0_axis[None, None, None, :], l0_axis[None, None, :, None],
-                       diameters[None, :, None, None], shapes[:, None, None, None])
-    return grid, _normalization(problem, grid), problem.evaluations
+    lines = _Lines.build(problem, s0_axis[None, None, :], diameters[None, :, None],
+                         shapes[:, None, None], _GRID_S0, diameters[1] - diameters[0])
+    grid = _GridCounts.from_lines(lines, l0_axis, 1)
+    norm = None
+    if lines.segments.feasible.any():
+        norm = Normalization(*_extremes(problem, lines, (0, 1, 2)))
+    return _ContinuousSetup(grid, lines, norm, problem.evaluations)
 
 
 def clear_cache() -> None:
     """Forget cached per-geometry normalisations (benchmarks use it to time cold plans)."""
-    _continuous_grid.cache_clear()
+    _continuous_setup.cache_clear()
 
 
 def _coerce(value, kind, name):
@@ -569,6 +747,52 @@ def _coerce(value, kind, name):
             raise InvalidInputError(name, f"unknown or missing field: {exc}") from None
     raise InvalidInputError(name, f"must be a {kind.__name__} or a dict, got "
                                   f"{type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class _Request:
+    """Validated inputs of :func:`plan`."""
+
+    tissue: TissueGeometry
+    weights: SutureWeights
+    constraints: PlanningConstraints
+    domain: SearchDomain
+    mode: str
+    needles: tuple[NeedleSpec, ...]
+
+
+def _validated_request(tissue, weights, constraints, mode, catalog, needle_names,
+                       domain) -> _Request:
+    if not isinstance(tissue, TissueGeometry):
+        raise InvalidInputError("tissue", f"must be a TissueGeometry, got {type(tissue).__name__}")
+    weights = _coerce(weights, SutureWeights, "weights")
+    constraints = _coerce(constraints, PlanningConstraints, "constraints")
+    domain = _coerce(domain, SearchDomain, "domain")
+    if mode not in _MODES:
+        raise InvalidInputError("mode", f"must be one of {_MODES}, got {mode!r}")
+    needles = load_catalog(catalog)
+    if needle_names is not None:
+        needles = select_needles(needles, needle_names)
+    return _Request(tissue, weights, constraints, domain, mode, needles)
+
+
+@dataclass(frozen=True)
+class _Search:
+    """What the search found: candidates ranked best first (empty: none feasible), the grid
+    behind the elimination counts, and the per-needle reports (catalogue mode)."""
+
+    ranked: list[_Candidate]
+    grid: _GridCounts
+    reports: tuple[NeedleReport, ...] = ()
+
+
+def _run_search(problem: _Problem, request: _Request, setup: _ContinuousSetup) -> _Search:
+    if problem.normalization is None:
+        return _Search([], setup.grid)
+    if request.mode == "continuous":
+        return _Search(_solve_continuous(problem, setup.lines), setup.grid)
+    found = _solve_catalog(problem, request.needles)
+    return _Search(found.ranked, found.grid, found.reports)
 
 
 def plan(
@@ -589,72 +813,70 @@ def plan(
     :class:`~suture_planner.core.errors.InvalidInputError`; an infeasible geometry does not.
     """
     started = time.perf_counter()
-    if not isinstance(tissue, TissueGeometry):
-        raise InvalidInputError("tissue", f"must be a TissueGeometry, got {type(tissue).__name__}")
-    weights = _coerce(weights, SutureWeights, "weights")
-    constraints = _coerce(constraints, PlanningConstraints, "constraints")
-    domain = _coerce(domain, SearchDomain, "domain")
-    if mode not in _MODES:
-        raise InvalidInputError("mode", f"must be one of {_MODES}, got {mode!r}")
-    needles = load_catalog(catalog)
-    if needle_names is not None:
-        needles = select_needles(needles, needle_names)
+    request = _validated_request(tissue, weights, constraints, mode, catalog, needle_names,
+                                 domain)
+    problem = _Problem(request.tissue, request.weights, request.constraints, request.domain)
+    hits = _continuous_setup.cache_info().hits
+    setup = _continuous_setup(request.tissue, request.constraints, request.domain)
+    if _continuous_setup.cache_info().hits == hits:  # computed now, not served from the cache
+        problem.evaluations += setup.evaluations
+    problem.normalization = setup.normalization
+    search = _run_search(problem, request, setup)
+    if not search.ranked:
+        return _infeasible_result(problem, request, search, started)
+    return _feasible_result(problem, request, search, started)
 
-    problem = _Problem(tissue, weights, constraints, domain)
-    hits = _continuous_grid.cache_info().hits
-    continuous_grid, problem.normalization, evaluations = _continuous_grid(tissue, constraints,
-                                                                           domain)
-    if _continuous_grid.cache_info().hits == hits:  # computed now, not served from the cache
-        problem.evaluations += evaluations
 
-    if mode == "continuous":
-        search_grid = continuous_grid
-        ranked = _solve_continuous(problem, continuous_grid) if problem.normalization else []
-    elif problem.normalization is None:
-        search_grid, ranked = continuous_grid, []
-    else:
-        ranked, search_grid = _solve_catalog(problem, needles)
+def _common_fields(problem: _Problem, request: _Request, search: _Search) -> dict:
+    return dict(tissue=request.tissue, weights=request.weights,
+                constraints=request.constraints, mode=request.mode, domain=request.domain,
+                ideal=SutureParameters.ideal(request.tissue),
+                eliminated_by=dict(search.grid.violations),
+                normalization=problem.normalization, needle_reports=search.reports)
 
-    eliminated = dict(search_grid.violations)
-    ideal = SutureParameters.ideal(tissue)
-    common = dict(tissue=tissue, weights=weights, constraints=constraints, mode=mode,
-                  domain=domain, ideal=ideal, eliminated_by=eliminated,
-                  normalization=problem.normalization)
-    if not ranked:
-        worst = sorted(eliminated, key=lambda n: -eliminated[n])[:3]
-        reason = ("the continuous domain has no feasible candidate, so the cost cannot be "
-                  "normalised" if problem.normalization is None else
-                  "no candidate of the chosen needles satisfies every constraint")
-        nan_params = SutureParameters(*([math.nan] * 6))
-        stats = PlanStats(problem.evaluations, search_grid.feasible_count(),
-                          search_grid.logical_size, time.perf_counter() - started)
-        return PlanResult(
-            needle=None, center_mm=np.full(2, math.nan), parameters=nan_params,
-            entry_point_mm=np.full(2, math.nan), exit_point_mm=np.full(2, math.nan),
-            grasp_length_mm=math.nan, cost=math.inf, feasible=False, active_constraints=(),
-            alternatives=[], stats=stats,
-            message=f"infeasible: {reason}; most eliminating constraints: "
-                    + ", ".join(f"{n} ({eliminated[n]})" for n in worst),
-            **common)
 
+def _stats(problem: _Problem, search: _Search, started: float) -> PlanStats:
+    return PlanStats(problem.evaluations, search.grid.feasible, search.grid.size,
+                     time.perf_counter() - started)
+
+
+def _infeasible_result(problem: _Problem, request: _Request, search: _Search,
+                       started: float) -> PlanResult:
+    eliminated = search.grid.violations
+    worst = sorted(eliminated, key=lambda n: -eliminated[n])[:3]
+    reason = ("the continuous domain has no feasible candidate, so the cost cannot be "
+              "normalised" if problem.normalization is None else
+              "no candidate of the chosen needles satisfies every constraint")
+    nowhere = np.full(2, math.nan)
+    return PlanResult(
+        needle=None, center_mm=nowhere, parameters=SutureParameters(*([math.nan] * 6)),
+        entry_point_mm=nowhere.copy(), exit_point_mm=nowhere.copy(), grasp_length_mm=math.nan,
+        cost=math.inf, feasible=False, active_constraints=(), alternatives=[],
+        stats=_stats(problem, search, started),
+        message=f"infeasible: {reason}; most eliminating constraints: "
+                + ", ".join(f"{n} ({eliminated[n]})" for n in worst),
+        **_common_fields(problem, request, search))
+
+
+def _feasible_result(problem: _Problem, request: _Request, search: _Search,
+                     started: float) -> PlanResult:
+    ranked = search.ranked
     best = ranked[0]
     ev, params = _parameters_at(problem, np.array([c.x for c in ranked]))
     margins = {name: float(m[0]) for name, m in ev.margins.items()}
     active = tuple(name for name in CONSTRAINT_NAMES if margins[name] < ACTIVE_TOLERANCE)
-    entry, exit_ = entry_exit_points(tissue, float(ev.entry_offset[0]),
+    entry, exit_ = entry_exit_points(request.tissue, float(ev.entry_offset[0]),
                                      float(ev.exit_offset[0]))
     alternatives = [Alternative(c.needle, c.cost, c.x[:2].copy(), p)
                     for c, p in zip(ranked[1:], params[1:], strict=True)]
     nearest = ()
-    if mode == "continuous":
-        nearest = nearest_needles(needles, best.needle.shape, best.needle.diameter_mm)
-    stats = PlanStats(problem.evaluations, search_grid.feasible_count(),
-                      search_grid.logical_size, time.perf_counter() - started)
+    if request.mode == "continuous":
+        nearest = nearest_needles(request.needles, best.needle.shape, best.needle.diameter_mm)
     message = (f"{best.needle.name}: cost {best.cost:.4f}"
                + (f"; active constraints: {', '.join(active)}" if active else ""))
     return PlanResult(
         needle=best.needle, center_mm=best.x[:2].copy(), parameters=params[0],
         entry_point_mm=entry, exit_point_mm=exit_, grasp_length_mm=float(ev.grasp_length[0]),
         cost=best.cost, feasible=True, active_constraints=active, alternatives=alternatives,
-        stats=stats, message=message, constraint_margins=margins, nearest_needles=nearest,
-        **common)
+        stats=_stats(problem, search, started), message=message, constraint_margins=margins,
+        nearest_needles=nearest, **_common_fields(problem, request, search))

@@ -24,7 +24,7 @@ from suture_planner.core.model import (
     deviations_and_feasibility,
     evaluate,
 )
-from suture_planner.core.optimizer import _Problem, _switching_l0, clear_cache
+from suture_planner.core.optimizer import clear_cache
 from suture_planner.core.paper import PAPER_TABLE_I
 
 PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
@@ -160,18 +160,6 @@ def test_search_kernel_agrees_with_model():
         reference = ev.deviations(tissue)
         for row, value in zip(reference, deviations, strict=True):
             np.testing.assert_allclose(value[feasible], row[feasible], rtol=1e-12, atol=1e-12)
-
-
-def test_switching_boundary_in_closed_form():
-    problem = _Problem(PAPER, SutureWeights(), PlanningConstraints(), SearchDomain())
-    s0 = np.linspace(-3.0, 3.0, 13)
-    d_c = np.full_like(s0, CTX.diameter_mm)
-    a_n = np.full_like(s0, 0.5)
-    l0 = _switching_l0(problem, s0, d_c, a_n)
-    grasp = evaluate(PAPER, problem.constraints, s0, l0, d_c, a_n).grasp_length
-    np.testing.assert_allclose(grasp, 10.0 + 1e-7, atol=1e-9)
-    assert np.isnan(_switching_l0(problem, np.array([0.0]), np.array([10.0]),
-                                  np.array([0.25]))).all()  # too short to reach l_ins
 
 
 def test_mirrored_weights_mirror_the_plan():

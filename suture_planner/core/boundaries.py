@@ -1,0 +1,249 @@
+"""Where each constraint margin and each error changes sign along ``l0``, in closed form.
+
+For a needle ``(d_c, a_n)`` and a fixed ``s0``, the model depends on ``l0`` only through the
+signed distances ``delta = l0 cos(phi) - run sin(phi)`` (``run = l_io/2 -+ s0``) of C from the
+two surfaces, i.e. through ``alpha = asin(delta / r)``, which grows with ``l0``. Every
+constraint margin then crosses zero at angles given in closed form:
+
+* reach: ``delta = -+r``;
+* on tissue: ``run - r cos(alpha + phi) = t cos(phi)``;
+* clearance of the needle end: ``r (A sin(alpha) + B cos(alpha)) = c - run tan(phi)``;
+* passes under the wound and grasp switching: ``alpha_in + alpha_out`` equals a constant, and
+  ``sin(alpha_in) - sin(alpha_out) = 2 s0 sin(phi) / r``, solved by sum-to-product.
+
+Between consecutive roots no margin changes sign, so the feasibility of a whole segment is
+that of its midpoint: a line ``(s0, d_c, a_n)`` is split into segments that are exactly
+feasible or infeasible, however thin they are. The errors' kinks (``alpha = 0``, an offset of
+zero, ``d_h`` on target) and the offsets' stationary points (``alpha = -phi``) are given too:
+between all these points every error is monotone or convex in ``l0``, so its extremes over a
+feasible segment lie at the listed points. Units: mm and rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from suture_planner.core.model import (
+    CONSTRAINT_NAMES,
+    PlanningConstraints,
+    TissueGeometry,
+    evaluate,
+)
+
+_HALF_PI = 0.5 * math.pi
+_TWO_PI = 2.0 * math.pi
+
+#: What each root of :func:`constraint_roots` is (the two domain ends first).
+CONSTRAINT_ROOTS: tuple[str, ...] = (
+    "domain_low", "domain_high",
+    "entry_reach", "entry_reach", "exit_reach", "exit_reach",
+    "entry_on_tissue", "entry_on_tissue", "exit_on_tissue", "exit_on_tissue",
+    "bite_clearance", "bite_clearance", "extraction_clearance", "extraction_clearance",
+    "passes_under_wound", "grasp_switching",
+)
+#: Kinks of the errors (zeros) and the offsets' stationary points, after the constraint roots.
+ERROR_KINKS: tuple[str, ...] = (
+    "beta_in", "beta_out", "e_in", "e_in", "e_out", "e_out", "e_in_stationary",
+    "e_out_stationary", "d_h",
+)
+
+
+def _l0_of_alpha(tissue: TissueGeometry, run: np.ndarray, r: np.ndarray,
+                 alpha: np.ndarray) -> np.ndarray:
+    """``l0`` at which the angle on the side of ``run`` is ``alpha``; NaN beyond +-pi/2."""
+    phi = tissue.phi
+    l0 = (r * np.sin(alpha) + run * math.sin(phi)) / math.cos(phi)
+    return np.where(np.abs(alpha) <= _HALF_PI, l0, np.nan)
+
+
+def _sum_root(tissue: TissueGeometry, s0: np.ndarray, r: np.ndarray,
+              angle_sum: np.ndarray) -> np.ndarray:
+    """``l0`` where ``alpha_in + alpha_out = angle_sum`` (unique: the sum grows with l0)."""
+    phi = tissue.phi
+    half_sum = 0.5 * angle_sum
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = s0 * math.sin(phi) / (r * np.cos(half_sum))
+        half_diff = np.arcsin(ratio)
+    alpha_in, alpha_out = half_sum + half_diff, half_sum - half_diff
+    valid = (np.abs(half_sum) < _HALF_PI) & (np.abs(alpha_out) <= _HALF_PI)
+    run_in = 0.5 * tissue.entry_exit_distance - s0
+    return np.where(valid, _l0_of_alpha(tissue, run_in, r, alpha_in), np.nan)
+
+
+def _wrapped(angle: np.ndarray) -> np.ndarray:
+    """Angle moved into ``[-pi, pi)``."""
+    return np.mod(angle + math.pi, _TWO_PI) - math.pi
+
+
+@dataclass(frozen=True)
+class _Line:
+    """What every root formula needs about a set of lines (arrays broadcast together)."""
+
+    tissue: TissueGeometry
+    constraints: PlanningConstraints
+    s0: np.ndarray
+    r: np.ndarray
+    a_n: np.ndarray
+
+    def run(self, side: int) -> np.ndarray:
+        """Distance along x from C's foot to the desired point: 0 entry, 1 exit."""
+        half = 0.5 * self.tissue.entry_exit_distance
+        return half - self.s0 if side == 0 else half + self.s0
+
+    def l0(self, side: int, alpha: np.ndarray | float) -> np.ndarray:
+        return _l0_of_alpha(self.tissue, self.run(side), self.r,
+                            np.broadcast_to(alpha, self.s0.shape))
+
+
+def _domain(high: bool):
+    def root(line: _Line) -> np.ndarray:
+        l_io = line.tissue.entry_exit_distance
+        return np.full(line.s0.shape, 2.0 * l_io if high else -l_io)
+    return root
+
+
+def _reach(side: int, sign: float):
+    return lambda line: line.l0(side, sign * _HALF_PI)
+
+
+def _on_tissue(side: int, sign: float):
+    def root(line: _Line) -> np.ndarray:
+        tissue = line.tissue
+        cosine = (line.run(side) - tissue.surface_length * math.cos(tissue.phi)) / line.r
+        return line.l0(side, -tissue.phi + sign * np.arccos(cosine))
+    return root
+
+
+def _clearance(side: int, second: bool):
+    def root(line: _Line) -> np.ndarray:
+        tissue = line.tissue
+        phi = tissue.phi
+        lead = _HALF_PI - phi + _TWO_PI * line.a_n
+        # Needle end height = r (A sin(alpha) + B cos(alpha)) + run tan(phi)
+        #                   = r R sin(alpha + psi) + run tan(phi).
+        a_coef, b_coef = 1.0 / math.cos(phi) - np.sin(lead), -np.cos(lead)
+        amplitude, psi = np.hypot(a_coef, b_coef), np.arctan2(b_coef, a_coef)
+        clearance = tissue.edge_height + line.constraints.tissue_clearance
+        first = np.arcsin((clearance - line.run(side) * math.tan(phi)) / (line.r * amplitude))
+        angle = math.pi - first - psi if second else first - psi
+        return line.l0(side, _wrapped(angle))
+    return root
+
+
+def _under_wound(line: _Line) -> np.ndarray:
+    return _sum_root(line.tissue, line.s0, line.r,
+                     np.full(line.s0.shape, line.tissue.tissue_angle))
+
+
+def _grasp(line: _Line) -> np.ndarray:
+    arc = _TWO_PI * line.a_n
+    return _sum_root(line.tissue, line.s0, line.r, line.tissue.tissue_angle - arc
+                     + 2.0 * line.constraints.min_grasp_length / line.r)
+
+
+def _zero_offset(side: int, sign: float):
+    def root(line: _Line) -> np.ndarray:
+        # offset = (run - r cos(alpha + phi)) / cos(phi) = 0
+        return line.l0(side, -line.tissue.phi + sign * np.arccos(line.run(side) / line.r))
+    return root
+
+
+def _depth_on_target(line: _Line) -> np.ndarray:
+    tissue = line.tissue
+    return np.broadcast_to(line.r + tissue.edge_height - tissue.depth_target, line.s0.shape)
+
+
+_ROOTS = (
+    _domain(False), _domain(True),
+    _reach(0, -1.0), _reach(0, 1.0), _reach(1, -1.0), _reach(1, 1.0),
+    _on_tissue(0, -1.0), _on_tissue(0, 1.0), _on_tissue(1, -1.0), _on_tissue(1, 1.0),
+    _clearance(0, False), _clearance(0, True), _clearance(1, False), _clearance(1, True),
+    _under_wound, _grasp,
+    lambda line: line.l0(0, 0.0), lambda line: line.l0(1, 0.0),
+    _zero_offset(0, -1.0), _zero_offset(0, 1.0), _zero_offset(1, -1.0), _zero_offset(1, 1.0),
+    lambda line: line.l0(0, -line.tissue.phi), lambda line: line.l0(1, -line.tissue.phi),
+    _depth_on_target,
+)
+#: Every root kind: the constraint roots, then the error kinks.
+ROOT_KINDS: tuple[str, ...] = CONSTRAINT_ROOTS + ERROR_KINKS
+#: Kind of each root after mirroring the tissue (s0 -> -s0): entry and exit swap.
+MIRRORED_ROOT = np.array([0, 1, 4, 5, 2, 3, 8, 9, 6, 7, 12, 13, 10, 11, 14, 15,
+                          17, 16, 20, 21, 18, 19, 23, 22, 24])
+
+
+def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n) -> _Line:
+    s0, d_c, a_n = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n)))
+    return _Line(tissue, constraints, s0, 0.5 * d_c, a_n)
+
+
+def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
+            s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> np.ndarray:
+    """``l0`` of the root of kind ``kind`` (index into :data:`ROOT_KINDS`); NaN if none."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _ROOTS[kind](_line(tissue, constraints, s0, d_c, a_n))
+
+
+def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.ndarray,
+              d_c: np.ndarray, a_n: np.ndarray, first: int = 0,
+              stop: int = len(ROOT_KINDS)) -> np.ndarray:
+    """Roots ``first`` to ``stop - 1`` of :data:`ROOT_KINDS`, shape ``(count, *broadcast)``."""
+    line = _line(tissue, constraints, s0, d_c, a_n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.stack([_ROOTS[k](line) for k in range(first, stop)])
+
+
+def constraint_roots(tissue: TissueGeometry, constraints: PlanningConstraints,
+                     s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> np.ndarray:
+    """``l0`` of every zero of every constraint margin, shape ``(16, *broadcast)`` in the
+    order of :data:`CONSTRAINT_ROOTS`; NaN where a root does not exist. The first two rows
+    are the ends of the ``l0`` domain ``[-l_io, 2 l_io]``."""
+    return all_roots(tissue, constraints, s0, d_c, a_n, stop=len(CONSTRAINT_ROOTS))
+
+
+@dataclass(frozen=True)
+class LineSegments:
+    """The lines ``(s0, d_c, a_n)`` cut at every constraint root into segments of ``l0``.
+
+    Arrays have shape ``(15, *lines)``: segment ``k`` runs from ``start[k]`` to ``end[k]``
+    (sorted, within the ``l0`` domain; empty segments have ``start == end``). ``feasible``
+    holds for the whole open segment; ``violated[name]`` says where each constraint fails.
+    ``low_root``/``high_root`` index :data:`CONSTRAINT_ROOTS`: which root ends the segment.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    feasible: np.ndarray
+    violated: dict[str, np.ndarray]
+    low_root: np.ndarray
+    high_root: np.ndarray
+
+    def hull(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lowest start and highest end of the feasible segments of each line (NaN if none)."""
+        low = np.where(self.feasible, self.start, np.inf).min(axis=0)
+        high = np.where(self.feasible, self.end, -np.inf).max(axis=0)
+        usable = np.isfinite(low)
+        return np.where(usable, low, np.nan), np.where(usable, high, np.nan)
+
+
+def line_segments(tissue: TissueGeometry, constraints: PlanningConstraints,
+                  s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> LineSegments:
+    """Exact feasible and infeasible ``l0`` segments of lines ``(s0, d_c, a_n)``."""
+    roots = constraint_roots(tissue, constraints, s0, d_c, a_n)
+    low, high = roots[0], roots[1]
+    inside = np.where(np.isnan(roots), low, np.clip(roots, low, high))
+    # The root that really ends a segment: a missing or clipped root is a domain end.
+    kinds = np.arange(len(roots)).reshape((-1,) + (1,) * (roots.ndim - 1))
+    kinds = np.where(~(roots >= low), 0, np.where(roots > high, 1, kinds))
+    order = np.argsort(inside, axis=0, kind="stable")
+    cuts = np.take_along_axis(inside, order, axis=0)
+    ends = np.take_along_axis(kinds, order, axis=0)
+    start, end = cuts[:-1], cuts[1:]
+    middle = 0.5 * (start + end)
+    s0b, d_cb, a_nb = (np.broadcast_to(v, middle.shape) for v in
+                       np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n))))
+    ev = evaluate(tissue, constraints, s0b, middle, d_cb, a_nb)
+    violated = {name: ~(ev.margins[name] >= 0.0) for name in CONSTRAINT_NAMES}
+    return LineSegments(start, end, ev.feasible, violated, ends[:-1], ends[1:])
