@@ -45,6 +45,7 @@ def to_dict(result: PlanResult) -> dict[str, Any]:
             for a in result.alternatives
         ],
         "nearest_needles": [n.name for n in result.nearest_needles],
+        "needles": [report.as_dict() for report in result.needle_reports],
         "tissue": {
             "tissue_angle": result.tissue.tissue_angle,
             "entry_exit_distance": result.tissue.entry_exit_distance,
@@ -84,7 +85,9 @@ def format_report(result: PlanResult, max_alternatives: int = 5) -> str:
         lines += ["", "Active constraints: " + (", ".join(result.active_constraints) or "none")]
     lines.append("Candidates eliminated per constraint (coarse grid): " + ", ".join(
         f"{k}={v}" for k, v in result.eliminated_by.items()))
-    if result.alternatives:
+    if result.needle_reports:
+        lines += ["", *_needle_lines(result)]
+    elif result.alternatives:
         lines += ["", "Alternatives:"]
         for a in result.alternatives[:max_alternatives]:
             lines.append(f"  {a.needle.name:<40} cost {a.cost:.4f}  (s0 {a.center_mm[0]:.2f},"
@@ -98,6 +101,22 @@ def format_report(result: PlanResult, max_alternatives: int = 5) -> str:
                  f"{stats.feasible_count} of {stats.grid_candidates} coarse candidates feasible,"
                  f" {stats.elapsed_s * 1e3:.1f} ms")
     return "\n".join(lines)
+
+
+def _needle_lines(result: PlanResult) -> list[str]:
+    """Every catalogue needle: the usable ones ranked with cost and feasible l0 interval,
+    then each unusable one with the constraints that rule it out everywhere."""
+    usable = sorted((r for r in result.needle_reports if r.feasible), key=lambda r: r.rank)
+    unusable = [r for r in result.needle_reports if not r.feasible]
+    lines = [f"Catalogue needles ({len(usable)} usable of {len(result.needle_reports)}):"]
+    for r in usable:
+        low, high = r.l0_interval_mm
+        lines.append(f"  {r.rank:>3}. {r.needle.name:<36} cost {r.cost:.4f}  feasible l0 "
+                     f"{low:.2f} .. {high:.2f} mm, |s0| <= {r.s0_interval_mm[1]:.2f} mm")
+    for r in unusable:
+        lines.append(f"   --  {r.needle.name:<36} unusable: at every position it fails "
+                     + " or ".join(r.ruled_out_by))
+    return lines
 
 
 def paper_comparison(result: PlanResult) -> str:

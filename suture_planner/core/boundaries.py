@@ -209,7 +209,8 @@ class LineSegments:
 
     Arrays have shape ``(15, *lines)``: segment ``k`` runs from ``start[k]`` to ``end[k]``
     (sorted, within the ``l0`` domain; empty segments have ``start == end``). ``feasible``
-    holds for the whole open segment; ``violated[name]`` says where each constraint fails.
+    holds for the whole open segment; ``violated[name]`` says where each constraint fails
+    (where the circle misses a surface, only that side's reach constraint fails).
     ``low_root``/``high_root`` index :data:`CONSTRAINT_ROOTS`: which root ends the segment.
     """
 
@@ -245,5 +246,7 @@ def line_segments(tissue: TissueGeometry, constraints: PlanningConstraints,
     s0b, d_cb, a_nb = (np.broadcast_to(v, middle.shape) for v in
                        np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n))))
     ev = evaluate(tissue, constraints, s0b, middle, d_cb, a_nb)
-    violated = {name: ~(ev.margins[name] >= 0.0) for name in CONSTRAINT_NAMES}
+    # A NaN margin comes from a circle that misses a surface: that is the reach constraint's
+    # failure, not the others'.
+    violated = {name: ev.margins[name] < 0.0 for name in CONSTRAINT_NAMES}
     return LineSegments(start, end, ev.feasible, violated, ends[:-1], ends[1:])

@@ -1,9 +1,9 @@
 """Per-needle verdicts of a catalogue plan: usable or not, why not, and where it fits.
 
 Built from the exact ``l0`` segments of :mod:`suture_planner.core.boundaries`: a needle is
-unusable only when no segment of any of its lines is feasible, and the constraints named
-then fail on every segment (a smallest-first greedy cover: one name when one constraint
-alone rules the needle out).
+unusable only when no segment of any of its lines is feasible, and at every position one of
+the constraints named then fails (a greedy cover, most segments first: one name, or a mirror
+pair, when that alone rules the needle out).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from suture_planner.core.boundaries import LineSegments
 from suture_planner.core.catalog import NeedleSpec
-from suture_planner.core.model import CONSTRAINT_NAMES
+from suture_planner.core.model import CONSTRAINT_NAMES, MIRRORED_CONSTRAINT
 
 
 @dataclass(frozen=True)
@@ -25,7 +25,7 @@ class NeedleReport:
     ``l0_interval_mm`` spans the feasible centre heights over all ``s0`` (exact along each
     of the planner's ``s0`` lines), ``s0_interval_mm`` the feasible ``s0`` lines (symmetric:
     the tissue is). Both are ``(nan, nan)`` for an unusable needle, whose ``ruled_out_by``
-    names the constraints that together fail at every position; ``rank`` is 1 for the
+    names constraints of which one or more fail at every position; ``rank`` is 1 for the
     chosen needle; ``cost`` is ``inf`` when unusable.
     """
 
@@ -49,22 +49,35 @@ class NeedleReport:
                 "ruled_out_by": list(self.ruled_out_by)}
 
 
+_REACH = ("entry_reach", "exit_reach")
+
+
 def ruling_constraints(segments: LineSegments, group: int) -> tuple[str, ...]:
-    """Constraints that together fail on every non-empty segment of the lines of ``group``
-    (first line axis), chosen greedily, most segments first, in :data:`CONSTRAINT_NAMES`
-    order on ties."""
-    nonempty = (segments.end[:, group] > segments.start[:, group]).ravel()
-    uncovered = nonempty.copy()
+    """Constraints of which at least one fails at every position of the lines of ``group``
+    (first line axis, ``s0 >= 0``), with their mirror images (for ``s0 < 0``), in
+    :data:`CONSTRAINT_NAMES` order.
+
+    Where the circle meets both surfaces is looked at first: if it never does, the reach
+    constraints are the reason; otherwise a greedy cover of those segments, the constraint
+    failing on most first (one name, or a mirror pair, when that alone rules it out).
+    """
     violated = {name: segments.violated[name][:, group].ravel() for name in CONSTRAINT_NAMES}
+    nonempty = (segments.end[:, group] > segments.start[:, group]).ravel()
+    spanning = nonempty & ~violated["entry_reach"] & ~violated["exit_reach"]
+    if not spanning.any():
+        return _REACH
+    uncovered = spanning.copy()
+    candidates = [name for name in CONSTRAINT_NAMES if name not in _REACH]
     chosen: list[str] = []
     while uncovered.any():
-        counts = [int(np.count_nonzero(violated[name] & uncovered)) for name in CONSTRAINT_NAMES]
+        counts = [int(np.count_nonzero(violated[name] & uncovered)) for name in candidates]
         best = int(np.argmax(counts))
         if counts[best] == 0:
             break
-        chosen.append(CONSTRAINT_NAMES[best])
-        uncovered &= ~violated[CONSTRAINT_NAMES[best]]
-    return tuple(chosen)
+        chosen.append(candidates[best])
+        uncovered &= ~violated[candidates[best]]
+    named = set(chosen) | {MIRRORED_CONSTRAINT[name] for name in chosen}
+    return tuple(name for name in CONSTRAINT_NAMES if name in named)
 
 
 def needle_reports(needles: tuple[NeedleSpec, ...], group_of: dict[NeedleSpec, int],

@@ -20,7 +20,6 @@ from suture_planner import (
 from suture_planner.apps.report import to_dict
 from suture_planner.core.model import (
     STANDARD_SHAPES,
-    SearchDomain,
     deviations_and_feasibility,
     evaluate,
 )
@@ -210,3 +209,125 @@ def test_unknown_needle_is_a_catalog_error_listing_known_needles():
 def test_tissue_must_be_geometry():
     with pytest.raises(InvalidInputError):
         plan({"tissue_angle": 2.0})
+
+
+#: A stock of the four shapes, short to long, with needles whose feasible bands are thin.
+STOCK = [NeedleSpec(f"{shape} x {length} mm", "test", shape, length) for shape, length in (
+    (0.25, 20.0), (0.375, 19.0), (0.375, 24.0), (0.375, 30.0), (0.375, 39.0), (0.5, 26.0),
+    (0.5, 37.0), (0.5, 48.0), (0.625, 26.0), (0.625, 40.0))]
+
+
+def dense_catalogue_optimum(result, needle, s0_points=201, l0_points=1201):
+    """Brute force of one needle: a dense (s0, l0) grid of the whole domain, then a 0.002 mm
+    grid around its best point; returns (any feasible point, best cost)."""
+    l_io = result.tissue.entry_exit_distance
+    s0 = np.linspace(-l_io / 2, l_io / 2, s0_points)
+    l0 = np.linspace(-l_io, 2 * l_io, l0_points)
+    cost = independent_cost(result, s0[None, :], l0[:, None], needle.diameter_mm, needle.shape)
+    if not np.isfinite(cost).any():
+        return False, math.inf
+    j, i = np.unravel_index(np.argmin(cost), cost.shape)
+    fine_s0 = np.clip(np.arange(s0[i] - (s0[1] - s0[0]), s0[i] + (s0[1] - s0[0]), 0.002),
+                      -l_io / 2, l_io / 2)  # the domain bounds s0 and l0
+    fine_l0 = np.clip(np.arange(l0[j] - (l0[1] - l0[0]), l0[j] + (l0[1] - l0[0]), 0.002),
+                      -l_io, 2 * l_io)
+    fine = independent_cost(result, fine_s0[None, :], fine_l0[:, None], needle.diameter_mm,
+                            needle.shape)
+    return True, float(min(cost.min(), fine.min()))
+
+
+stitches = st.tuples(st.floats(0.55 * math.pi, math.pi), st.floats(8.0, 24.0),
+                     st.floats(0.2, 0.45), st.sampled_from([8.0, 10.0]),
+                     st.sampled_from([6.0, 8.0]), st.booleans(), st.integers(0, 2**31 - 1))
+
+
+@settings(max_examples=6, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(stitches)
+def test_every_usable_needle_found_and_every_optimum_matches_dense_brute_force(case):
+    gamma, l_io, ww, l_ins, h_ti, unit, seed = case
+    weights = SutureWeights() if unit else SutureWeights(
+        *np.random.default_rng(seed).uniform(0.0, 3.0, 6))
+    result = plan(TissueGeometry(gamma, l_io, ww * l_io), weights=weights,
+                  constraints=PlanningConstraints(l_ins, h_ti), catalog=STOCK)
+    if result.normalization is None:
+        return
+    costs = {result.needle.name: result.cost} if result.feasible else {}
+    costs |= {a.needle.name: a.cost for a in result.alternatives}
+    for report in result.needle_reports:
+        usable, best = dense_catalogue_optimum(result, report.needle)
+        assert report.feasible or not usable, f"{report.needle.name} is usable"
+        if report.feasible:
+            assert costs[report.needle.name] == report.cost
+            assert report.cost <= best + 1e-4, report.needle.name
+        else:
+            assert report.ruled_out_by and report.needle.name not in costs
+
+
+NORMALISATION_CASES = [tuple(float(v) for v in row) for row in np.random.default_rng(16).uniform(
+    [0.55 * math.pi, 8.0, 0.2, 6.0, 4.0], [math.pi, 24.0, 0.45, 12.0, 8.0], (10, 5))]
+
+
+@pytest.mark.parametrize("case", NORMALISATION_CASES)
+def test_normalisation_extremes_bound_a_dense_brute_force(case):
+    """The min/max of each error bound those of a dense 4-D grid of the continuous domain,
+    and lie within its resolution of them (they are attained values)."""
+    gamma, l_io, ww, l_ins, h_ti = case
+    tissue = TissueGeometry(gamma, l_io, ww * l_io)
+    constraints = PlanningConstraints(l_ins, h_ti)
+    norm = plan(tissue, constraints=constraints, mode="continuous").normalization
+    s0 = np.linspace(-l_io / 2, l_io / 2, 25)
+    l0 = np.linspace(-l_io, 2 * l_io, 601)
+    low, high = np.full(6, np.inf), np.full(6, -np.inf)
+    for a_n in STANDARD_SHAPES:
+        for d_c in np.linspace(10.0, 77.0, 28):
+            ev = evaluate(tissue, constraints, s0[None, :], l0[:, None], d_c, a_n)
+            if ev.feasible.any():
+                dev = ev.deviations(tissue)[:, ev.feasible]
+                low, high = np.minimum(low, dev.min(axis=1)), np.maximum(high, dev.max(axis=1))
+    assert np.all(norm.minimum <= low + 1e-9) and np.all(norm.maximum >= high - 1e-9)
+    assert np.all(norm.minimum >= 0.0)
+    np.testing.assert_allclose(norm.maximum, high, rtol=0.05, atol=0.05)
+
+
+@settings(max_examples=10, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(stitches, st.lists(st.floats(0.0, 1e6), min_size=6, max_size=6))
+def test_costs_are_never_negative(case, weights):
+    gamma, l_io, ww, l_ins, h_ti = case[:5]
+    if not any(weights):
+        return
+    tissue = TissueGeometry(gamma, l_io, ww * l_io)
+    stock = [*STOCK, NeedleSpec("tiny", "test", 0.375, 6.0), NeedleSpec("huge", "test", 0.5,
+                                                                          150.0)]
+    for mode in ("catalog", "continuous"):
+        result = plan(tissue, weights=SutureWeights(*weights), mode=mode, catalog=stock,
+                      constraints=PlanningConstraints(l_ins, h_ti))
+        assert all(c >= 0.0 for c in [result.cost] + [a.cost for a in result.alternatives])
+
+
+def test_needle_reports_rank_every_needle_and_name_what_rules_one_out():
+    result = plan(PAPER, catalog=[*STOCK, NeedleSpec("too short", "test", 0.25, 12.0)])
+    reports = {r.needle.name: r for r in result.needle_reports}
+    assert list(reports) == [n.name for n in STOCK] + ["too short"]
+    ranked = [result.needle] + [a.needle for a in result.alternatives]
+    assert [reports[n.name].rank for n in ranked] == list(range(1, len(ranked) + 1))
+    chosen = reports[result.needle.name]
+    assert chosen.l0_interval_mm[0] <= result.center_mm[1] <= chosen.l0_interval_mm[1]
+    assert chosen.s0_interval_mm[0] <= result.center_mm[0] <= chosen.s0_interval_mm[1]
+    short = reports["too short"]
+    assert not short.feasible and short.rank is None and short.cost == math.inf
+    assert "grasp_switching" in short.ruled_out_by
+    assert all(math.isnan(v) for v in short.l0_interval_mm)
+    as_json = json.loads(json.dumps(to_dict(result)))
+    by_name = {n["needle"]: n for n in as_json["needles"]}
+    assert by_name[chosen.needle.name]["l0_interval_mm"] == list(chosen.l0_interval_mm)
+    assert by_name[chosen.needle.name]["rank"] == 1
+    assert by_name["too short"]["l0_interval_mm"] == [None, None]
+    assert "grasp_switching" in by_name["too short"]["ruled_out_by"]
+
+
+def test_weights_above_the_bound_are_refused_by_name():
+    with pytest.raises(InvalidInputError) as info:
+        plan(PAPER, weights={"depth": 1e9})
+    assert info.value.field == "depth"
