@@ -9,10 +9,14 @@ same normalisation) that reaches 0.01 mm:
 * continuous: a global grid of ~1e8 candidates (chunked), then a 0.01 mm local grid around
   the best global point of each shape.
 
-The catalogue is the built-in one; ``--pad-to N`` adds synthetic needles (the four shapes,
-diameters spread over 10-77 mm) up to N needles, to time catalogues larger than the built-in.
+The catalogue is the built-in one; ``--grown`` adds needles of the size the built-in
+catalogue is growing to (about 19 needles, 1/2 and 3/8 circle, arc lengths 6-85 mm; the shapes
+are assigned for timing only, they are not catalogue data); ``--pad-to N`` adds synthetic
+needles (the four shapes, diameters spread over 10-77 mm) up to N needles. ``--timing-only``
+skips the brute force. The script runs unchanged on older versions of the planner, so two
+versions can be timed back to back on the same machine state.
 
-Usage: python bench/plan_bench.py [--quick] [--runs N] [--pad-to N]
+Usage: python bench/plan_bench.py [--quick] [--runs N] [--grown] [--pad-to N] [--timing-only]
 """
 
 from __future__ import annotations
@@ -38,9 +42,19 @@ GEOMETRIES = {
 }
 
 
-def padded_catalog(size: int) -> list[NeedleSpec]:
-    """The built-in catalogue plus synthetic needles up to ``size`` needles."""
+#: (shape, arc length mm) pairs of the size and spread of the grown catalogue (timing only).
+GROWN_PAIRS = ((0.5, 17.0), (0.375, 6.0), (0.5, 25.9), (0.375, 21.8), (0.5, 18.5),
+               (0.375, 36.4), (0.5, 39.9), (0.5, 85.0), (0.375, 22.0), (0.5, 26.0),
+               (0.375, 37.0), (0.5, 48.0), (0.375, 39.0), (0.5, 19.0), (0.375, 38.0))
+
+
+def padded_catalog(size: int, grown: bool = False) -> list[NeedleSpec]:
+    """The built-in catalogue (plus the grown-size pairs) plus synthetic needles up to
+    ``size`` needles."""
     needles = list(load_catalog())
+    if grown:
+        needles += [NeedleSpec(f"grown {shape} x {length} mm", "(bench)", shape, length)
+                    for shape, length in GROWN_PAIRS]
     extra = max(0, size - len(needles))
     for k, d_c in enumerate(np.linspace(10.0, 77.0, extra)):
         shape = STANDARD_SHAPES[k % len(STANDARD_SHAPES)]
@@ -94,7 +108,9 @@ def brute_continuous(result, target, step=0.01):
         if arg is None:
             continue
         cells = (s0[1] - s0[0], l0[1] - l0[0], d[1] - d[0])
-        axes = [np.arange(v - h, v + h + 1e-12, step) for v, h in zip(arg, cells, strict=True)]
+        lower, upper = domain.bounds(tissue)  # the local grid stays inside the domain
+        axes = [np.clip(np.arange(v - h, v + h + 1e-12, step), lo, hi)
+                for v, h, lo, hi in zip(arg, cells, lower, upper, strict=True)]
         for chunk in np.array_split(axes[2], max(1, axes[2].size // 20)):
             c = cost_of(result, axes[0][None, None, :], axes[1][None, :, None],
                         chunk[:, None, None], a)
@@ -110,15 +126,19 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=None)
     parser.add_argument("--pad-to", type=int, default=0,
                         help="add synthetic needles up to this catalogue size")
+    parser.add_argument("--grown", action="store_true",
+                        help="add needles up to the grown catalogue's size (19)")
+    parser.add_argument("--timing-only", action="store_true", help="skip the brute force")
     args = parser.parse_args()
     runs = args.runs or (10 if args.quick else 50)
     target = 1e7 if args.quick else 1e8
     builtin = len(load_catalog())
-    needles = padded_catalog(args.pad_to)
+    needles = padded_catalog(args.pad_to, args.grown)
     print(f"machine: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, numpy {np.__version__}; {runs} runs, "
           f"{len(needles)} catalogue needles ({builtin} built-in, "
-          f"{len(needles) - builtin} synthetic), brute-force target {target:.0e}")
+          f"{len(needles) - builtin} added), brute-force target {target:.0e}")
+    medians = []
     for label, tissue in GEOMETRIES.items():
         wall, cpu, evaluations = [], [], 0
         for _ in range(runs):
@@ -130,10 +150,13 @@ def main() -> None:
             cpu.append(time.process_time() - c0)
             evaluations = cont.stats.candidates_evaluated + cat.stats.candidates_evaluated
         median = np.median(wall)
+        medians.append(median)
         print(f"\n{label}: full plan wall median {median * 1e3:.1f} ms, p95 "
               f"{np.percentile(wall, 95) * 1e3:.1f} ms; CPU median {np.median(cpu) * 1e3:.1f} "
               f"ms, p95 {np.percentile(cpu, 95) * 1e3:.1f} ms; "
               f"{evaluations / median / 1e6:.2f} M evaluations/s")
+        if args.timing_only:
+            continue
         if not (cont.feasible and cat.feasible):
             print(f"  infeasible: {cont.message} | {cat.message}")
             continue
@@ -147,6 +170,7 @@ def main() -> None:
               f"  {'OK' if cat.cost <= bk + 1e-9 else 'WORSE'}")
         print(f"  brute force: {nc + nk:.3g} candidates in {brute_time:.1f} s -> planner "
               f"{brute_time / median:.0f}x faster")
+    print(f"\nmedian of the geometries' medians: {np.median(medians) * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

@@ -186,6 +186,20 @@ def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
         return _ROOTS[kind](_line(tissue, constraints, s0, d_c, a_n))
 
 
+def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
+                 kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
+                 a_n: np.ndarray) -> np.ndarray:
+    """``l0`` of the root of kind ``kind[i]`` for every element of row ``i`` of the 2-D
+    arrays ``s0``, ``d_c``, ``a_n`` (of one shape); 0 in rows where ``kind < 0``."""
+    l0 = np.zeros(s0.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for k in sorted(set(kind.tolist()) - {-1}):
+            rows = kind == k
+            l0[rows] = _ROOTS[k](_Line(tissue, constraints, s0[rows], 0.5 * d_c[rows],
+                                       a_n[rows]))
+    return l0
+
+
 def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.ndarray,
               d_c: np.ndarray, a_n: np.ndarray, first: int = 0,
               stop: int = len(ROOT_KINDS)) -> np.ndarray:

@@ -39,7 +39,7 @@ from suture_planner.core.boundaries import (
     LineSegments,
     all_roots,
     line_segments,
-    root_l0,
+    roots_by_row,
 )
 from suture_planner.core.catalog import (
     CatalogSource,
@@ -88,8 +88,10 @@ _SEGMENTS_SAMPLED = 2
 _CURVES_PER_GROUP = 4
 # Distance (mm) by which points at a root are moved into the segment they belong to.
 _NUDGE_MM = 1e-7
-# Pattern-search stencil half width (points per axis = 2m + 1).
-_STENCIL = 2
+# Pattern-search stencil half width m by number of free coordinates (points per axis 2m + 1):
+# a model call costs about the same for a few or a few hundred points, so wide stencils in
+# few dimensions converge in fewer calls.
+_STENCIL = {1: 8, 2: 4, 3: 2}
 _MAX_ITERATIONS = 60
 
 _HALF_PI = 0.5 * math.pi
@@ -344,14 +346,14 @@ class _Starts:
 
 def _root_rows(problem: _Problem, kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
                a_n: np.ndarray) -> np.ndarray:
-    """``l0`` of the root of ``kind`` (per element; 0 where ``kind < 0``)."""
-    s0, d_c, a_n, kind = np.broadcast_arrays(s0, d_c, a_n, kind)
-    l0 = np.zeros(s0.shape)
-    for k in np.unique(kind[kind >= 0]):
-        sel = kind == k
-        l0[sel] = root_l0(problem.tissue, problem.constraints, int(k), s0[sel], d_c[sel],
-                          a_n[sel])
-    return l0
+    """``l0`` of the root of ``kind[i]`` along row ``i`` of the broadcast columns (0 where
+    ``kind < 0``); rows of a 1-D input are single points."""
+    s0, d_c, a_n = np.broadcast_arrays(s0, d_c, a_n)
+    flat = s0.ndim == 1
+    if flat:
+        s0, d_c, a_n = s0[:, None], d_c[:, None], a_n[:, None]
+    l0 = roots_by_row(problem.tissue, problem.constraints, kind, s0, d_c, a_n)
+    return l0[:, 0] if flat else l0
 
 
 def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) -> Objective:
@@ -363,8 +365,7 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
 
     def shifted(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         s0, height, d_c, a_n = columns
-        kinds = kind[rows].reshape((-1,) + (1,) * (height.ndim - 1))
-        l0 = height + _root_rows(problem, kinds, s0, d_c, a_n)
+        l0 = height + _root_rows(problem, kind[rows], s0, d_c, a_n)
         value = objective((s0, l0, d_c, a_n), rows)
         return np.where((l0 >= low) & (l0 <= high), value, np.inf)
 
@@ -375,13 +376,15 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
             tolerance: float = STEP_TOLERANCE_MM) -> tuple[np.ndarray, np.ndarray]:
     """Pattern search of ``objective`` from ``starts``, each following its root; returns
     the final rows in plain coordinates and their objective values."""
+    half_width = _STENCIL[len(free)]
     x = starts.x.copy()
     x[:, 1] -= _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
     lower, upper = problem.lower.copy(), problem.upper.copy()
     span = upper[1] - lower[1]
     lower[1], upper[1] = -span, span  # a height above a root may be negative
     x, f = _pattern_search(_following_roots(problem, objective, starts.kind), x,
-                           starts.step[:, list(free)], free, lower, upper, _STENCIL, tolerance)
+                           starts.step[:, list(free)] / half_width, free, lower, upper,
+                           half_width, tolerance)
     x[:, 1] += _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
     return x, f
 
@@ -394,7 +397,7 @@ class _Lines:
     d_c: np.ndarray
     a_n: np.ndarray
     segments: LineSegments
-    steps: np.ndarray  # initial search steps of (s0, l0, d_c) for starts on these lines
+    steps: np.ndarray  # spacing of (s0, l0, d_c) around starts on these lines: the search span
 
     @classmethod
     def build(cls, problem: _Problem, s0, d_c, a_n, s0_count: int,
@@ -402,7 +405,7 @@ class _Lines:
         segments = line_segments(problem.tissue, problem.constraints, s0, d_c, a_n)
         problem.evaluations += segments.start.size
         s0_spacing = problem.upper[0] / (s0_count - 1)
-        steps = np.array([s0_spacing, s0_spacing, d_c_spacing]) / _STENCIL
+        steps = np.array([s0_spacing, s0_spacing, d_c_spacing])
         return cls(s0, d_c, a_n, segments, steps)
 
     @property
