@@ -24,9 +24,9 @@ from suture_planner.core.model import (
     evaluate,
 )
 from suture_planner.core.optimizer import clear_cache
-from suture_planner.core.paper import PAPER_TABLE_I
+from suture_planner.core.paper import PAPER_TABLE_I, PAPER_TISSUE
 
-PAPER = TissueGeometry(4 * math.pi / 5, 16.0, 5.5)
+PAPER = PAPER_TISSUE
 CTX = NeedleSpec("Ethicon CTX", "Ethicon", 0.5, 48.0)
 #: A catalogue of the size the planner must handle: 36 needles, the four shapes, d_c 10-77 mm.
 LARGE_CATALOG = [CTX] + [
@@ -193,7 +193,7 @@ def test_infeasible_geometry_is_reported_not_raised():
     ({"weights": {"depth": -2.0}}, "depth"),
     ({"weights": {"speed": 1.0}}, "weights"),
     ({"constraints": PlanningConstraints(tissue_clearance=1.0), "catalog": [{"name": "x"}]},
-     "catalog[0].shape"),
+     "catalog row 1, name 'x', column shape"),
 ])
 def test_plan_bad_input(kwargs, field):
     with pytest.raises(InvalidInputError) as info:
