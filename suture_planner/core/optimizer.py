@@ -309,23 +309,25 @@ class _GridCounts:
     @classmethod
     def from_lines(cls, lines: _Lines, l0_axis: np.ndarray, stride: int) -> _GridCounts:
         seg = lines.segments
-        start = seg.start[..., ::stride]
-        at = l0_axis.reshape((-1,) + (1,) * start.ndim)
-        index = np.clip(np.count_nonzero(start[None] <= at, axis=1) - 1, 0, len(start) - 1)
+        start = seg.start[:, ..., ::stride]
+        # Grid points l0_j = l0_axis[0] + j * spacing in segment k: first_k <= j < first_k+1.
+        spacing = l0_axis[1] - l0_axis[0]
+        first = np.ceil((start - l0_axis[0]) / spacing - 1e-9).astype(int)
+        first[0] = 0
+        last = np.concatenate([first[1:], np.full((1, *first.shape[1:]), len(l0_axis))])
+        points = np.maximum(last - first, 0)  # grid points per segment
+        off_axis = np.broadcast_to(lines.s0, lines.shape)[..., ::stride] > 0.0
+        mirrored = points * off_axis  # points with a distinct mirror
 
-        def on_grid(flags: np.ndarray) -> np.ndarray:
-            return np.take_along_axis(flags[..., ::stride], index, axis=0)
+        def count(flags: np.ndarray, weight: np.ndarray) -> int:
+            return int(np.sum(weight, where=flags[..., ::stride]))
 
-        off_axis = np.broadcast_to(np.broadcast_to(lines.s0, lines.shape)[..., ::stride] > 0.0,
-                                   index.shape)  # points with a distinct mirror
-        violated = {name: on_grid(v) for name, v in seg.violated.items()}
-        counts = {name: int(np.count_nonzero(v)) for name, v in violated.items()}
-        counts_off = {name: int(np.count_nonzero(v & off_axis)) for name, v in violated.items()}
-        feasible = on_grid(seg.feasible)
-        return cls({name: counts[name] + counts_off[MIRRORED_CONSTRAINT[name]]
-                    for name in CONSTRAINT_NAMES},
-                   int(np.count_nonzero(feasible) + np.count_nonzero(feasible & off_axis)),
-                   int(index.size + np.count_nonzero(off_axis)))
+        violations = {name: count(seg.violated[name], points)
+                      + count(seg.violated[MIRRORED_CONSTRAINT[name]], mirrored)
+                      for name in CONSTRAINT_NAMES}
+        feasible = count(seg.feasible, points) + count(seg.feasible, mirrored)
+        size = int(points.sum() + mirrored.sum())
+        return cls(violations, feasible, size)
 
 
 @dataclass(frozen=True)
@@ -488,32 +490,36 @@ def _line_starts(problem: _Problem, lines: _Lines) -> _Starts:
 def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
     """Starts on the curves where a constraint is active or an error has a kink: for each
     group and side, the :data:`_CURVES_PER_GROUP` root kinds whose best point on the lines
-    (nudged to either side of the root) costs least, each to be searched along its curve."""
-    roots = all_roots(problem.tissue, problem.constraints, lines.s0, lines.d_c, lines.a_n)
-    l0 = np.stack([roots - _NUDGE_MM, roots + _NUDGE_MM])  # (2, kinds, groups, ...)
-    l0[(l0 < problem.lower[1]) | (l0 > problem.upper[1])] = np.nan
+    costs least (ends of feasible segments, kinks), each to be searched along its curve."""
+    l0, kind = _extreme_candidates(problem, lines)  # (points, groups, ...)
     deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
     deviations = np.stack(np.broadcast_arrays(*deviations))
-    kinds, groups = l0.shape[1], l0.shape[2]
-    per_line = l0[0, 0].size // groups
+    points, groups = l0.shape[0], l0.shape[1]
+    per_line = l0[0].size // groups
     columns = [np.broadcast_to(v, lines.shape).reshape(groups, per_line)
                for v in (lines.s0, lines.d_c, lines.a_n)]
+    kind = np.moveaxis(kind.reshape(points, groups, per_line), 0, 1).reshape(groups, -1)
+    l0_flat = np.moveaxis(l0.reshape(points, groups, per_line), 0, 1).reshape(groups, -1)
     parts = []
     for sign, weights in _sides(problem):
-        cost = problem.cost_from(deviations, feasible, weights).reshape(2, kinds, groups, -1)
-        cost = np.moveaxis(cost, 0, 2).reshape(kinds, groups, -1)  # kind, group, nudge+line
-        arg = np.argmin(cost, axis=2)
-        value = np.take_along_axis(cost, arg[:, :, None], axis=2)[:, :, 0]
-        top = np.argsort(value, axis=0, kind="stable")[:_CURVES_PER_GROUP]  # (keep, groups)
-        group = np.broadcast_to(np.arange(groups), top.shape)
-        chosen = np.isfinite(value[top, group])
-        kind, group = top[chosen], group[chosen]
-        nudge, line = np.divmod(arg[kind, group], per_line)
-        l0_rows = l0.reshape(2, kinds, groups, per_line)[nudge, kind, group, line]
-        rows = np.stack([sign * columns[0][group, line], l0_rows, columns[1][group, line],
-                         columns[2][group, line]], axis=-1)
-        parts.append(_Starts(rows, MIRRORED_ROOT[kind] if sign < 0 else kind, group,
-                             np.tile(lines.steps, (len(kind), 1))))
+        cost = problem.cost_from(deviations, feasible, weights).reshape(points, groups, -1)
+        cost = np.moveaxis(cost, 0, 1).reshape(groups, -1)  # group, point x line
+        chosen_group, chosen_kind, chosen_at = [], [], []
+        for g in range(groups):
+            order = np.argsort(cost[g], kind="stable")
+            order = order[np.isfinite(cost[g, order])]
+            first = np.unique(kind[g, order], return_index=True)[1]  # best of each kind
+            best = np.sort(first)[:_CURVES_PER_GROUP]
+            chosen_group += [g] * len(best)
+            chosen_kind += kind[g, order[best]].tolist()
+            chosen_at += order[best].tolist()
+        group, top, at = (np.array(v, dtype=int) for v in (chosen_group, chosen_kind,
+                                                             chosen_at))
+        line = at % per_line
+        rows = np.stack([sign * columns[0][group, line], l0_flat[group, at],
+                         columns[1][group, line], columns[2][group, line]], axis=-1)
+        parts.append(_Starts(rows, MIRRORED_ROOT[top] if sign < 0 else top, group,
+                             np.tile(lines.steps, (len(top), 1))))
     return _Starts.join(parts)
 
 
