@@ -1,24 +1,23 @@
-"""Optimal needle and path: normalisation, coarse grid search, constrained refinement, plan().
+"""Optimal needle and path: normalisation, search along exact lines, refinement, plan().
 
-Search strategy (all numpy, no per-needle Python loops over candidates):
+Search strategy (all numpy, no per-needle Python loops over candidates; docs/planner.md):
 
-1. One coarse grid over the continuous domain (shapes x d_c x l0 x s0 >= 0). Because the tissue
-   is symmetric, a candidate at ``-s0`` has the entry and exit errors swapped, so only
-   ``s0 >= 0`` is evaluated and the mirrored costs come from swapped weights.
-2. Normalisation (min/max of each |error| over the feasible continuous candidates) from that
-   grid, with every extreme then refined by the same pattern search as the optimum.
-3. Catalogue mode: a coarse (s0, l0) grid for every needle at once; continuous mode reuses the
-   grid of step 1.
-4. Refinement: a vectorised compass/pattern search on a (2m+1)^k stencil around the best coarse
-   points of each side (s0 >= 0 and its mirror). Infeasible stencil points cost +inf, so the
-   search slides along active constraints (the paper's optimum lies on l_g = l_ins); the step
-   shrinks by m whenever the best point is inside the stencil and doubles while the best point
-   is on the stencil's edge. It stops when every step is below :data:`STEP_TOLERANCE_MM`.
-   Every start is searched twice in the same batch, in plain coordinates and in coordinates
-   sheared along the switching boundary (closed-form ``l0`` on it), and the better is kept.
-   The stencils of all starts of one iteration are one call of the lean model kernel
-   :func:`~suture_planner.core.model.deviations_and_feasibility`; reported results come from
-   :func:`~suture_planner.core.model.evaluate`.
+1. Lines of constant ``s0 >= 0`` (and ``d_c`` in continuous mode) are cut at the closed-form
+   roots of every constraint margin (:mod:`suture_planner.core.boundaries`) into ``l0``
+   segments that are feasible or infeasible as a whole. Because the tissue is symmetric, a
+   candidate at ``-s0`` has the entry and exit errors swapped, so only ``s0 >= 0`` is cut
+   and the mirrored costs come from swapped weights.
+2. Normalisation: min/max of each |error| over the feasible segments' ends and the errors'
+   kinks of the continuous lines (exact along ``l0``), refined across lines.
+3. Starts: the best of points sampled on each line's feasible segments (plain), and the
+   cheapest segment ends and kinks (on a curve: an active constraint or an error's kink).
+4. Refinement: a vectorised pattern search on a (2m+1)^k stencil. Infeasible stencil points
+   cost +inf; a start on a curve searches with ``l0`` put on that curve, so it slides along
+   whichever constraint is active. The step shrinks by m when the best point is inside the
+   stencil and doubles while it is on the edge, until every step is below
+   :data:`STEP_TOLERANCE_MM`. The stencils of all starts of one iteration are one call of
+   the lean model kernel :func:`~suture_planner.core.model.deviations_and_feasibility`;
+   reported results come from :func:`~suture_planner.core.model.evaluate`.
 """
 
 from __future__ import annotations
@@ -137,6 +136,8 @@ class PlanResult:
 
     When infeasible, ``cost`` is ``inf``, ``needle`` is ``None`` and the positions/parameters
     are NaN; ``eliminated_by`` says how many coarse candidates each constraint removed.
+    ``needle_reports`` (catalogue mode) has one verdict per catalogue needle, in catalogue
+    order: usable or not, cost, rank, feasible ``l0`` interval, what rules it out.
     """
 
     needle: NeedleSpec | None
@@ -429,10 +430,9 @@ class _Lines:
                                                                        self.a_n))
         return _Lines(s0, d_c, a_n, segments, self.steps)
 
-    def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Points spread over the first :data:`_SEGMENTS_SAMPLED` feasible segments of each
-        line, ends nudged inside: ``l0`` and root kind (the end's root, else -1), shape
-        ``(points, *lines)``, and whether each is usable."""
+        line, ends nudged inside: ``l0``, shape ``(points, *lines)``, and which are usable."""
         seg = self.segments
         pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
         start, end = (np.take_along_axis(v, pick, axis=0) for v in (seg.start, seg.end))
@@ -441,12 +441,8 @@ class _Lines:
         nudge = np.minimum(_NUDGE_MM, 0.5 * width)
         frac = _SAMPLE_FRACTIONS.reshape((-1,) + (1,) * width.ndim)
         l0 = start + np.clip(frac * width, nudge, width - nudge)
-        kind = np.full(l0.shape, -1)
-        kind[0] = np.take_along_axis(seg.low_root, pick, axis=0)
-        kind[-1] = np.take_along_axis(seg.high_root, pick, axis=0)
         shape = (-1, *self.shape)
-        usable = np.broadcast_to(usable, l0.shape)
-        return l0.reshape(shape), kind.reshape(shape), usable.reshape(shape)
+        return l0.reshape(shape), np.broadcast_to(usable, l0.shape).reshape(shape)
 
     def point_rows(self, l0: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Rows ``(s0, l0, d_c, a_n)`` of points at flat ``index`` into ``l0`` (points, *lines)."""
@@ -467,7 +463,7 @@ def _sides(problem: _Problem) -> list[tuple[float, np.ndarray]]:
 
 def _line_starts(problem: _Problem, lines: _Lines) -> _Starts:
     """The best sampled point of each group and side: a plain start (kind -1)."""
-    l0, _, usable = lines.samples()
+    l0, usable = lines.samples()
     deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
     deviations = np.stack(np.broadcast_arrays(*deviations))
     feasible &= usable
