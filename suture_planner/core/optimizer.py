@@ -393,6 +393,17 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
 
 
 @dataclass(frozen=True)
+class _Points:
+    """Points on lines: ``l0`` and root kind, shape ``(points, *lines)``, with the errors
+    ``(6, points, *lines)`` and feasibility."""
+
+    l0: np.ndarray
+    kind: np.ndarray
+    deviations: np.ndarray
+    feasible: np.ndarray
+
+
+@dataclass(frozen=True)
 class _Lines:
     """Lines ``(s0, d_c, a_n)`` (first axis: group) cut into exact ``l0`` segments."""
 
@@ -401,6 +412,7 @@ class _Lines:
     a_n: np.ndarray
     segments: LineSegments
     steps: np.ndarray  # spacing of (s0, l0, d_c) around starts on these lines: the search span
+    _evaluated: dict = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def build(cls, problem: _Problem, s0, d_c, a_n, s0_count: int,
@@ -415,21 +427,6 @@ class _Lines:
     def shape(self) -> tuple[int, ...]:
         return self.segments.start.shape[1:]
 
-    def usable(self) -> _Lines:
-        """The lines with a feasible segment, as one flat axis."""
-        keep = self.segments.feasible.any(axis=0)
-        seg = self.segments
-
-        def take(v: np.ndarray) -> np.ndarray:
-            return np.broadcast_to(v, seg.start.shape)[:, keep]
-
-        segments = LineSegments(take(seg.start), take(seg.end), take(seg.feasible),
-                                {name: take(v) for name, v in seg.violated.items()},
-                                take(seg.low_root), take(seg.high_root))
-        s0, d_c, a_n = (np.broadcast_to(v, self.shape)[keep] for v in (self.s0, self.d_c,
-                                                                       self.a_n))
-        return _Lines(s0, d_c, a_n, segments, self.steps)
-
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Points spread over the first :data:`_SEGMENTS_SAMPLED` feasible segments of each
         line, ends nudged inside: ``l0``, shape ``(points, *lines)``, and which are usable."""
@@ -443,6 +440,22 @@ class _Lines:
         l0 = start + np.clip(frac * width, nudge, width - nudge)
         shape = (-1, *self.shape)
         return l0.reshape(shape), np.broadcast_to(usable, l0.shape).reshape(shape)
+
+    def evaluated(self, problem: _Problem, which: str) -> _Points:
+        """The ``"samples"`` or the ``"candidates"`` (:func:`_extreme_candidates`) of these
+        lines with their errors and feasibility; computed once (they do not depend on the
+        weights)."""
+        if which not in self._evaluated:
+            if which == "samples":
+                l0, usable = self.samples()
+                kind = np.full(l0.shape, -1)
+            else:
+                l0, kind = _extreme_candidates(problem, self)
+                usable = True
+            deviations, feasible = problem.terms(self.s0, l0, self.d_c, self.a_n)
+            self._evaluated[which] = _Points(l0, kind, np.stack(np.broadcast_arrays(
+                *deviations)), feasible & usable)
+        return self._evaluated[which]
 
     def point_rows(self, l0: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Rows ``(s0, l0, d_c, a_n)`` of points at flat ``index`` into ``l0`` (points, *lines)."""
@@ -463,10 +476,8 @@ def _sides(problem: _Problem) -> list[tuple[float, np.ndarray]]:
 
 def _line_starts(problem: _Problem, lines: _Lines) -> _Starts:
     """The best sampled point of each group and side: a plain start (kind -1)."""
-    l0, usable = lines.samples()
-    deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
-    deviations = np.stack(np.broadcast_arrays(*deviations))
-    feasible &= usable
+    points = lines.evaluated(problem, "samples")
+    l0, deviations, feasible = points.l0, points.deviations, points.feasible
     groups = lines.shape[0]
     parts = []
     for sign, weights in _sides(problem):
@@ -487,9 +498,8 @@ def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
     """Starts on the curves where a constraint is active or an error has a kink: for each
     group and side, the :data:`_CURVES_PER_GROUP` root kinds whose best point on the lines
     costs least (ends of feasible segments, kinks), each to be searched along its curve."""
-    l0, kind = _extreme_candidates(problem, lines)  # (points, groups, ...)
-    deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
-    deviations = np.stack(np.broadcast_arrays(*deviations))
+    found = lines.evaluated(problem, "candidates")
+    l0, kind, deviations, feasible = found.l0, found.kind, found.deviations, found.feasible
     points, groups = l0.shape[0], l0.shape[1]
     per_line = l0[0].size // groups
     columns = [np.broadcast_to(v, lines.shape).reshape(groups, per_line)
@@ -571,8 +581,8 @@ def _extreme_starts(problem: _Problem, lines: _Lines) -> tuple[_Starts, np.ndarr
     """For each of beta, e, d_h, s_n and each of min and max: the extreme root candidate of
     the lines (entry side, or the exit side seen from the mirror), as a start following
     its root; with the signs (+1 min, -1 max)."""
-    l0, kind = _extreme_candidates(problem, lines)
-    deviations, feasible = problem.terms(lines.s0, l0, lines.d_c, lines.a_n)
+    found = lines.evaluated(problem, "candidates")
+    l0, kind, deviations, feasible = found.l0, found.kind, found.deviations, found.feasible
     rows, kinds, signs = [], [], []
     for i in range(4):
         for sign in (1.0, -1.0):
@@ -597,7 +607,7 @@ def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
               ) -> tuple[np.ndarray, np.ndarray]:
     """Min and max of the six errors over the feasible part of the lines, refined off the
     lines by a search along the root each extreme lies on."""
-    starts, signs = _extreme_starts(problem, lines.usable())
+    starts, signs = _extreme_starts(problem, lines)
     one_hot = np.zeros((len(signs), 6))
     which = np.repeat(np.arange(4), 2)
     one_hot[np.arange(len(signs)), which] = signs
