@@ -69,7 +69,7 @@ from suture_planner.core.needle_reports import NeedleReport, needle_reports
 STEP_TOLERANCE_MM = 1e-3
 #: The normalisation extremes need less: a shift of the minima only offsets the cost, and the
 #: maxima enter as scales, so their values to ~1e-4 relative are plenty.
-NORMALIZATION_TOLERANCE_MM = 2e-2
+NORMALIZATION_TOLERANCE_MM = 1e-3
 #: A constraint is reported active when its margin at the optimum is below this (mm or rad).
 ACTIVE_TOLERANCE = 1e-2
 
@@ -90,7 +90,7 @@ _NUDGE_MM = 1e-7
 # Pattern-search stencil half width m by number of free coordinates (points per axis 2m + 1):
 # a model call costs about the same for a few or a few hundred points, so wide stencils in
 # few dimensions converge in fewer calls.
-_STENCIL = {1: 8, 2: 4, 3: 2}
+_STENCIL = {1: 8, 2: 6, 3: 4}
 _MAX_ITERATIONS = 60
 
 _HALF_PI = 0.5 * math.pi
@@ -606,13 +606,19 @@ def _extreme_starts(problem: _Problem, lines: _Lines) -> tuple[_Starts, np.ndarr
 def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
               ) -> tuple[np.ndarray, np.ndarray]:
     """Min and max of the six errors over the feasible part of the lines, refined off the
-    lines by a search along the root each extreme lies on."""
+    lines from the root each extreme lies on, twice in one batch: with every coordinate
+    free, and along that root (its height kept), so an extreme on a ridge between two
+    boundaries is followed too."""
     starts, signs = _extreme_starts(problem, lines)
+    along = _Starts(starts.x, starts.kind, starts.group, starts.step.copy())
+    along.step[:, 1] = 0.0
+    both = _Starts.join([starts, along])
     one_hot = np.zeros((len(signs), 6))
     which = np.repeat(np.arange(4), 2)
     one_hot[np.arange(len(signs)), which] = signs
-    _, f = _search(problem, _weighted_errors(problem, one_hot), starts, free,
-                   NORMALIZATION_TOLERANCE_MM)
+    _, f = _search(problem, _weighted_errors(problem, np.concatenate([one_hot, one_hot])),
+                   both, free, NORMALIZATION_TOLERANCE_MM)
+    f = np.fmin(f[:len(signs)], f[len(signs):])
     minimum, maximum = np.empty(6), np.empty(6)
     for i, sign, value in zip(which, signs, signs * f, strict=True):
         target = minimum if sign > 0 else maximum
