@@ -577,19 +577,21 @@ def _extreme_candidates(problem: _Problem, lines: _Lines) -> tuple[np.ndarray, n
     return l0, kind
 
 
-def _extreme_starts(problem: _Problem, lines: _Lines) -> tuple[_Starts, np.ndarray]:
+def _extreme_starts(problem: _Problem, lines: _Lines
+                    ) -> tuple[_Starts, np.ndarray, np.ndarray]:
     """For each of beta, e, d_h, s_n and each of min and max: the extreme root candidate of
     the lines (entry side, or the exit side seen from the mirror), as a start following
-    its root; with the signs (+1 min, -1 max)."""
+    its root; with the signs (+1 min, -1 max) and the signed values there."""
     found = lines.evaluated(problem, "candidates")
     l0, kind, deviations, feasible = found.l0, found.kind, found.deviations, found.feasible
-    rows, kinds, signs = [], [], []
+    rows, kinds, signs, values = [], [], [], []
     for i in range(4):
         for sign in (1.0, -1.0):
             own = np.where(feasible, sign * deviations[i], np.inf).ravel()
             mirror = np.where(feasible, sign * deviations[_MIRROR_ROWS[i]], np.inf).ravel()
             use_mirror = bool(mirror.min() < own.min())
             index = int(np.argmin(mirror if use_mirror else own))
+            values.append(float((mirror if use_mirror else own)[index]))
             row = lines.point_rows(l0, np.array([index]))[0]
             k = int(kind.reshape(-1)[index])
             if use_mirror:
@@ -600,7 +602,7 @@ def _extreme_starts(problem: _Problem, lines: _Lines) -> tuple[_Starts, np.ndarr
     count = len(rows)
     starts = _Starts(np.array(rows), np.array(kinds), np.arange(count),
                      np.tile(lines.steps, (count, 1)))
-    return starts, np.array(signs)
+    return starts, np.array(signs), np.array(values)
 
 
 def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
@@ -609,16 +611,23 @@ def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
     lines from the root each extreme lies on, twice in one batch: with every coordinate
     free, and along that root (its height kept), so an extreme on a ridge between two
     boundaries is followed too."""
-    starts, signs = _extreme_starts(problem, lines)
-    along = _Starts(starts.x, starts.kind, starts.group, starts.step.copy())
-    along.step[:, 1] = 0.0
-    both = _Starts.join([starts, along])
-    one_hot = np.zeros((len(signs), 6))
+    starts, signs, values = _extreme_starts(problem, lines)
     which = np.repeat(np.arange(4), 2)
-    one_hot[np.arange(len(signs)), which] = signs
-    _, f = _search(problem, _weighted_errors(problem, np.concatenate([one_hot, one_hot])),
-                   both, free, NORMALIZATION_TOLERANCE_MM)
-    f = np.fmin(f[:len(signs)], f[len(signs):])
+    # Nothing beats a minimum of 0 or the largest |s0| of the domain: no search for those.
+    bound = np.where(signs > 0, 0.0, np.where(which == 3, -problem.upper[0], -np.inf))
+    todo = np.flatnonzero(values > bound)
+    f = values.copy()
+    if todo.size:
+        picked = _Starts(starts.x[todo], starts.kind[todo], starts.group[todo],
+                         starts.step[todo])
+        along = _Starts(picked.x, picked.kind, picked.group, picked.step.copy())
+        along.step[:, 1] = 0.0
+        one_hot = np.zeros((todo.size, 6))
+        one_hot[np.arange(todo.size), which[todo]] = signs[todo]
+        _, found = _search(problem, _weighted_errors(problem, np.concatenate([one_hot,
+                                                                             one_hot])),
+                           _Starts.join([picked, along]), free, NORMALIZATION_TOLERANCE_MM)
+        f[todo] = np.fmin(found[:todo.size], found[todo.size:])
     minimum, maximum = np.empty(6), np.empty(6)
     for i, sign, value in zip(which, signs, signs * f, strict=True):
         target = minimum if sign > 0 else maximum
