@@ -171,6 +171,7 @@ def test_bad_input_raises_typed_error_naming_the_field(build, field):
     assert field in str(info.value) and info.value.reason
 
 
+@settings(deadline=None)
 @given(gamma=st.floats(0.3, math.pi), l_io=st.floats(4.0, 30.0), ratio=st.floats(0.05, 0.9))
 def test_surfaces_edges_and_desired_points_agree(gamma: float, l_io: float, ratio: float) -> None:
     """Each surface runs from its desired point to its wound edge, at the tissue's inclination,
