@@ -346,3 +346,4 @@ def test_stop_signals_turn_signals_into_a_request():
         os.kill(os.getpid(), signal.SIGTERM)
         assert stop.requested and stop.received is signal.SIGTERM
     assert signal.getsignal(signal.SIGTERM) is previous
+
