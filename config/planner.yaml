@@ -28,3 +28,7 @@ planner_node:
     trajectory.approach_speed: 0.005
     trajectory.retreat_distance: 0.010
     trajectory.handoff_dwell: 2.0
+    # /plan_wound: joint-limit margins kept by every IK solution of a stitch, on the revolute
+    # joints [rad] (5 degrees) and on the insertion [m] (docs/wound.md).
+    reach.revolute_margin: 0.08726646259971647
+    reach.insertion_margin: 0.005

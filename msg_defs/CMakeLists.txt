@@ -16,8 +16,11 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SutureWeights.msg"
   "msg/TissueGeometry.msg"
   "msg/TrialMarker.msg"
+  "msg/Wound.msg"
+  "msg/StitchPlan.msg"
   "srv/PlanSuture.srv"
   "srv/SolveTrajectoryIK.srv"
+  "srv/PlanWound.srv"
   "action/ExecuteTrajectory.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs
 )

@@ -1,6 +1,6 @@
 """``suture-plan``: plan a suture from the command line (defaults: the paper's case).
 
-Exit status: 0 planned (feasible or not; see the report), 2 invalid input.
+Exit status: 0 planned (feasible or not, executable or not; see the report), 2 invalid input.
 """
 
 from __future__ import annotations
@@ -62,6 +62,9 @@ def add_problem_arguments(p: argparse.ArgumentParser, search: bool = True) -> No
 def _parser() -> argparse.ArgumentParser:
     p = argument_parser("suture-plan", __doc__.splitlines()[0])
     add_problem_arguments(p)
+    p.add_argument("--wound", metavar="FILE.yaml",
+                   help="plan a whole wound on the Raven II instead of one stitch (docs/wound.md);"
+                        " the tissue flags are then taken from the file")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--plot", metavar="FILE.png", help="draw the suture plane to FILE")
@@ -144,6 +147,8 @@ def run(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv``, plan, print; returns the exit status."""
     ensure_localhost_discovery()
     args = _parser().parse_args(argv)
+    if args.wound:
+        return run_wound(args)
     try:
         problem = problem_from_args(args)
         result = plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
@@ -162,6 +167,27 @@ def run(argv: Sequence[str] | None = None) -> int:
         print(format_report(result))
         if args.compare_paper:
             print("\n" + paper_comparison(result))
+    return 0
+
+
+def run_wound(args: argparse.Namespace) -> int:
+    """``--wound``: plan every stitch of the file's wound, robot-aware; print the plan."""
+    from suture_planner.apps.wound_report import (
+        format_wound_report,
+        load_wound_file,
+        wound_plan_to_dict,
+    )
+    from suture_planner.core.wound_planner import plan_wound
+
+    try:
+        problem = problem_from_args(args)
+        result = plan_wound(load_wound_file(args.wound), weights=problem.weights,
+                            constraints=problem.constraints, mode=problem.mode,
+                            catalog=problem.catalog, needle_names=problem.needle_names)
+    except InvalidInputError as exc:
+        print(f"suture-plan: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(wound_plan_to_dict(result)) if args.json else format_wound_report(result))
     return 0
 
 

@@ -30,10 +30,12 @@ DRIVER_PATH_TOLERANCE = (0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2)
 #: Instrument rolls about the needle tangent at the grasp tried, in order (rad).
 #: The planner's IK tolerances: 1 micrometre and 10 microradians, far inside the 0.1 mm the
 #: plan is checked to; raven_ik_node solves the plan again to its own (tighter) tolerances.
-PLANNING_IK = IKOptions(position_tolerance=1e-6, orientation_tolerance=1e-5)
+#: A warm-started pose converges in a few iterations and a miss is retried from the closed
+#: form, so 30 iterations (not 100) only make an unreachable pose cheaper to refuse.
+PLANNING_IK = IKOptions(position_tolerance=1e-6, orientation_tolerance=1e-5, max_iterations=30)
 #: Poses solved per warm-started IK call before checking for a failure.
 CHUNK = 24
-DEFAULT_ROLLS = tuple(math.radians(a) for a in (0, 30, -30, 60, -60, 90, -90, 135, -135, 180))
+DEFAULT_ROLLS = tuple(math.radians(a) for a in (0, 30, -30, 60, -60))
 
 
 @dataclass(frozen=True)

@@ -11,22 +11,28 @@ import contextlib
 from array import array
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Point, Pose
+from geometry_msgs.msg import Point, Pose, Vector3
 from scipy.spatial.transform import Rotation
 from std_msgs.msg import Header
 from suture_msgs.msg import Needle, PlanningConstraints, SutureParameters, SutureWeights
 from suture_msgs.msg import NeedleTrajectory as NeedleTrajectoryMsg
+from suture_msgs.msg import StitchPlan as StitchPlanMsg
 from suture_msgs.msg import TissueGeometry as TissueGeometryMsg
+from suture_msgs.msg import Wound as WoundMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from suture_planner.core import model
 from suture_planner.core.catalog import NeedleSpec
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.trajectory import NeedleTrajectory, Phase
+from suture_planner.core.wound import DEFAULT_FRAME, Wound
+
+if TYPE_CHECKING:  # the planner pulls in the robot model, which only wound answers need
+    from suture_planner.core.wound_planner import StitchPlan
 
 MM_PER_M = 1000.0
 
@@ -336,3 +342,117 @@ def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
             **poses,
         )
     return arrays
+
+
+# --- wounds ------------------------------------------------------------------------------------
+
+WOUND_KEYS = ("frame_id", "points", "normal", "tissue_angle", "entry_exit_distance",
+              "wound_width", "spacing", "count", "end_margin")
+
+
+def _scalar_or_list(value: Any) -> Any:
+    return list(value) if isinstance(value, (list, tuple)) else value
+
+
+def wound_from_mapping(values: Any, field: str = "wound") -> Wound:
+    """A wound description in SI (a YAML/JSON mapping with :data:`WOUND_KEYS`) as a Wound (mm).
+
+    Raises InvalidInputError naming the key (``wound.spacing``).
+    """
+    with field_prefix(field):
+        if not isinstance(values, dict):
+            raise InvalidInputError("", f"must be a mapping of {', '.join(WOUND_KEYS)}")
+        unknown = sorted(set(values) - set(WOUND_KEYS))
+        if unknown:
+            raise InvalidInputError(unknown[0], f"unknown key; expected {', '.join(WOUND_KEYS)}")
+        for key in ("points", "normal", "tissue_angle", "entry_exit_distance", "wound_width"):
+            if key not in values:
+                raise InvalidInputError(key, "is missing")
+        arrays = {key: _numbers(key, values[key]) for key in
+                  ("points", "normal", "tissue_angle", "entry_exit_distance", "wound_width")}
+        points, normal, angle = arrays["points"], arrays["normal"], arrays["tissue_angle"]
+        lengths = arrays
+        count = values.get("count")
+        spacing = values.get("spacing")
+        return Wound(
+            points_mm=points * MM_PER_M, normal=normal, tissue_angle=angle,
+            entry_exit_distance_mm=lengths["entry_exit_distance"] * MM_PER_M,
+            wound_width_mm=lengths["wound_width"] * MM_PER_M,
+            spacing_mm=None if spacing is None else _number("spacing", spacing) * MM_PER_M,
+            count=count, end_margin_mm=_number("end_margin", values.get("end_margin", 0.0))
+            * MM_PER_M, frame_id=values.get("frame_id") or DEFAULT_FRAME)
+
+
+def _numbers(field: str, value: Any) -> np.ndarray:
+    try:
+        return np.asarray(_scalar_or_list(value), dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInputError(field, f"must be numbers, got {value!r}") from None
+
+
+def _number(field: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidInputError(field, f"must be a number, got {value!r}")
+    return float(value)
+
+
+def wound_from_msg(msg: WoundMsg, field: str = "wound") -> Wound:
+    """A suture_msgs/Wound (SI) as a Wound (mm); InvalidInputError names the field."""
+    with field_prefix(field):
+        if msg.spacing != 0.0 and msg.count != 0:
+            raise InvalidInputError("spacing", "give spacing or count, not both (the other 0)")
+        spacing = None if msg.count else msg.spacing
+        if spacing is not None and not spacing > 0.0:
+            raise InvalidInputError("spacing", f"must be > 0 (or give count), got {spacing!r}")
+        points = np.array([[p.x, p.y, p.z] for p in msg.points], dtype=float).reshape(-1, 3)
+        normal = np.array([[v.x, v.y, v.z] for v in msg.normal], dtype=float).reshape(-1, 3)
+        if len(normal) == 1:
+            normal = normal[0]
+        return Wound(
+            points_mm=points * MM_PER_M, normal=normal,
+            tissue_angle=_one_or_all(msg.tissue_angle),
+            entry_exit_distance_mm=_one_or_all(msg.entry_exit_distance) * MM_PER_M,
+            wound_width_mm=_one_or_all(msg.wound_width) * MM_PER_M,
+            spacing_mm=None if spacing is None else spacing * MM_PER_M,
+            count=int(msg.count) or None, end_margin_mm=mm(msg.end_margin),
+            frame_id=msg.header.frame_id or DEFAULT_FRAME)
+
+
+def _one_or_all(values) -> np.ndarray:
+    array = np.asarray(values, dtype=float)
+    return array[0] if array.size == 1 else array
+
+
+def wound_to_msg(wound: Wound) -> WoundMsg:
+    """A Wound (mm) as a suture_msgs/Wound (SI)."""
+    points = metres(wound.points_mm)
+    msg = WoundMsg(
+        points=[Point(x=float(x), y=float(y), z=float(z)) for x, y, z in points],
+        normal=[Vector3(x=float(x), y=float(y), z=float(z)) for x, y, z in wound.normal],
+        tissue_angle=[float(v) for v in wound.tissue_angle],
+        entry_exit_distance=[float(v) for v in metres(wound.entry_exit_distance_mm)],
+        wound_width=[float(v) for v in metres(wound.wound_width_mm)],
+        spacing=float(metres(wound.spacing_mm or 0.0)), count=wound.count or 0,
+        end_margin=float(metres(wound.end_margin_mm)))
+    msg.header.frame_id = wound.frame_id
+    return msg
+
+
+def stitch_plan_to_msg(stitch: StitchPlan, header) -> StitchPlanMsg:
+    """One planned stitch (mm, in the wound's frame) as a suture_msgs/StitchPlan (SI)."""
+    frame_m = to_m_transform(stitch.frame)
+    msg = StitchPlanMsg(
+        index=stitch.index, arc_position=float(metres(stitch.site.arc_mm)),
+        frame=poses_from_matrices(frame_m)[0], feasible=stitch.feasible,
+        reachable=stitch.reachable, reason=stitch.reason, driver_arm=stitch.driver_arm,
+        driver_grasp_roll=float(stitch.driver_grasp.roll),
+        driver_grasp_flipped=stitch.driver_grasp.flipped,
+        receiver_grasp_roll=float(stitch.receiver_grasp.roll),
+        receiver_grasp_flipped=stitch.receiver_grasp.flipped,
+        cost=float(stitch.model.cost))
+    if stitch.model.needle is not None:
+        msg.center = center_to_msg(stitch.model.center_mm)
+        msg.predicted = parameters_to_msg(stitch.model.parameters, stitch.model.grasp_length_mm)
+    if stitch.trajectory is not None:
+        msg.trajectory = trajectory_to_msg(stitch.trajectory, frame_m, header)
+    return msg

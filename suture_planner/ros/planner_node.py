@@ -16,7 +16,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
-from suture_msgs.srv import PlanSuture
+from suture_msgs.srv import PlanSuture, PlanWound
 from visualization_msgs.msg import MarkerArray
 
 from suture_planner.ros.planner_service import (
@@ -27,8 +27,10 @@ from suture_planner.ros.planner_service import (
 )
 from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
 from suture_planner.ros.visualization import plan_markers, tip_path
+from suture_planner.ros.wound_service import WoundPlanner, answer_wound_request
 
 SERVICE = "plan_suture"
+WOUND_SERVICE = "plan_wound"
 TIP_PATH_TOPIC = "planned_tip_path"
 MARKERS_TOPIC = "plan_markers"
 #: RViz output goes out once no request has arrived for IDLE_S, or MAX_DELAY_S after its plan.
@@ -49,6 +51,8 @@ class PlannerNode(Node):
         self.path_publisher = self.create_publisher(Path, TIP_PATH_TOPIC, LATCHED)
         self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED)
         self.create_service(PlanSuture, SERVICE, self._serve)
+        self.wound_planner = WoundPlanner.from_settings(self.settings)
+        self.create_service(PlanWound, WOUND_SERVICE, self._serve_wound)
         # RViz output is built after the response has gone out, not on the request's clock.
         self._unpublished: tuple[PlanOutcome, Header] | None = None
         self._first_unpublished = self._last_request = time.monotonic()
@@ -57,10 +61,24 @@ class PlannerNode(Node):
                                                       self._publish_latest_plan)
         self._visualisation_timer.cancel()
         self.get_logger().info(
-            f"serving /{SERVICE} with {len(self.settings.catalog)} catalogue needles")
+            f"serving /{SERVICE} and /{WOUND_SERVICE} with {len(self.settings.catalog)} "
+            "catalogue needles")
 
     def _use_settings(self, settings) -> None:
         self.settings = settings
+        if hasattr(self, "wound_planner"):
+            self.wound_planner = WoundPlanner.from_settings(settings)
+
+    def _serve_wound(self, request: PlanWound.Request, _response) -> PlanWound.Response:
+        stamp = self.get_clock().now().to_msg()
+        answer, _ = answer_safely(
+            self.get_logger(), lambda: answer_wound_request(request, self.wound_planner, stamp),
+            lambda reason: (PlanWound.Response(success=False, message=reason), None))
+        if answer.success:  # (rclpy: one log call site, one severity)
+            self.get_logger().info(f"/{WOUND_SERVICE}: {answer.message}")
+        else:
+            self.get_logger().warning(f"/{WOUND_SERVICE} not executable: {answer.message}")
+        return answer
 
     def _serve(self, request: PlanSuture.Request, _response) -> PlanSuture.Response:
         stamp = self.get_clock().now().to_msg()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,11 +20,13 @@ from suture_planner.core.catalog import NeedleSpec, load_catalog
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
 from suture_planner.core.optimizer import PlanResult, plan
+from suture_planner.core.reachability import ReachOptions
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     TrajectoryOptions,
     generate_needle_trajectory,
 )
+from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import conversions
 
 # ROS parameters of the planner node and their defaults (SI: m, rad, s).
@@ -46,6 +48,8 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "trajectory.approach_speed": 0.005,
     "trajectory.retreat_distance": 0.010,
     "trajectory.handoff_dwell": 2.0,
+    "reach.revolute_margin": math.radians(5.0),
+    "reach.insertion_margin": 0.005,
 }
 
 MODES = {PlanSuture.Request.MODE_CATALOG: "catalog",
@@ -61,6 +65,7 @@ class PlannerSettings:
     weights: SutureWeights
     constraints: PlanningConstraints
     trajectory: TrajectoryOptions
+    reach: ReachOptions = field(default_factory=ReachOptions)
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
@@ -92,7 +97,12 @@ def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
         )
     except ValueError as error:
         raise InvalidInputError("trajectory", str(error)) from error
-    return PlannerSettings(catalog, domain, weights, constraints, trajectory)
+    try:
+        reach = ReachOptions(revolute_margin=values["reach.revolute_margin"],
+                             insertion_margin_mm=mm(values["reach.insertion_margin"]))
+    except ValueError as error:
+        raise InvalidInputError("reach", str(error)) from error
+    return PlannerSettings(catalog, domain, weights, constraints, trajectory, reach)
 
 
 @dataclass(frozen=True)
@@ -125,6 +135,9 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
         raise InvalidInputError("mode", f"must be MODE_CATALOG (0) or MODE_CONTINUOUS (1), "
                                         f"got {request.mode}")
     tissue, wound_pose = conversions.tissue_from_msg(request.tissue)
+    frame_id = request.tissue.wound_frame.header.frame_id
+    if not frame_id:  # an empty wound frame: the work cell's default wound pose
+        wound_pose, frame_id = default_wound_pose(), ROBOT_FRAME
     if request.use_node_defaults:
         weights, constraints = settings.weights, settings.constraints
     else:
@@ -140,7 +153,7 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
         return None
 
     trajectory = generate_needle_trajectory(result, settings.trajectory)
-    header = Header(stamp=stamp, frame_id=request.tissue.wound_frame.header.frame_id)
+    header = Header(stamp=stamp, frame_id=frame_id)
     response.success = True
     response.message = result.message
     response.needle = conversions.needle_to_msg(result.needle)

@@ -1,0 +1,31 @@
+# One stitch of a wound plan (SI units); the stitch's poses are in the plan's frame_id.
+# Index of the stitch along the wound line (0 at the first point); stitches are listed in the
+# order they are executed.
+uint32 index
+# Arc length of the stitch from the first point of the wound line [m].
+float64 arc_position
+# The stitch's wound frame as executed: origin on the line, y along the line (the needle's
+# rotation axis), z the tissue normal, x = y x z toward the entry side [m].
+geometry_msgs/Pose frame
+# The needle has a position meeting every constraint of the model at this stitch.
+bool feasible
+# Every sample is solved by IK for both arms within the joint limits less the margins.
+bool reachable
+# Why the stitch cannot be served (empty when feasible and reachable): the model constraint,
+# or the arm, the sample and the joint at its limit (or the position error).
+string reason
+# Arm that drives the needle until the hand-off: "left" or "right" (empty if unreachable).
+string driver_arm
+# Instrument roll about the needle tangent at the grasp [rad], and whether the jaws are
+# swapped (half a turn about the jaw bisector), for the driver and the receiver.
+float64 driver_grasp_roll
+bool driver_grasp_flipped
+float64 receiver_grasp_roll
+bool receiver_grasp_flipped
+# Needle centre in the stitch's wound frame [m] (x = s0, z = l0, y = 0).
+geometry_msgs/Point center
+SutureParameters predicted
+# The stitch's planning cost (dimensionless; inf if infeasible).
+float64 cost
+# The stitch's needle and grasp poses (empty if infeasible).
+NeedleTrajectory trajectory

@@ -1,0 +1,93 @@
+"""Wound files (YAML/JSON, SI) in, wound plans out: a JSON-ready dict and a text report."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from suture_planner.core.errors import InvalidInputError
+from suture_planner.core.wound import Wound
+from suture_planner.core.wound_planner import StitchPlan, WoundPlan
+from suture_planner.ros.conversions import wound_from_mapping
+
+
+def _number(value: float) -> float | None:
+    """JSON-safe float: NaN and infinities become ``None``."""
+    return float(value) if math.isfinite(value) else None
+
+
+def load_wound_file(path: str | Path) -> Wound:
+    """A wound description file (keys of docs/wound.md, SI units) as a Wound (mm)."""
+    file = Path(path)
+    if not file.is_file():
+        raise InvalidInputError("wound", f"file not found: {path}")
+    text = file.read_text(encoding="utf-8")
+    try:
+        if file.suffix.lower() == ".json":
+            data = json.loads(text)
+        else:
+            import yaml
+
+            data = yaml.safe_load(text)
+    except Exception as exc:  # JSON or YAML syntax error
+        raise InvalidInputError("wound", f"cannot parse {path}: {exc}") from None
+    return wound_from_mapping(data)
+
+
+def _stitch_dict(stitch: StitchPlan) -> dict[str, Any]:
+    frame = stitch.frame
+    model = stitch.model
+    return {
+        "index": stitch.index,
+        "arc_position_mm": stitch.site.arc_mm,
+        "frame": {"origin_mm": frame[:3, 3].tolist(), "x_axis": frame[:3, 0].tolist(),
+                  "y_axis": frame[:3, 1].tolist(), "z_axis": frame[:3, 2].tolist()},
+        "feasible": stitch.feasible,
+        "reachable": stitch.reachable,
+        "reason": stitch.reason,
+        "driver_arm": stitch.driver_arm or None,
+        "driver_grasp": {"roll": stitch.driver_grasp.roll,
+                         "flipped": stitch.driver_grasp.flipped},
+        "receiver_grasp": {"roll": stitch.receiver_grasp.roll,
+                           "flipped": stitch.receiver_grasp.flipped},
+        "cost": _number(model.cost),
+        "center_mm": {"s0": _number(model.center_mm[0]), "l0": _number(model.center_mm[1])},
+        "parameters": None if model.parameters is None else {
+            k: _number(v) for k, v in model.parameters.as_dict().items()},
+    }
+
+
+def wound_plan_to_dict(result: WoundPlan) -> dict[str, Any]:
+    """The plan as plain JSON types (mm, rad); non-finite numbers become ``None``."""
+    needle = result.needle
+    return {
+        "success": result.success,
+        "message": result.message,
+        "frame_id": result.frame_id,
+        "needle": None if needle is None else needle.as_dict(),
+        "direction": result.direction,
+        "stitches": [_stitch_dict(s) for s in result.stitches],
+        "cost": _number(result.cost),
+        "elapsed_s": result.elapsed_s,
+    }
+
+
+def format_wound_report(result: WoundPlan) -> str:
+    """A short human-readable report: the needle, then one line per stitch."""
+    name = result.needle.name if result.needle is not None else "none"
+    lines = [f"wound plan: {'executable' if result.success else 'NOT executable'}; needle "
+             f"{name}; cost {result.cost:.4f}; travel "
+             f"{'along' if result.direction > 0 else 'against'} the line "
+             f"({result.elapsed_s * 1e3:.0f} ms)"]
+    for stitch in result.stitches:
+        origin = ", ".join(f"{v:.1f}" for v in stitch.frame[:3, 3])
+        status = (f"driver {stitch.driver_arm}, cost {stitch.model.cost:.4f}"
+                  if stitch.reachable else stitch.reason)
+        roll = math.degrees(stitch.driver_grasp.roll)
+        lines.append(f"  stitch {stitch.index} at {stitch.site.arc_mm:.1f} mm ({origin}) mm: "
+                     f"{status}" + (f"; driver grasp roll {roll:.0f} deg"
+                                    f"{', jaws swapped' if stitch.driver_grasp.flipped else ''}"
+                                    if stitch.reachable else ""))
+    return "\n".join(lines)
