@@ -44,3 +44,15 @@ def test_a_bad_wound_file_names_the_key(tmp_path, capsys):
     bad.write_text("points: [[0, 0, 0]]\nnormals: [0, 0, 1]\n")
     with pytest.raises(InvalidInputError, match=r"wound\.normals"):
         load_wound_file(bad)
+
+
+@pytest.mark.parametrize(("name", "stitches"), [("wound_straight.yaml", 4),
+                                                ("wound_curved.yaml", 5)])
+def test_both_example_wounds_are_executable_on_the_raven(name, stitches):
+    from suture_planner.core.paper import PAPER_CONSTRAINTS
+    from suture_planner.core.wound_planner import plan_wound
+
+    result = plan_wound(load_wound_file(CONFIG / name), constraints=PAPER_CONSTRAINTS)
+    assert result.success, result.message
+    assert len(result.stitches) == stitches
+    assert all(s.reachable for s in result.stitches)
