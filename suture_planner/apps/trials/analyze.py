@@ -388,15 +388,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, metavar="DIR",
                         help="output directory: table1.md/.csv/.json and figures")
     args = parser.parse_args(argv)
+    # A wound's bags hold several stitches: Table I per stitch and over all of them.
+    from suture_planner.apps.trials.wound_analysis import (
+        WoundAnalysis,
+        analyze_records,
+        read_records,
+    )
     try:
-        analysis = analyze_bags(args.bags)
-        paths = write_outputs(analysis, args.out)
+        analysis = analyze_records(*read_records(args.bags))
+        if isinstance(analysis, WoundAnalysis):
+            paths = analysis.write(args.out)
+        else:
+            paths = write_outputs(analysis, args.out)
     except (SuturePlannerError, OSError) as error:
         print(f"suture_analyze: {error}", file=sys.stderr)
         return 1
     for note in analysis.skipped:
         print(f"skipped {note}", file=sys.stderr)
-    print(analysis.table.to_markdown(), end="")
+    print(analysis.to_markdown() if isinstance(analysis, WoundAnalysis)
+          else analysis.table.to_markdown(), end="")
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return 0
 

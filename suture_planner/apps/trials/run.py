@@ -369,8 +369,10 @@ def _stamped(marker: TrialMarker, session: TrialSession) -> TrialMarker:
     return marker
 
 
-def run_trials(options: TrialOptions, out: Path, progress: Progress) -> list[Path]:
-    """All trials; returns the completed trials' bags. Raises TrialInterruptedError on a signal."""
+def run_trials(options: TrialOptions, out: Path, progress: Progress,
+               run_one: Callable[..., None] = run_trial) -> list[Path]:
+    """All trials; returns the completed trials' bags. Raises TrialInterruptedError on a signal.
+    ``run_one`` runs one trial (``run_trial``: the paper's stitch; see wound_trial.py)."""
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "logs"
     nodes: list[NodeProcess] = []
@@ -385,7 +387,7 @@ def run_trials(options: TrialOptions, out: Path, progress: Progress) -> list[Pat
                 bag = out / f"trial_{trial:02d}"
                 progress.start_trial(trial, options.trials)
                 try:
-                    run_trial(session, options, trial, bag, log_dir, progress)
+                    run_one(session, options, trial, bag, log_dir, progress)
                 except TrialInterruptedError as error:
                     raise TrialInterruptedError(
                         f"trial {trial} ({bag}) was cut short by {signals.received.name} "
@@ -412,6 +414,8 @@ def _parser():
     parser.add_argument("--angular-speed-deg", type=float, default=30.0,
                         help="nominal needle rotation speed, deg/s (30)")
     parser.add_argument("--no-analysis", action="store_true", help="record only")
+    parser.add_argument("--wound", type=Path, metavar="FILE.yaml",
+                        help="execute every stitch of this wound in order (docs/wound.md)")
     return parser
 
 
@@ -427,6 +431,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
         angular_speed=math.radians(args.angular_speed_deg))
     progress = Progress()
+    if args.wound:
+        from suture_planner.apps.trials.wound_trial import main_for_wound
+        return main_for_wound(args, options, progress)
     try:
         bags = run_trials(options, args.out, progress)
     except TrialInterruptedError as error:

@@ -1,0 +1,213 @@
+"""``suture_trials --wound FILE.yaml``: every stitch of a wound in order, one bag per trial.
+
+For each trial: a fresh mock driver, one plan of the whole wound from ``/plan_wound``, then
+stitch after stitch: joint trajectories from ``/solve_trajectory_ik`` (with the stitch's
+driving arm), a move of both arms from where they are to the stitch's start, the stitch on both
+arms in step (one hand-off). Each stitch is recorded as the analysis reads a trial: START and
+END markers (``trial_index`` = the stitch's index, the note naming the driver and the stitch),
+its plan as a PlanSuture request and response in the stitch's wound frame, and its IK answer;
+the whole wound's request and answer go on ``/trial/wound_request`` and
+``/trial/wound_response``. ``suture_analyze`` then reports Table I per stitch and over all.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from std_msgs.msg import Header
+from suture_msgs.msg import TrialMarker
+from suture_msgs.srv import PlanSuture, PlanWound, SolveTrajectoryIK
+from trajectory_msgs.msg import JointTrajectory
+
+from raven_bridge.robot.joints import ARMS, HOME
+from raven_bridge.robot.kinematics import RavenArm
+from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
+from suture_planner.apps.trials.progress import Progress
+from suture_planner.apps.trials.run import (
+    IK_RESPONSE,
+    MARKER,
+    PLAN_REQUEST,
+    PLAN_RESPONSE,
+    TrialFailedError,
+    TrialInterruptedError,
+    TrialOptions,
+    TrialSession,
+    _recording,
+    _stamped,
+    run_trials,
+)
+from suture_planner.apps.trials.system import start_node
+from suture_planner.core.paper import PAPER_CONSTRAINTS
+from suture_planner.core.workcell import ROBOT_FRAME
+from suture_planner.core.wound import Wound, stitch_layout
+from suture_planner.ros import conversions
+
+WOUND_REQUEST, WOUND_RESPONSE = "/trial/wound_request", "/trial/wound_response"
+#: After each stitch, how long the recorder may take to write its joint states (s); it goes on
+#: as soon as it has. Under heavy load (load average 18 on 2 cores) it was 80 s behind.
+STITCH_CATCH_UP_TIMEOUT_S = 120.0
+
+
+def wound_request(wound: Wound) -> PlanWound.Request:
+    """The wound with the paper's instrument limits, catalogue mode."""
+    return PlanWound.Request(wound=conversions.wound_to_msg(wound),
+                             constraints=conversions.constraints_to_msg(PAPER_CONSTRAINTS),
+                             mode=PlanWound.Request.MODE_CATALOG)
+
+
+def stitch_records(wound: Wound, request: PlanWound.Request, response: PlanWound.Response,
+                   ) -> list[tuple[PlanSuture.Request, PlanSuture.Response, str]]:
+    """Each planned stitch, in execution order, as the PlanSuture request and response the
+    analysis reads, with its driving arm."""
+    sites = {site.index: site for site in stitch_layout(wound)}
+    records = []
+    for stitch in response.stitches:
+        tissue = conversions.tissue_to_msg(sites[stitch.index].tissue,
+                                           conversions.pose_to_matrix(stitch.frame), ROBOT_FRAME)
+        single = PlanSuture.Request(tissue=tissue, constraints=request.constraints,
+                                    mode=request.mode)
+        answer = PlanSuture.Response(
+            success=stitch.feasible and stitch.reachable, message=stitch.reason,
+            needle=response.needle, center=stitch.center, predicted=stitch.predicted,
+            cost=stitch.cost, trajectory=stitch.trajectory)
+        records.append((single, answer, stitch.driver_arm))
+    return records
+
+
+def move_between(names, start: np.ndarray, goal: np.ndarray, arm: RavenArm) -> JointTrajectory:
+    """A straight joint-space move from ``start`` to ``goal`` within the limits' timing."""
+    path = np.linspace(start, goal, 20)
+    times = time_parameterize(path, PLANNING_FRACTION * arm.velocity_limit,
+                              PLANNING_FRACTION * arm.acceleration_limit)
+    return conversions.joint_trajectory_msg(Header(frame_id=ROBOT_FRAME), names, times, path)
+
+
+def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Path,
+                    log_dir: Path, progress: Progress, wound: Wound) -> None:
+    """One trial of the whole wound, recorded into ``bag``; the driver lives for this trial."""
+    parameters = options.driver_parameters(trial)
+    driver = start_node("mock_raven_node", log_dir, parameters)
+    marker = TrialMarker(seed=int(parameters["seed"]))
+    try:
+        session.begin_recording(bag, options.storage)
+        progress.step("starting the driver")
+        session.spin_until(lambda: _recording(session.recorder), 30.0, "driver topics")
+        progress.step("planning the wound")
+        request = wound_request(wound)
+        session.record(WOUND_REQUEST, request)
+        client = session.node.create_client(PlanWound, "/plan_wound")
+        planned = session.call(client, request, "/plan_wound")
+        session.record(WOUND_RESPONSE, planned)
+        if not planned.success:
+            raise TrialFailedError(f"wound not executable: {planned.message}")
+        position = {arm: np.array(HOME) for arm in ARMS}
+        for number, (single, answer, driver_arm) in enumerate(
+                stitch_records(wound, request, planned)):
+            index = planned.stitches[number].index
+            marker.trial_index, marker.event = index, TrialMarker.EVENT_START
+            marker.note = f"driver_arm={driver_arm}; stitch={index}; wound_trial={trial}"
+            _run_stitch(session, single, answer, driver_arm, marker, position, progress,
+                        f"stitch {number + 1}/{len(planned.stitches)}")
+    except (TrialInterruptedError, TrialFailedError) as error:
+        if session.writer is not None:
+            marker.event = TrialMarker.EVENT_ABORTED
+            marker.note += f"; {error}"
+            session.record(MARKER, _stamped(marker, session))
+        raise
+    finally:
+        counts = session.end_recording()
+        driver.stop()
+        progress.note(f"{bag.name}: {sum(counts.values())} messages")
+
+
+def _run_stitch(session: TrialSession, single: PlanSuture.Request, answer: PlanSuture.Response,
+                driver_arm: str, marker: TrialMarker, position: dict[str, np.ndarray],
+                progress: Progress, what: str) -> None:
+    """Solve, move to the start and execute one stitch between its START and END markers."""
+    progress.step(f"{what}: solving IK")
+    solved = session.call(session.ik_client, SolveTrajectoryIK.Request(
+        trajectory=answer.trajectory, driver_arm=driver_arm), "/solve_trajectory_ik")
+    if not solved.success:
+        raise TrialFailedError(f"{what}: IK failed: {solved.message}")
+    stitch = {"left": solved.left, "right": solved.right}
+    progress.step(f"{what}: moving to its start")
+    session.execute({arm: move_between(t.joint_names, position[arm],
+                                       np.array(t.points[0].positions), session.arms[arm])
+                     for arm, t in stitch.items()}, f"{what}: move to start", lambda a, f: None)
+    session.record(MARKER, _stamped(marker, session))
+    session.record(PLAN_REQUEST, single)
+    session.record(PLAN_RESPONSE, answer)
+    session.record(IK_RESPONSE, solved)
+    total = conversions.seconds(stitch["left"].points[-1].time_from_start)
+
+    def on_feedback(arm: str, feedback) -> None:
+        session.record(f"/trial/{arm}/feedback", feedback)
+        progress.fraction(conversions.seconds(feedback.desired.time_from_start) / total)
+
+    progress.step(f"{what}: suturing")
+    session.execute(stitch, what, on_feedback)
+    marker.event = TrialMarker.EVENT_END
+    session.record(MARKER, _stamped(marker, session))
+    # The next stitch waits until this one's joint states are recorded: on a loaded machine
+    # the recorder's queues fall behind, and a wound takes many stitches' time.
+    progress.step(f"{what}: recording its joint states")
+    behind = session.catch_up(session.now_ns(), timeout=STITCH_CATCH_UP_TIMEOUT_S)
+    if behind:
+        progress.note(f"{what}: the recording is behind its END on " + ", ".join(
+            f"{topic} by {lag:.2f} s" for topic, lag in sorted(behind.items())))
+    for arm, trajectory in stitch.items():
+        position[arm] = np.array(trajectory.points[-1].positions)
+
+
+def run_wound_trials(options: TrialOptions, wound: Wound, out: Path,
+                     progress: Progress) -> list[Path]:
+    """All trials of the wound (planner, IK node and a driver per trial); their bags."""
+    def one(session, trial_options, trial, bag, log_dir, trial_progress) -> None:
+        run_wound_trial(session, trial_options, trial, bag, log_dir, trial_progress, wound)
+
+    return run_trials(options, out, progress, run_one=one)
+
+
+def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
+    """``suture_trials --wound``: run, then Table I per stitch and over all stitches."""
+    from suture_planner.apps.trials.analyze import AnalysisError, write_outputs
+    from suture_planner.apps.trials.wound_analysis import (
+        WoundAnalysis,
+        analyze_records,
+        read_records,
+    )
+    from suture_planner.apps.wound_report import load_wound_file
+    from suture_planner.core.errors import InvalidInputError
+
+    try:
+        wound = load_wound_file(args.wound)
+        bags = run_wound_trials(options, wound, args.out, progress)
+    except InvalidInputError as error:
+        print(f"suture_trials: {error}", file=sys.stderr)
+        return 2
+    except TrialInterruptedError as error:
+        progress.done()
+        print(f"suture_trials: interrupted: {error}", file=sys.stderr)
+        return 130
+    except TrialFailedError as error:
+        progress.done()
+        print(f"suture_trials: {error}", file=sys.stderr)
+        return 1
+    progress.done()
+    if args.no_analysis:
+        return 0
+    try:
+        analysis = analyze_records(*read_records(bags))
+    except AnalysisError as error:
+        print(f"suture_trials: analysis: {error}", file=sys.stderr)
+        return 1
+    if isinstance(analysis, WoundAnalysis):
+        paths = analysis.write(args.out)
+        print(analysis.to_markdown(), end="")
+    else:  # a wound of one stitch
+        paths = write_outputs(analysis, args.out)
+        print(analysis.table.to_markdown(), end="")
+    print(f"wrote {', '.join(str(p) for p in paths.values())}")
+    return 0
