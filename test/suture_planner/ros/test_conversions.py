@@ -109,3 +109,29 @@ def test_a_bad_trajectory_message_names_the_field(paper_trajectory, spoil, field
     with pytest.raises(InvalidInputError) as raised:
         conversions.trajectory_from_msg(msg)
     assert raised.value.field == field
+
+
+def test_a_wound_crosses_its_message_and_comes_back_in_mm():
+    from suture_planner.core.wound import Wound, stitch_layout
+
+    wound = Wound(points_mm=[[40.0, 0.0, -125.0], [60.0, 5.0, -135.0]], normal=[0.4, 0.0, 0.9],
+                  tissue_angle=[2.4, 2.6], entry_exit_distance_mm=16.0, wound_width_mm=5.5,
+                  count=3, end_margin_mm=2.0)
+    msg = conversions.wound_to_msg(wound)
+    assert msg.points[1].y == pytest.approx(0.005)
+    back = conversions.wound_from_msg(msg)
+    np.testing.assert_allclose(back.points_mm, wound.points_mm)
+    np.testing.assert_allclose(back.tissue_angle, wound.tissue_angle)
+    assert back.count == 3 and back.end_margin_mm == pytest.approx(2.0)
+    np.testing.assert_allclose(stitch_layout(back)[2].frame, stitch_layout(wound)[2].frame)
+
+
+def test_wound_mappings_and_messages_name_the_bad_field():
+    from suture_msgs.msg import Wound as WoundMsg
+
+    with pytest.raises(InvalidInputError, match=r"^wound\.spacing"):
+        conversions.wound_from_msg(WoundMsg(spacing=0.01, count=2))
+    with pytest.raises(InvalidInputError, match=r"^wound\.normal"):
+        conversions.wound_from_mapping({"points": [[0, 0, 0], [0, 0.01, 0]], "normal": "up",
+                                        "tissue_angle": 3.0, "entry_exit_distance": 0.016,
+                                        "wound_width": 0.005, "count": 1})
