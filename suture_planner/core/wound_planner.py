@@ -21,7 +21,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from suture_planner.core.catalog import CatalogSource, NeedleSpec, load_catalog
+from suture_planner.core.catalog import CatalogSource, NeedleSpec, load_catalog, select_needles
+from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import (
     PlanningConstraints,
     SutureParameters,
@@ -192,7 +193,7 @@ def _trajectory(search: _Search, model: ModelStitch) -> NeedleTrajectory:
 
 
 def _serve_role(search: _Search, arm: str, poses: np.ndarray, grasping: np.ndarray,
-                role: str) -> tuple[ArmCheck, Grasp] | tuple[ArmCheck, None]:
+                role: str) -> tuple[ArmCheck, Grasp | None]:
     """The first grasp with which ``arm`` follows ``poses``; else the furthest failure."""
     key = f"{role}:{arm}"
     order = [search.preferred[key]] if key in search.preferred else []
@@ -314,10 +315,8 @@ def plan_wound(
     elif mode == "catalog":
         needles = load_catalog(catalog)
         if needle_names is not None and list(needle_names):
-            from suture_planner.core.catalog import select_needles
             needles = select_needles(needles, needle_names)
     else:
-        from suture_planner.core.errors import InvalidInputError
         raise InvalidInputError("mode", f"must be 'catalog' or 'continuous', got {mode!r}")
     search = _Search(cell, trajectory_options or TrajectoryOptions(),
                      grasp_options(cell.options.rolls))
@@ -347,8 +346,7 @@ def plan_wound(
 def _answer(wound: Wound, name: str, optima: dict[str, list[ModelStitch]],
             stitches: list[StitchPlan], direction: int, search: _Search,
             started: float) -> WoundPlan:
-    needle = next(m.needle for m in optima[name] if m.needle is not None) if any(
-        m.needle is not None for m in optima[name]) else None
+    needle = next((m.needle for m in optima[name] if m.needle is not None), None)
     cost = float(sum(s.model.cost for s in stitches))
     failed = [s for s in stitches if not s.reachable]
     travel = "along" if direction > 0 else "against"
