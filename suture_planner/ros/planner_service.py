@@ -7,7 +7,6 @@ bad request: every problem becomes ``success=False`` with a message naming the f
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -16,6 +15,7 @@ import numpy as np
 from std_msgs.msg import Header
 from suture_msgs.srv import PlanSuture
 
+from suture_planner.core import validation
 from suture_planner.core.catalog import NeedleSpec, load_catalog
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
@@ -27,30 +27,26 @@ from suture_planner.core.trajectory import (
     generate_needle_trajectory,
 )
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 
-# ROS parameters of the planner node and their defaults (SI: m, rad, s).
-PARAMETER_DEFAULTS: dict[str, Any] = {
-    "catalog_file": "",
-    "search.diameter_min": 0.010,
-    "search.diameter_max": 0.077,
-    "default_weights.entry_angle": 1.0,
-    "default_weights.entry_error": 1.0,
-    "default_weights.depth": 1.0,
-    "default_weights.symmetry": 1.0,
-    "default_weights.exit_angle": 1.0,
-    "default_weights.exit_error": 1.0,
-    "default_constraints.min_grasp_length": 0.010,
-    "default_constraints.tissue_clearance": 0.008,
-    "trajectory.angle_step": math.radians(1.0),
-    "trajectory.angular_speed": math.radians(10.0),
-    "trajectory.approach_distance": 0.010,
-    "trajectory.approach_speed": 0.005,
-    "trajectory.retreat_distance": 0.010,
-    "trajectory.handoff_dwell": 2.0,
-    "reach.revolute_margin": math.radians(5.0),
-    "reach.insertion_margin": 0.005,
+# ROS parameters of the planner node and their defaults (SI: m, rad, s): see the contract.
+PARAMETER_DEFAULTS: dict[str, Any] = contract.defaults(contract.PLANNER_PARAMETERS)
+
+#: Trajectory parameters (SI) with their unit and TrajectoryOptions field (model units).
+_TRAJECTORY_FIELDS = {
+    "trajectory.angle_step": ("rad", "angle_step", 1.0),
+    "trajectory.angular_speed": ("rad/s", "angular_speed", 1.0),
+    "trajectory.approach_distance": ("m", "approach_distance_mm", conversions.MM_PER_M),
+    "trajectory.approach_speed": ("m/s", "approach_speed_mm_s", conversions.MM_PER_M),
+    "trajectory.retreat_distance": ("m", "retreat_distance_mm", conversions.MM_PER_M),
+    "trajectory.handoff_dwell": ("s", "handoff_dwell_s", 1.0),
 }
+
+#: The request fields that decide each kinematic constraint, to name in a refusal.
+CONSTRAINT_FIELDS = {"grasp_switching": "constraints.min_grasp_length",
+                     "bite_clearance": "constraints.tissue_clearance",
+                     "extraction_clearance": "constraints.tissue_clearance"}
+TISSUE_FIELDS = "tissue.tissue_angle, tissue.entry_exit_distance, tissue.wound_width"
 
 MODES = {PlanSuture.Request.MODE_CATALOG: "catalog",
          PlanSuture.Request.MODE_CONTINUOUS: "continuous"}
@@ -65,36 +61,40 @@ class PlannerSettings:
     weights: SutureWeights
     constraints: PlanningConstraints
     trajectory: TrajectoryOptions
+    default_frame: str = contract.ROBOT_FRAME
+    """Frame of a request whose wound frame names none, and so of its plan."""
     reach: ReachOptions = field(default_factory=ReachOptions)
+    """Joint margins of /plan_wound's in-process IK."""
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
-    """Validate parameter values (SI) into settings; InvalidInputError names the parameter."""
+    """Validate parameter values (SI, checked as given) into settings; InvalidInputError names
+    the parameter."""
     mm = conversions.mm
 
     def group(prefix: str) -> dict[str, Any]:
         return {key.split(".", 1)[1]: value for key, value in values.items()
                 if key.startswith(prefix + ".")}
 
+    if not values["default_frame"]:
+        raise InvalidInputError("default_frame", "must name a frame, got ''")
     with conversions.field_prefix("catalog_file"):
         catalog = load_catalog(values["catalog_file"] or None)
+    diameters = {name: validation.length_in_metres(f"search.{name}", value)
+                 for name, value in group("search").items()}
     with conversions.field_prefix("search"):
-        domain = SearchDomain(diameter_min=mm(values["search.diameter_min"]),
-                              diameter_max=mm(values["search.diameter_max"]))
+        domain = SearchDomain(**{name: mm(value) for name, value in diameters.items()})
     with conversions.field_prefix("default_weights"):
         weights = SutureWeights(**group("default_weights"))
+    lengths = {name: validation.length_in_metres(f"default_constraints.{name}", value,
+                                                 allow_zero=True)
+               for name, value in group("default_constraints").items()}
     with conversions.field_prefix("default_constraints"):
-        constraints = PlanningConstraints(**{k: mm(v) for k, v in
-                                             group("default_constraints").items()})
+        constraints = PlanningConstraints(**{k: mm(v) for k, v in lengths.items()})
+    options = {option: scale * validation.positive(name, values[name], unit)
+               for name, (unit, option, scale) in _TRAJECTORY_FIELDS.items()}
     try:
-        trajectory = TrajectoryOptions(
-            angle_step=values["trajectory.angle_step"],
-            angular_speed=values["trajectory.angular_speed"],
-            approach_distance_mm=mm(values["trajectory.approach_distance"]),
-            approach_speed_mm_s=mm(values["trajectory.approach_speed"]),
-            retreat_distance_mm=mm(values["trajectory.retreat_distance"]),
-            handoff_dwell_s=values["trajectory.handoff_dwell"],
-        )
+        trajectory = TrajectoryOptions(**options)
     except ValueError as error:
         raise InvalidInputError("trajectory", str(error)) from error
     try:
@@ -102,7 +102,8 @@ def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
                              insertion_margin_mm=mm(values["reach.insertion_margin"]))
     except ValueError as error:
         raise InvalidInputError("reach", str(error)) from error
-    return PlannerSettings(catalog, domain, weights, constraints, trajectory, reach)
+    return PlannerSettings(catalog, domain, weights, constraints, trajectory,
+                           values["default_frame"], reach)
 
 
 @dataclass(frozen=True)
@@ -136,8 +137,10 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
                                         f"got {request.mode}")
     tissue, wound_pose = conversions.tissue_from_msg(request.tissue)
     frame_id = request.tissue.wound_frame.header.frame_id
-    if not frame_id:  # an empty wound frame: the work cell's default wound pose
-        wound_pose, frame_id = default_wound_pose(), ROBOT_FRAME
+    if not frame_id:  # an empty wound frame: the default frame, and in raven_base the work
+        frame_id = settings.default_frame  # cell's default wound pose
+        if frame_id == ROBOT_FRAME:
+            wound_pose = default_wound_pose()
     if request.use_node_defaults:
         weights, constraints = settings.weights, settings.constraints
     else:
@@ -149,7 +152,7 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
                       needle_names=list(request.needle_names) or None, domain=settings.domain)
     if not result.feasible:
         response.success = False
-        response.message = result.message
+        response.message = _infeasible_message(request, result)
         return None
 
     trajectory = generate_needle_trajectory(result, settings.trajectory)
@@ -165,3 +168,15 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
     response.alternative_costs = [float(a.cost) for a in result.alternatives]
     response.trajectory = conversions.trajectory_to_msg(trajectory, wound_pose, header)
     return PlanOutcome(result, trajectory, wound_pose, header.frame_id)
+
+
+def _infeasible_message(request: PlanSuture.Request, result: PlanResult) -> str:
+    """Why no plan exists, naming the request fields behind the most eliminating constraints."""
+    worst = sorted(result.eliminated_by, key=lambda name: -result.eliminated_by[name])[:3]
+    fields = [TISSUE_FIELDS, *dict.fromkeys(CONSTRAINT_FIELDS[name] for name in worst
+                                            if name in CONSTRAINT_FIELDS)]
+    if request.use_node_defaults:
+        fields = [f.replace("constraints.", "the node's default_constraints.") for f in fields]
+    if request.needle_names and request.mode == PlanSuture.Request.MODE_CATALOG:
+        fields.append("needle_names")
+    return f"no feasible plan; fields to change: {'; '.join(fields)} ({result.message})"

@@ -42,9 +42,10 @@ from suture_planner.apps.trials.system import start_node
 from suture_planner.core.paper import PAPER_CONSTRAINTS
 from suture_planner.core.workcell import ROBOT_FRAME
 from suture_planner.core.wound import Wound, stitch_layout
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 
-WOUND_REQUEST, WOUND_RESPONSE = "/trial/wound_request", "/trial/wound_response"
+WOUND_REQUEST = contract.TRIAL_WOUND_REQUEST_TOPIC
+WOUND_RESPONSE = contract.TRIAL_WOUND_RESPONSE_TOPIC
 #: After each stitch, how long the recorder may take to write its joint states (s); it goes on
 #: as soon as it has. Under heavy load (load average 18 on 2 cores) it was 80 s behind.
 STITCH_CATCH_UP_TIMEOUT_S = 120.0
@@ -97,8 +98,8 @@ def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, ba
         progress.step("planning the wound")
         request = wound_request(wound)
         session.record(WOUND_REQUEST, request)
-        client = session.node.create_client(PlanWound, "/plan_wound")
-        planned = session.call(client, request, "/plan_wound")
+        client = session.node.create_client(PlanWound, contract.PLAN_WOUND_SERVICE)
+        planned = session.call(client, request, contract.PLAN_WOUND_SERVICE)
         session.record(WOUND_RESPONSE, planned)
         if not planned.success:
             raise TrialFailedError(f"wound not executable: {planned.message}")
