@@ -43,6 +43,9 @@ from suture_planner.core.trajectory import (
 from suture_planner.core.wound import StitchSite, Wound, stitch_layout
 
 ARM_ORDER = ("right", "left")
+#: Needle geometries tried on the robot, cheapest first: a wound none of the 6 cheapest can
+#: serve is answered "not executable" without trying the whole catalogue (docs/wound.md).
+MAX_NEEDLES = 6
 _FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # half a turn about the jaw bisector x_G
 _TURN = np.diag([-1.0, -1.0, 1.0, 1.0])  # half a turn about the wound normal z_W
 
@@ -289,6 +292,20 @@ def _ranked_needles(optima: dict[str, list[ModelStitch]]) -> list[str]:
     return sorted(optima, key=key)
 
 
+def _robot_candidates(optima: dict[str, list[ModelStitch]], ranked: list[str],
+                      max_needles: int) -> list[str]:
+    """The needles to try on the robot: feasible at every stitch in the model, cheapest first,
+    one per geometry (needles of equal shape and arc length move alike), at most
+    ``max_needles`` of them."""
+    geometries: dict[tuple[float, float], str] = {}
+    for name in ranked:
+        stitches = optima[name]
+        if all(m.needle is not None for m in stitches):
+            needle = stitches[0].needle
+            geometries.setdefault((needle.shape, needle.arc_length_mm), name)
+    return list(geometries.values())[:max_needles]
+
+
 def plan_wound(
     wound: Wound,
     weights: SutureWeights | None = None,
@@ -299,10 +316,12 @@ def plan_wound(
     cell: RobotCell | None = None,
     trajectory_options: TrajectoryOptions | None = None,
     directions: Sequence[int] = (1, -1),
+    max_needles: int = MAX_NEEDLES,
 ) -> WoundPlan:
     """The needle and the stitches of ``wound`` that the Raven II can execute (module doc).
 
-    ``cell`` holds the arms (build one and reuse it: loading the model takes time). Invalid
+    ``cell`` holds the arms (build one and reuse it: loading the model takes time);
+    ``max_needles`` bounds the needle geometries tried on the robot. Invalid
     input raises InvalidInputError; a wound the robot cannot serve is an answer, not an error.
     """
     started = time.perf_counter()
@@ -322,7 +341,7 @@ def plan_wound(
                      grasp_options(cell.options.rolls))
     optima = _model_stitches(sites, needles, weights, constraints) if needles else {}
     ranked = _ranked_needles(optima)
-    every = [n for n in ranked if all(m.needle is not None for m in optima[n])]
+    every = _robot_candidates(optima, ranked, max_needles)
     best: tuple[tuple[int, float], str, int] | None = None
     for name in every:
         for direction in directions:
