@@ -64,6 +64,9 @@ MIRRORED_CONSTRAINT: dict[str, str] = {
 }
 
 _HALF_PI = 0.5 * math.pi
+#: Largest accepted weight. Weights are relative (only their ratios matter), and a bound keeps
+#: every cost finite and far from floating-point overflow.
+MAX_WEIGHT = 1e6
 
 
 def _finite(name: str, value: object) -> float:
@@ -110,6 +113,9 @@ class TissueGeometry:
         object.__setattr__(self, "wound_width", w_w)
         object.__setattr__(self, "desired_depth", depth)
 
+    # The geometry below is written with numpy functions so that a sweep of tissues holding
+    # arrays (core/selection_map.py) reuses these very properties.
+
     @property
     def phi(self) -> float:
         """Inclination of each surface, rising toward the wound: ``(pi - gamma) / 2``."""
@@ -118,12 +124,12 @@ class TissueGeometry:
     @property
     def surface_length(self) -> float:
         """Length ``t`` of each tissue surface from the desired point to the wound edge."""
-        return (self.entry_exit_distance - self.wound_width) / (2.0 * math.cos(self.phi))
+        return (self.entry_exit_distance - self.wound_width) / (2.0 * np.cos(self.phi))
 
     @property
     def edge_height(self) -> float:
         """Height ``h_e`` of the wound edges above the desired entry/exit points."""
-        return self.surface_length * math.sin(self.phi)
+        return self.surface_length * np.sin(self.phi)
 
     @property
     def depth_target(self) -> float:
@@ -186,7 +192,8 @@ class SurfaceLine:
 
 @dataclass(frozen=True)
 class SutureWeights:
-    """Weights ``lambda_i`` of the six normalised errors; non-negative, not all zero."""
+    """Weights ``lambda_i`` of the six normalised errors: relative, each in ``[0, 1e6]``
+    (:data:`MAX_WEIGHT`), not all zero; a larger value is refused, naming the field."""
 
     entry_angle: float = 1.0
     entry_error: float = 1.0
@@ -197,7 +204,11 @@ class SutureWeights:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name), ""))
+            weight = _non_negative(name, getattr(self, name), "")
+            if weight > MAX_WEIGHT:
+                raise InvalidInputError(name, f"must be <= {MAX_WEIGHT:g} (weights are "
+                                              f"relative: scale them down), got {weight!r}")
+            object.__setattr__(self, name, weight)
         if not any(getattr(self, name) > 0.0 for name in self.__dataclass_fields__):
             raise InvalidInputError("weights", "at least one weight must be > 0, all are 0")
 
@@ -417,7 +428,8 @@ def deviations_and_feasibility(
     Same formulas as :func:`evaluate`, with the entry and exit sides computed together along
     a leading axis of length 2. Each ``margin >= 0`` test is written as the equivalent
     comparison of its two terms, so feasibility agrees bit for bit; the errors agree to
-    rounding. Inputs broadcast.
+    rounding. Inputs broadcast; ``tissue`` may hold arrays (a sweep), no more dimensions
+    than the candidates, if it hashes by identity (the constants are cached per tissue).
     """
     k = _kernel_constants(tissue, constraints)
     ndim = max(np.ndim(v) for v in (s0, l0, d_c, a_n))
@@ -464,7 +476,7 @@ def _kernel_constants(tissue: TissueGeometry,
                       constraints: PlanningConstraints) -> _KernelConstants:
     phi = tissue.phi
     return _KernelConstants(
-        half=0.5 * tissue.entry_exit_distance, sin_phi=math.sin(phi), cos_phi=math.cos(phi),
+        half=0.5 * tissue.entry_exit_distance, sin_phi=np.sin(phi), cos_phi=np.cos(phi),
         surface_length=tissue.surface_length,
         clearance=tissue.edge_height + constraints.tissue_clearance,
         depth_offset=tissue.edge_height - tissue.depth_target, lead=_HALF_PI - phi)

@@ -30,6 +30,7 @@ from suture_planner.apps.trials.run import (
     MARKER,
     PLAN_REQUEST,
     PLAN_RESPONSE,
+    RunReport,
     TrialFailedError,
     TrialInterruptedError,
     TrialOptions,
@@ -37,8 +38,8 @@ from suture_planner.apps.trials.run import (
     _recording,
     _stamped,
     run_trials,
+    start_driver,
 )
-from suture_planner.apps.trials.system import start_node
 from suture_planner.core.paper import PAPER_CONSTRAINTS
 from suture_planner.core.workcell import ROBOT_FRAME
 from suture_planner.core.wound import Wound, stitch_layout
@@ -86,11 +87,12 @@ def move_between(names, start: np.ndarray, goal: np.ndarray, arm: RavenArm) -> J
 
 
 def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Path,
-                    log_dir: Path, progress: Progress, wound: Wound) -> None:
-    """One trial of the whole wound, recorded into ``bag``; the driver lives for this trial."""
-    parameters = options.driver_parameters(trial)
-    driver = start_node("mock_raven_node", log_dir, parameters)
-    marker = TrialMarker(seed=int(parameters["seed"]))
+                    log_dir: Path, progress: Progress, wound: Wound, retry_of: str = "") -> None:
+    """One trial of the whole wound, recorded into ``bag``; the driver lives for this trial.
+    ``retry_of``: why the previous attempt failed (kept in the markers' notes)."""
+    driver = start_driver(options, trial, log_dir, session)
+    marker = TrialMarker(seed=int(options.driver_parameters(trial)["seed"]))
+    retry_note = f"; retry after: {retry_of}" if retry_of else ""
     try:
         session.begin_recording(bag, options.storage)
         progress.step("starting the driver")
@@ -108,7 +110,8 @@ def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, ba
                 stitch_records(wound, request, planned)):
             index = planned.stitches[number].index
             marker.trial_index, marker.event = index, TrialMarker.EVENT_START
-            marker.note = f"driver_arm={driver_arm}; stitch={index}; wound_trial={trial}"
+            marker.note = (f"driver_arm={driver_arm}; stitch={index}; wound_trial={trial}"
+                           + retry_note)
             _run_stitch(session, single, answer, driver_arm, marker, position, progress,
                         f"stitch {number + 1}/{len(planned.stitches)}")
     except (TrialInterruptedError, TrialFailedError) as error:
@@ -119,7 +122,9 @@ def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, ba
         raise
     finally:
         counts = session.end_recording()
-        driver.stop()
+        session.watched = []
+        if driver is not None:
+            driver.stop()
         progress.note(f"{bag.name}: {sum(counts.values())} messages")
 
 
@@ -136,7 +141,8 @@ def _run_stitch(session: TrialSession, single: PlanSuture.Request, answer: PlanS
     progress.step(f"{what}: moving to its start")
     session.execute({arm: move_between(t.joint_names, position[arm],
                                        np.array(t.points[0].positions), session.arms[arm])
-                     for arm, t in stitch.items()}, f"{what}: move to start", lambda a, f: None)
+                     for arm, t in stitch.items()}, f"{what}: move to start", lambda a, f: None,
+                    together=False)
     session.record(MARKER, _stamped(marker, session))
     session.record(PLAN_REQUEST, single)
     session.record(PLAN_RESPONSE, answer)
@@ -162,13 +168,14 @@ def _run_stitch(session: TrialSession, single: PlanSuture.Request, answer: PlanS
         position[arm] = np.array(trajectory.points[-1].positions)
 
 
-def run_wound_trials(options: TrialOptions, wound: Wound, out: Path,
-                     progress: Progress) -> list[Path]:
+def run_wound_trials(options: TrialOptions, wound: Wound, out: Path, progress: Progress,
+                     report: RunReport | None = None) -> list[Path]:
     """All trials of the wound (planner, IK node and a driver per trial); their bags."""
-    def one(session, trial_options, trial, bag, log_dir, trial_progress) -> None:
-        run_wound_trial(session, trial_options, trial, bag, log_dir, trial_progress, wound)
+    def one(session, trial_options, trial, bag, log_dir, trial_progress, retry_of="") -> None:
+        run_wound_trial(session, trial_options, trial, bag, log_dir, trial_progress, wound,
+                        retry_of)
 
-    return run_trials(options, out, progress, run_one=one)
+    return run_trials(options, out, progress, report, run_one=one)
 
 
 def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
@@ -182,9 +189,10 @@ def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
     from suture_planner.apps.wound_report import load_wound_file
     from suture_planner.core.errors import InvalidInputError
 
+    report = RunReport()
     try:
         wound = load_wound_file(args.wound)
-        bags = run_wound_trials(options, wound, args.out, progress)
+        bags = run_wound_trials(options, wound, args.out, progress, report)
     except InvalidInputError as error:
         print(f"suture_trials: {error}", file=sys.stderr)
         return 2
@@ -197,8 +205,9 @@ def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
         print(f"suture_trials: {error}", file=sys.stderr)
         return 1
     progress.done()
-    if args.no_analysis:
-        return 0
+    print(report.summary_line())
+    if args.no_analysis or not bags:
+        return report.exit_status
     try:
         analysis = analyze_records(*read_records(bags))
     except AnalysisError as error:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
+import time
 
 import pytest
 from suture_msgs.srv import PlanSuture
@@ -58,3 +60,93 @@ def test_invalid_input_and_timeout(planner):
     result = console("--service", "/no_such_planner", "--timeout", "1")
     assert result.returncode == 3
     assert "/no_such_planner" in result.stderr
+
+
+def frozen_planner(start_process, ros):
+    """A planner_node that was answering and is now stopped (SIGSTOP): seen, but silent."""
+    node = start_process("planner_node")
+    client = ros.node.create_client(PlanSuture, "/plan_suture")
+    assert client.wait_for_service(timeout_sec=30.0), node.output()
+    node.process.send_signal(signal.SIGSTOP)
+    return node
+
+
+def test_a_planner_killed_and_restarted_while_the_console_waits(start_process, ros):
+    first = frozen_planner(start_process, ros)
+    waiting = subprocess.Popen([str(installed_executable("suture_console")), "--timeout", "120"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert ros.spin_until(lambda: "suture_console" in ros.node.get_node_names(), timeout=60.0)
+    ros.spin_until(lambda: False, timeout=5.0)  # it waits
+    first.process.kill()
+    start_process("planner_node")
+    stdout, stderr = waiting.communicate(timeout=150)
+    assert waiting.returncode == 0, stderr
+    assert PAPER_NEEDLE in stdout
+    # A frozen participant does not answer discovery: the new console never saw the first one
+    assert "waiting for /plan_suture" in stderr
+    assert "/plan_suture is there" in stderr or "/plan_suture is back" in stderr
+
+
+def test_a_silent_planner_is_waited_for_a_bounded_time(start_process, ros):
+    planner = frozen_planner(start_process, ros)
+    started = time.monotonic()
+    result = console("--timeout", "6")
+    assert result.returncode == 3
+    assert "/plan_suture service within 6 s" in result.stderr
+    assert time.monotonic() - started < 30
+    planner.process.kill()
+
+
+# --- every suture_console flag reaches the request field its name says (in process) -------------
+
+def _request(*flags: str) -> PlanSuture.Request:
+    from suture_planner.apps.cli import problem_from_args
+    from suture_planner.apps.console import _parser, build_request, wound_pose_from_args
+
+    args = _parser().parse_args(list(flags))
+    return build_request(problem_from_args(args), wound_pose_from_args(args.wound_pose),
+                         args.frame, args.use_node_defaults)
+
+
+def _fields(request: PlanSuture.Request) -> dict:
+    from suture_planner.ros.conversions import message_to_dict
+
+    def flat(tree, prefix=""):
+        out = {}
+        for key, value in tree.items():
+            out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict)
+                       else {f"{prefix}{key}": value})
+        return out
+
+    return flat(message_to_dict(request))
+
+
+CONSOLE_FLAGS = [
+    (["--tissue-angle", "2.6"], {"tissue.tissue_angle": 2.6}),
+    (["--entry-exit-distance", "18"], {"tissue.entry_exit_distance": 0.018}),
+    (["--wound-width", "5"], {"tissue.wound_width": 0.005}),
+    (["--depth", "7"], {"tissue.desired_depth": 0.007}),
+    (["--depth-weight", "3"], {"weights.depth": 3.0}),
+    (["--exit-error-weight", "2"], {"weights.exit_error": 2.0}),
+    (["--min-grasp-length", "9"], {"constraints.min_grasp_length": 0.009}),
+    (["--tissue-clearance", "7"], {"constraints.tissue_clearance": 0.007}),
+    (["--mode", "continuous"], {"mode": PlanSuture.Request.MODE_CONTINUOUS}),
+    (["--needle", "Covidien C-17"], {"needle_names": ["Covidien C-17"]}),
+    (["--frame", "left_base"], {"tissue.wound_frame.header.frame_id": "left_base"}),
+    (["--wound-pose", "0.01", "0.02", "0.03", "0", "0", "0", "1"],
+     {"tissue.wound_frame.pose.position.x": 0.01, "tissue.wound_frame.pose.position.y": 0.02,
+      "tissue.wound_frame.pose.position.z": 0.03, "tissue.wound_frame.pose.orientation.x": 0.0,
+      "tissue.wound_frame.pose.orientation.y": 0.0, "tissue.wound_frame.pose.orientation.z": 0.0,
+      "tissue.wound_frame.pose.orientation.w": 1.0}),
+    (["--use-node-defaults"], {"use_node_defaults": True}),
+]
+
+
+@pytest.mark.parametrize(("flags", "changed"), CONSOLE_FLAGS, ids=lambda v: " ".join(v)
+                         if isinstance(v, list) else "")
+def test_each_console_flag_alone_changes_only_its_request_field(flags, changed):
+    default, request = _fields(_request()), _fields(_request(*flags))
+    assert {k for k in request if request[k] != default[k]} <= set(changed)
+    for key, value in changed.items():
+        expected = pytest.approx(value) if isinstance(value, float) else value
+        assert request[key] == expected, key
