@@ -47,6 +47,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from suture_msgs.action import ExecuteTrajectory
 
+from raven_bridge.robot.joint_errors import JOINT_NOISE_STD
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.simulation import ArmSimulation, SimConfig
@@ -101,7 +102,7 @@ PARAMETER_DEFAULTS: dict[str, object] = {
     "bandwidth": 20.0,
     "damping_ratio": 1.0,
     "latency": 0.002,
-    "noise_std": [2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
+    "noise_std": list(JOINT_NOISE_STD),
     "path_tolerance": [0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2],
     "goal_tolerance": [0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02],
     "goal_time_tolerance": 0.5,

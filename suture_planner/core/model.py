@@ -291,13 +291,15 @@ def evaluate(
     Inputs broadcast against each other; intermediate values keep the smallest shape they
     need (the angles do not depend on ``a_n``), so a grid passed as orthogonal axes is cheap.
     Candidates whose circle misses a surface get NaN parameters and NaN margins (a NaN
-    margin counts as violated: feasibility tests ``margin >= 0``).
+    margin counts as violated: feasibility tests ``margin >= 0``). ``tissue`` may also be an
+    object with the same attributes holding arrays that broadcast to the candidates' shape
+    (sampled tissues of the uncertainty prediction).
     """
     s0, l0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
     shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
     half = 0.5 * tissue.entry_exit_distance
     phi = tissue.phi
-    sin_phi, cos_phi = math.sin(phi), math.cos(phi)
+    sin_phi, cos_phi = np.sin(phi), np.cos(phi)  # numpy: a sampled tissue may hold arrays
     r = 0.5 * d_c
 
     # Signed distance from C to each surface line (+ on the air side); alpha = asin(delta/r).

@@ -29,6 +29,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from suture_planner.core.catalog import (
     nearest_needles,
     select_needles,
 )
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import (
     CONSTRAINT_NAMES,
@@ -54,6 +56,10 @@ from suture_planner.core.model import (
     entry_exit_points,
     evaluate,
 )
+
+if TYPE_CHECKING:  # the uncertainty modules import this one
+    from suture_planner.core.prediction import Prediction
+    from suture_planner.core.robust import RobustOutcome
 
 #: Refinement stops when every search step is below this (mm); positions are then known to
 #: a few thousandths of a millimetre, well inside the 0.01 mm requirement.
@@ -142,6 +148,11 @@ class PlanResult:
     normalization: Normalization | None = None
     constraint_margins: dict[str, float] = field(default_factory=dict)
     nearest_needles: tuple[NeedleSpec, ...] = ()
+    #: Predicted spread and P(success) under an error model (``plan(error_model=...)`` or
+    #: ``robust=True``; :mod:`suture_planner.core.prediction`); ``None`` otherwise.
+    prediction: Prediction | None = None
+    #: What the robust choice found (``plan(robust=True)``, :mod:`suture_planner.core.robust`).
+    robust: RobustOutcome | None = None
 
 
 class _Problem:
@@ -579,6 +590,9 @@ def plan(
     catalog: CatalogSource = None,
     needle_names: Iterable[str] | None = None,
     domain: SearchDomain | dict | None = None,
+    robust: bool = False,
+    min_success: float = 0.95,
+    error_model: ErrorModel | None = None,
 ) -> PlanResult:
     """Plan the optimal needle and fixed-centre path for ``tissue``.
 
@@ -587,7 +601,16 @@ def plan(
     ``needle_names``; ``mode="continuous"`` optimises shape and diameter over ``domain`` and
     names the nearest catalogue needles. Invalid input raises
     :class:`~suture_planner.core.errors.InvalidInputError`; an infeasible geometry does not.
+
+    With an ``error_model`` the result carries its ``prediction`` (P(success), spread); with
+    ``robust=True`` (default error model unless given) it is the plan of least expected cost
+    with P(success) >= ``min_success``, or the most probable one (:mod:`.robust`).
     """
+    if robust or error_model is not None:
+        from suture_planner.core.robust import with_uncertainty
+
+        nominal = plan(tissue, weights, constraints, mode, catalog, needle_names, domain)
+        return with_uncertainty(nominal, error_model, bool(robust), min_success)
     started = time.perf_counter()
     if not isinstance(tissue, TissueGeometry):
         raise InvalidInputError("tissue", f"must be a TissueGeometry, got {type(tissue).__name__}")

@@ -33,6 +33,7 @@ from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory
 
 from raven_bridge.nodes.mock_raven_node import PARAMETER_DEFAULTS as DRIVER_DEFAULTS
+from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
@@ -81,8 +82,8 @@ class TrialOptions:
     storage: Storage = Storage.MCAP
     driver_arm: str = "right"
     noise: bool = True
-    noise_std: tuple[float, ...] = (2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4)
-    joint_offset_std: tuple[float, ...] = (3e-3, 3e-3, 3e-4, 3e-3, 3e-3, 0.0, 0.0)
+    noise_std: tuple[float, ...] = JOINT_NOISE_STD
+    joint_offset_std: tuple[float, ...] = JOINT_OFFSET_STD
     time_constant: float = 0.005
     angular_speed: float = math.radians(30.0)
     approach_speed: float = 0.010

@@ -1,0 +1,265 @@
+"""How sure a plan is: predicted spread of the suture parameters and probability of success.
+
+Under an :class:`~suture_planner.core.error_model.ErrorModel`, every error source is drawn
+(seeded, vectorised Monte Carlo) and carried through the needle-tissue model
+(:func:`~suture_planner.core.model.evaluate`) on the *true* tissue:
+
+* tissue: the plan was made on a measurement; the true tissue angle, entry-exit distance and
+  wound width differ by the drawn errors, and the true wound frame is shifted and turned in the
+  suture plane, which moves the plan's centre ``(s0, l0)`` seen from the true tissue;
+* grasp: the needle sits ``ds`` further out of the jaw (the tip leads by ``ds``) and turned by
+  ``dphi`` about the grasp point; the robot still turns the grasp about the planned centre, so
+  the tip traces a circle about that centre with radius ``|tip' - C|``;
+* robot: joint errors move the whole motion rigidly, linearised by
+  :func:`~suture_planner.core.robot_error.robot_sensitivity` (centre shift and turn).
+
+The tip's circle (centre, radius) and the needle's arc go into the model. The hand-off happens
+at the planned rotation (docs/trajectory.md: the tip out by ``l_ins``), so the length outside
+the tissue on the tail side at hand-off is ``r' (arc - theta') - tip out``, and
+``grasp_switching`` holds when it is ``>= l_ins`` (nominally ``2 l_g - l_ins >= l_ins``, the
+model's constraint). P(success) is the fraction of draws where every constraint holds.
+
+A first-order estimate sits beside it: the same map, differentiated by central differences
+in each standardised error, gives a std per output and ``Phi(margin / std)`` per constraint;
+its P(success) is their product (exact for one active constraint).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ndtr
+
+from suture_planner.core.error_model import JOINT_COUNT, ErrorModel
+from suture_planner.core.model import (
+    CONSTRAINT_NAMES,
+    PlanningConstraints,
+    SutureParameters,
+    TissueGeometry,
+    evaluate,
+)
+
+DEFAULT_SAMPLES = 10_000
+_HALF_PI = 0.5 * math.pi
+#: Error sources in draw order; the robot's joints follow as ``JOINT_COUNT`` more columns.
+SOURCES = ("tissue_angle", "entry_exit_distance", "wound_width", "wound_x", "wound_y",
+           "wound_rotation", "grasp_position", "grasp_angle")
+_FD_STEP = 1e-3  # central-difference step, in standard deviations
+
+
+@dataclass(frozen=True)
+class Stitch:
+    """A planned stitch as the prediction needs it: tissue and limits (mm, rad), candidate
+    centres, diameters and shapes (arrays of one shape, or floats), the driver's grasp arc
+    from the tail (mm) and the robot's linear map ``(3, 7)``."""
+
+    tissue: TissueGeometry
+    constraints: PlanningConstraints
+    s0: np.ndarray
+    l0: np.ndarray
+    d_c: np.ndarray
+    a_n: np.ndarray
+    robot_matrix: np.ndarray
+
+
+@dataclass(frozen=True)
+class FirstOrderEstimate:
+    """Linearised spread: std of each parameter (``s_n``: of the signed ``s0``), probability of
+    each constraint, and their product as P(success)."""
+
+    std: SutureParameters
+    constraint_probability: dict[str, float]
+    success_probability: float
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Monte Carlo prediction of one plan (mm, rad), with the first-order estimate beside it.
+
+    ``entry_offsets``/``exit_offsets``: a few hundred drawn signed offsets along the surfaces
+    (for the plot's band); ``handoff_length_*``: the tail-side length at hand-off.
+    """
+
+    mean: SutureParameters
+    std: SutureParameters
+    constraint_probability: dict[str, float]
+    success_probability: float
+    first_order: FirstOrderEstimate
+    handoff_length_mean: float
+    handoff_length_std: float
+    samples: int
+    seed: int
+    entry_offsets: np.ndarray
+    exit_offsets: np.ndarray
+    note: str = ""
+
+    def std_dict(self) -> dict[str, float]:
+        return self.std.as_dict()
+
+
+class _SampledTissue:
+    """Tissue geometry holding arrays (the true tissue of every draw), as evaluate() reads it."""
+
+    def __init__(self, gamma: np.ndarray, l_io: np.ndarray, w_w: np.ndarray,
+                 desired_depth: float | None) -> None:
+        self.tissue_angle = gamma
+        self.entry_exit_distance = l_io
+        self.wound_width = w_w
+        self.phi = 0.5 * (math.pi - gamma)
+        self.surface_length = (l_io - w_w) / (2.0 * np.cos(self.phi))
+        self.edge_height = self.surface_length * np.sin(self.phi)
+        self.depth_target = desired_depth if desired_depth else 0.5 * l_io
+
+
+def standard_draws(samples: int, seed: int) -> np.ndarray:
+    """Standard normal draws ``(samples, sources + joints)``: one seed, one result."""
+    if samples < 2:
+        raise ValueError(f"samples must be at least 2, got {samples}")
+    return np.random.default_rng(seed).standard_normal((samples, len(SOURCES) + JOINT_COUNT))
+
+
+def error_scales(model: ErrorModel) -> np.ndarray:
+    """Std of every column of the draws (the joints: offset and noise combined)."""
+    own = [model.tissue_angle_std, model.entry_exit_distance_std, model.wound_width_std,
+           model.wound_position_std, model.wound_position_std, model.wound_rotation_std,
+           model.grasp_position_std, model.grasp_angle_std]
+    joints = np.hypot(model.joint_offset_std, model.joint_noise_std)
+    return np.concatenate([own, joints])
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Model outputs of every draw (arrays of the broadcast shape)."""
+
+    parameters: np.ndarray  # (6, ...) in PARAMETER_NAMES order (e as distances, s_n = |s0|)
+    signed: np.ndarray  # (6, ...) the same with signed e offsets and signed s0
+    margins: dict[str, np.ndarray]
+    handoff_length: np.ndarray
+    deviations: np.ndarray  # (6, ...) |error| from the true tissue's ideal, for the cost
+
+
+def outcome(stitch: Stitch, errors: np.ndarray) -> Outcome:
+    """Carry errors ``(..., sources + joints)`` (model units) through the model."""
+    e = np.moveaxis(np.asarray(errors, dtype=float), -1, 0)
+    tissue = stitch.tissue
+    gamma = np.minimum(tissue.tissue_angle + e[0], math.pi)
+    true = _SampledTissue(gamma, tissue.entry_exit_distance + e[1], tissue.wound_width + e[2],
+                          tissue.desired_depth)
+    robot = np.tensordot(stitch.robot_matrix, e[len(SOURCES):], axes=1)  # (3, ...)
+    r = 0.5 * stitch.d_c
+    arc = 2.0 * math.pi * stitch.a_n
+    # Grasp: the needle turns by dphi about the grasp point, l_ins/2 from the tail.
+    grasp_back = arc - 0.5 * stitch.constraints.min_grasp_length / r  # from the tip, rad
+    gx, gy = r * np.cos(-grasp_back), r * np.sin(-grasp_back)
+    c, s = np.cos(e[7]), np.sin(e[7])
+    tip_x, tip_y = gx + c * (r - gx) + s * gy, gy + s * (r - gx) - c * gy
+    radius = np.hypot(tip_x, tip_y)
+    lead = np.arctan2(tip_y, tip_x) + e[6] / r  # tip ahead along the travel, rad
+    # Centre seen from the true wound frame (turned by e[5], shifted by e[3], e[4]).
+    cx = stitch.s0 + robot[0] - e[3]
+    cy = stitch.l0 + robot[1] - e[4]
+    cos_w, sin_w = np.cos(e[5]), np.sin(e[5])
+    s0, l0 = cos_w * cx + sin_w * cy, -sin_w * cx + cos_w * cy
+    ev = evaluate(true, stitch.constraints, s0, l0, 2.0 * radius, stitch.a_n)
+    # Hand-off at the planned rotation: the tip out by l_ins past the planned exit, in angle.
+    nominal = evaluate(tissue, stitch.constraints, stitch.s0, stitch.l0, stitch.d_c,
+                       stitch.a_n)
+    omega_out_true = (ev.beta_out - _HALF_PI) - (_HALF_PI - true.phi)
+    omega_out_plan = (nominal.beta_out - _HALF_PI) - (_HALF_PI - tissue.phi)
+    tip_out = radius * (omega_out_true - omega_out_plan + stitch.constraints.min_grasp_length / r
+                        + e[5] + lead - robot[2])
+    handoff = 2.0 * ev.grasp_length - tip_out
+    margins = dict(ev.margins)
+    margins["grasp_switching"] = handoff - stitch.constraints.min_grasp_length
+    signed = np.stack([ev.beta_in, ev.entry_offset, ev.d_h, s0 + 0.0 * ev.d_h, ev.beta_out,
+                       ev.exit_offset])
+    parameters = signed.copy()
+    parameters[[1, 3, 5]] = np.abs(parameters[[1, 3, 5]])
+    return Outcome(parameters, signed, margins, handoff, ev.deviations(true))
+
+
+def _success(margins: dict[str, np.ndarray]) -> np.ndarray:
+    ok = np.ones(np.shape(margins[CONSTRAINT_NAMES[0]]), dtype=bool)
+    for name in CONSTRAINT_NAMES:
+        ok &= margins[name] >= 0.0
+    return ok
+
+
+def first_order(stitch: Stitch, model: ErrorModel) -> FirstOrderEstimate:
+    """Linearised std and constraint probabilities of one stitch (scalars in ``stitch``)."""
+    scales = error_scales(model)
+    k = len(scales)
+    steps = np.vstack([np.zeros(k), np.diag(_FD_STEP * scales), -np.diag(_FD_STEP * scales)])
+    out = outcome(stitch, steps)
+    outputs = np.vstack([out.signed, [out.margins[name] for name in CONSTRAINT_NAMES]])
+    used = scales > 0.0
+    slope = np.zeros((outputs.shape[0], k))
+    slope[:, used] = (outputs[:, 1:k + 1] - outputs[:, k + 1:])[:, used] / (2.0 * _FD_STEP)
+    std = np.sqrt(np.sum(slope * slope, axis=1))  # per standard deviation of each source
+    nominal = outputs[:, 0]
+    probability = {}
+    for i, name in enumerate(CONSTRAINT_NAMES):
+        margin, spread = nominal[6 + i], std[6 + i]
+        if not np.isfinite(margin):
+            probability[name] = 0.0
+        elif spread == 0.0 or not np.isfinite(spread):
+            probability[name] = float(margin >= 0.0)
+        else:
+            probability[name] = float(ndtr(margin / spread))
+    return FirstOrderEstimate(SutureParameters(*(float(v) for v in std[:6])), probability,
+                              float(np.prod(list(probability.values()))))
+
+
+def predict_stitch(stitch: Stitch, model: ErrorModel, samples: int = DEFAULT_SAMPLES,
+                   seed: int = 0, note: str = "") -> Prediction:
+    """Monte Carlo prediction of one stitch (scalars in ``stitch``), first order beside it."""
+    draws = standard_draws(samples, seed) * error_scales(model)
+    out = outcome(stitch, draws)
+    ok = _success(out.margins)
+    with warnings.catch_warnings():  # a draw whose circle misses the tissue is NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(out.parameters, axis=1)
+        std = np.nanstd(out.parameters, axis=1)
+        handoff_mean = float(np.nanmean(out.handoff_length))
+        handoff_std = float(np.nanstd(out.handoff_length))
+    probability = {name: float(np.mean(out.margins[name] >= 0.0)) for name in CONSTRAINT_NAMES}
+    shown = slice(0, min(samples, 400))
+    return Prediction(
+        mean=SutureParameters(*(float(v) for v in mean)),
+        std=SutureParameters(*(float(v) for v in std)),
+        constraint_probability=probability, success_probability=float(np.mean(ok)),
+        first_order=first_order(stitch, model), handoff_length_mean=handoff_mean,
+        handoff_length_std=handoff_std, samples=samples, seed=seed,
+        entry_offsets=out.signed[1, shown].copy(), exit_offsets=out.signed[5, shown].copy(),
+        note=note)
+
+
+def stitch_of(plan, model: ErrorModel, arm: str = "right") -> tuple[Stitch, str]:
+    """The stitch of a feasible plan, with the robot linearised when the model has joint errors;
+    returns it with a note on the robot part."""
+    from suture_planner.core.robot_error import robot_sensitivity
+
+    if any(model.joint_offset_std) or any(model.joint_noise_std):
+        sensitivity = robot_sensitivity(plan, arm)
+        matrix, note = sensitivity.matrix, sensitivity.note
+    else:
+        matrix, note = np.zeros((3, JOINT_COUNT)), "no robot errors in the model"
+    needle = plan.needle
+    return Stitch(plan.tissue, plan.constraints, float(plan.center_mm[0]),
+                  float(plan.center_mm[1]), float(needle.diameter_mm), float(needle.shape),
+                  matrix), note
+
+
+def predict(plan, model: ErrorModel | None = None, samples: int = DEFAULT_SAMPLES,
+            seed: int = 0) -> Prediction:
+    """Prediction of a feasible plan (a :class:`~suture_planner.core.optimizer.PlanResult`)
+    under ``model`` (default: :class:`ErrorModel`'s defaults)."""
+    model = ErrorModel() if model is None else model
+    if not plan.feasible or plan.needle is None:
+        raise ValueError("an infeasible plan has nothing to predict")
+    stitch, note = stitch_of(plan, model)
+    return predict_stitch(stitch, model, samples, seed, note)
+
