@@ -38,7 +38,7 @@ from suture_planner.core.prediction import (
 )
 
 SCREEN_SAMPLES = 1000  # draws per candidate while searching (common to all candidates)
-_CHECKED = 4  # best screened candidates confirmed with a full prediction, at most
+_CHECKED = 6  # best screened candidates confirmed with a full prediction, at most
 # Centre grid around each needle's nominal optimum (mm): l0 mostly upward, where l_g grows.
 _S0_OFFSETS = np.linspace(-1.0, 1.0, 5)
 _L0_OFFSETS = np.linspace(-1.0, 6.0, 15)
@@ -182,11 +182,13 @@ def robust_choice(result, model: ErrorModel, min_success: float = 0.95, seed: in
 
 def _ranked(feasible: np.ndarray, probability: np.ndarray, expected: np.ndarray,
             min_success: float) -> np.ndarray:
-    """Candidate indices, best first: those reaching ``min_success`` by expected cost, then
-    the rest by P(success) (nominally infeasible candidates are left out)."""
+    """Candidate indices, best first: those surely reaching ``min_success`` by expected cost,
+    then the rest by P(success) (nominally infeasible candidates are left out)."""
     index = np.flatnonzero(feasible)
-    reaching = index[probability[index] >= min_success]
-    rest = index[probability[index] < min_success]
+    # Screened on few draws: ask for two standard errors more, so the check mostly passes.
+    needed = min_success + 2.0 * math.sqrt(min_success * (1.0 - min_success) / SCREEN_SAMPLES)
+    sure = probability[index] >= min(needed, 1.0)
+    reaching, rest = index[sure], index[~sure]
     return np.concatenate([reaching[np.argsort(expected[reaching], kind="stable")],
                            rest[np.lexsort((expected[rest], -probability[rest]))]])
 
