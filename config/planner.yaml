@@ -28,3 +28,21 @@ planner_node:
     trajectory.approach_speed: 0.005
     trajectory.retreat_distance: 0.010
     trajectory.handoff_dwell: 2.0
+    # Error model of every plan's prediction (docs/uncertainty.md): standard deviations of
+    # zero-mean Gaussian errors, SI (m, rad; joints in arm joint order, rad and m). Tissue
+    # measurement: tissue angle [rad], entry-exit distance [m], wound width [m], wound frame
+    # position along each suture-plane axis [m] and rotation about the needle axis [rad].
+    error_model.tissue_angle_std: 0.03490658503988659
+    error_model.entry_exit_distance_std: 0.0003
+    error_model.wound_width_std: 0.0002
+    error_model.wound_position_std: 0.0003
+    error_model.wound_rotation_std: 0.017453292519943295
+    # Needle in the jaw: grasp position along the needle [m], needle angle in the jaw [rad].
+    error_model.grasp_position_std: 0.0005
+    error_model.grasp_angle_std: 0.03490658503988659
+    # Robot: constant joint offsets and sensor noise, as the mock driver injects
+    # (raven_bridge/robot/joint_errors.py).
+    error_model.joint_offset_std: [3.0e-3, 3.0e-3, 3.0e-4, 3.0e-3, 3.0e-3, 0.0, 0.0]
+    error_model.joint_noise_std: [2.0e-4, 2.0e-4, 2.0e-5, 2.0e-4, 2.0e-4, 2.0e-4, 2.0e-4]
+    # Probability of success a robust request asks for when its min_success is 0.
+    error_model.min_success: 0.95

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from suture_planner.apps.report import format_report, paper_comparison, to_dict
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import (
     PlanningConstraints,
@@ -62,6 +63,14 @@ def add_problem_arguments(p: argparse.ArgumentParser, search: bool = True) -> No
 def _parser() -> argparse.ArgumentParser:
     p = argument_parser("suture-plan", __doc__.splitlines()[0])
     add_problem_arguments(p)
+    u = p.add_argument_group("uncertainty (docs/uncertainty.md)")
+    u.add_argument("--robust", action="store_true",
+                   help="choose the plan of least expected cost with P(success) >= "
+                        "--min-success (else the most probable one)")
+    u.add_argument("--min-success", type=float, default=0.95, metavar="P",
+                   help="probability of success a robust plan needs, in (0, 1] (0.95)")
+    u.add_argument("--error-model", metavar="FILE",
+                   help="error model YAML (default: config/error_model.yaml's defaults)")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--plot", metavar="FILE.png", help="draw the suture plane to FILE")
@@ -146,9 +155,12 @@ def run(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         problem = problem_from_args(args)
+        error_model = ErrorModel.load(args.error_model) if args.error_model else ErrorModel()
         result = plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
                       mode=problem.mode, catalog=problem.catalog,
-                      needle_names=problem.needle_names, domain=problem.domain)
+                      needle_names=problem.needle_names, domain=problem.domain,
+                      robust=args.robust, min_success=args.min_success,
+                      error_model=error_model)
     except InvalidInputError as exc:
         print(f"suture-plan: error: {exc}", file=sys.stderr)
         return 2

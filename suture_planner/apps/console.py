@@ -48,6 +48,11 @@ def _parser():
                      "QZ", "QW"), help="wound frame in --frame, m (default: the work cell's)")
     ros.add_argument("--use-node-defaults", action="store_true",
                      help="let the node use its configured weights and constraints")
+    ros.add_argument("--robust", action="store_true",
+                     help="ask for the plan of least expected cost with P(success) >= "
+                          "--min-success under the node's error model")
+    ros.add_argument("--min-success", type=float, default=0.0, metavar="P",
+                     help="probability of success a robust plan needs (0: the node's, 0.95)")
     out = parser.add_argument_group("output")
     out.add_argument("--save", metavar="FILE", help="save the response as .yaml or .json")
     out.add_argument("--json", action="store_true", help="print the response as JSON")
@@ -95,9 +100,25 @@ def format_response(response: PlanSuture.Response, problem: Problem) -> str:
     for alternative, cost in zip(response.alternatives[:5], response.alternative_costs[:5],
                                  strict=True):
         lines.append(f"  {alternative.name:<36} cost {cost:.4f}")
+    lines += _prediction_lines(response)
     lines.append(f"Trajectory: {len(response.trajectory.time_from_start)} samples in "
                  f"{response.trajectory.header.frame_id!r}")
     return "\n".join(lines)
+
+
+def _prediction_lines(response: PlanSuture.Response) -> list[str]:
+    """P(success), the predicted spread (mm, rad) and the constraints that may fail."""
+    std = conversions.parameters_from_msg(response.predicted_std).as_dict()
+    lines = [f"Predicted P(success) = {response.success_probability:.3f} (first order "
+             f"{response.success_probability_first_order:.3f})"
+             + ("; robust: min_success reached" if response.robust_reached else ""),
+             "Predicted std: " + ", ".join(f"{name} {std[name]:.3f} {PARAMETER_UNITS[name]}"
+                                           for name in PARAMETER_NAMES)]
+    weak = [f"{name} {p:.3f}" for name, p in zip(response.constraint_names,
+                                                  response.constraint_probabilities, strict=True)
+            if p < 1.0]
+    lines.append("Constraint probabilities below 1: " + (", ".join(weak) or "none"))
+    return lines
 
 
 def save_response(response: PlanSuture.Response, path: str) -> None:
@@ -126,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         problem = problem_from_args(args)
         request = build_request(problem, wound_pose_from_args(args.wound_pose), args.frame,
                                 args.use_node_defaults)
+        request.robust, request.min_success = args.robust, args.min_success
     except InvalidInputError as error:
         print(f"suture_console: error: {error}", file=sys.stderr)
         return EXIT_INVALID

@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from suture_planner.core.model import entry_exit_points
 from suture_planner.core.optimizer import PlanResult
 
 
@@ -36,6 +37,27 @@ def _draw_tissue(ax, result: PlanResult, reach: float) -> None:
         ax.plot([x, x], [h_e, h_e - 1.5], color="firebrick", lw=1.5)
     ax.plot([], [], color="firebrick", lw=1.5, label="wound edges")
     ax.plot([half, -half], [0, 0], "kx", ms=8, mew=2, label="desired entry/exit")
+
+
+def _draw_spread(ax, result: PlanResult) -> None:
+    """The predicted band of actual entry and exit points (drawn offsets along the surfaces)."""
+    p = result.prediction
+    if p is None:
+        return
+    entry, exit_ = entry_exit_points(result.tissue, p.entry_offsets, p.exit_offsets)
+    for points, label in ((entry, "predicted entry/exit spread"), (exit_, None)):
+        ax.scatter(points[0], points[1], s=6, color="darkorange", alpha=0.3, lw=0,
+                   label=label, zorder=5)
+
+
+def _success_label(result: PlanResult) -> str:
+    p = result.prediction
+    if p is None:
+        return ""
+    text = f", P(success) {p.success_probability:.2f}"
+    if result.robust is not None:
+        text += " (robust" + ("" if result.robust.reached else ", target not reached") + ")"
+    return text
 
 
 def plot_plan(result: PlanResult, path: str | Path) -> Path:
@@ -70,6 +92,7 @@ def plot_plan(result: PlanResult, path: str | Path) -> Path:
             ax.plot(*result.entry_point_mm, "o", color="tab:red", ms=6,
                     label="actual entry/exit")
             ax.plot(*result.exit_point_mm, "o", color="tab:red", ms=6)
+            _draw_spread(ax, result)
             ax.plot(*c, "+", color="k", ms=10)
             ax.set_title(f"{label}")
             ax.set_aspect("equal")
@@ -85,7 +108,7 @@ def plot_plan(result: PlanResult, path: str | Path) -> Path:
         axes[0].legend(loc="upper left", fontsize=7)
         fig.suptitle(f"{needle.name}: d_c = {needle.diameter_mm:.2f} mm, s0 = {c[0]:.2f} mm, "
                      f"l0 = {c[1]:.2f} mm, l_g = {result.grasp_length_mm:.2f} mm, "
-                     f"cost {result.cost:.3f}")
+                     f"cost {result.cost:.3f}" + _success_label(result))
     path = Path(path)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

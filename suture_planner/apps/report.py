@@ -56,7 +56,66 @@ def to_dict(result: PlanResult) -> dict[str, Any]:
         "normalization": None if result.normalization is None
         else result.normalization.as_dict(),
         "stats": vars(result.stats).copy(),
+        **uncertainty_dict(result),
     }
+
+
+def uncertainty_dict(result: PlanResult) -> dict[str, Any]:
+    """The prediction's keys: ``success_probability``, ``predicted_std`` {parameter: std},
+    ``constraint_probability`` {name: p}, ``predicted_mean``, ``first_order``, ``robust``
+    (``None`` where the plan carries no prediction)."""
+    p = result.prediction
+    if p is None:
+        return {"success_probability": 0.0 if not result.feasible else None,
+                "predicted_std": None, "constraint_probability": None, "predicted_mean": None,
+                "first_order": None, "robust": None}
+    robust = result.robust
+    return {
+        "success_probability": p.success_probability,
+        "predicted_std": {k: _number(v) for k, v in p.std.as_dict().items()},
+        "constraint_probability": dict(p.constraint_probability),
+        "predicted_mean": {k: _number(v) for k, v in p.mean.as_dict().items()},
+        "handoff_length_mm": {"mean": _number(p.handoff_length_mean),
+                              "std": _number(p.handoff_length_std)},
+        "first_order": {
+            "success_probability": p.first_order.success_probability,
+            "predicted_std": {k: _number(v) for k, v in p.first_order.std.as_dict().items()},
+            "constraint_probability": dict(p.first_order.constraint_probability)},
+        "prediction": {"samples": p.samples, "seed": p.seed, "note": p.note},
+        "robust": None if robust is None else {
+            "min_success": robust.min_success, "reached": robust.reached,
+            "nominal_cost": _number(robust.nominal_cost),
+            "nominal_success_probability": robust.nominal_success_probability,
+            "nominal_expected_cost": _number(robust.nominal_expected_cost),
+            "expected_cost": _number(robust.expected_cost), "message": robust.message},
+    }
+
+
+def format_prediction(result: PlanResult) -> list[str]:
+    """Report lines of the prediction: P(success), spread per parameter, weak constraints."""
+    p = result.prediction
+    if p is None:
+        return []
+    lines = ["", f"Predicted under the error model ({p.samples} draws, seed {p.seed}): "
+                 f"P(success) = {p.success_probability:.3f} (first order "
+                 f"{p.first_order.success_probability:.3f})",
+             f"{'parameter':<10}{'mean':>10}{'std':>10}{'std (1st)':>11}  unit"]
+    for name in PARAMETER_NAMES:
+        lines.append(f"{name:<10}{getattr(p.mean, name):>10.3f}{getattr(p.std, name):>10.3f}"
+                     f"{getattr(p.first_order.std, name):>11.3f}  {PARAMETER_UNITS[name]}")
+    weak = {k: v for k, v in p.constraint_probability.items() if v < 1.0}
+    lines.append("Constraint probabilities below 1: " + (", ".join(
+        f"{k} {v:.3f}" for k, v in weak.items()) or "none"))
+    lines.append(f"Hand-off length (tail side): {p.handoff_length_mean:.2f} +- "
+                 f"{p.handoff_length_std:.2f} mm; {p.note}")
+    if result.robust is not None:
+        r = result.robust
+        lines.append(f"Robust choice (min_success {r.min_success:g}): "
+                     + ("reached" if r.reached else "NOT reached, most probable plan")
+                     + f"; cost {result.cost:.4f} vs nominal {r.nominal_cost:.4f} "
+                     f"(P {r.nominal_success_probability:.3f}); expected cost "
+                     f"{r.expected_cost:.4f} vs {r.nominal_expected_cost:.4f}")
+    return lines
 
 
 def format_report(result: PlanResult, max_alternatives: int = 5) -> str:
@@ -93,6 +152,7 @@ def format_report(result: PlanResult, max_alternatives: int = 5) -> str:
         lines.append("Nearest catalogue needles: "
                      + ", ".join(f"{n.name} ({n.diameter_mm:.1f} mm)"
                                  for n in result.nearest_needles))
+    lines += format_prediction(result)
     stats = result.stats
     lines.append(f"\n{stats.candidates_evaluated} model evaluations, "
                  f"{stats.feasible_count} of {stats.grid_candidates} coarse candidates feasible,"

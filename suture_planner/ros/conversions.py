@@ -25,6 +25,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from suture_planner.core import model
 from suture_planner.core.catalog import NeedleSpec
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.trajectory import NeedleTrajectory, Phase
 
@@ -164,6 +165,55 @@ def parameters_from_msg(msg: SutureParameters) -> model.SutureParameters:
     return model.SutureParameters(
         beta_in=msg.entry_angle, e_in=mm(msg.entry_error), d_h=mm(msg.depth),
         s_n=mm(msg.symmetry), beta_out=msg.exit_angle, e_out=mm(msg.exit_error))
+
+
+#: Error-model fields carried in metres by ROS parameters (the others are rad, or joints).
+_ERROR_MODEL_LENGTHS = ("entry_exit_distance_std", "wound_width_std", "wound_position_std",
+                        "grasp_position_std")
+
+
+def error_model_from_parameters(values: dict[str, Any]) -> ErrorModel:
+    """An error model (mm, rad) from ``error_model.*`` parameter values (SI: m, rad)."""
+    fields = {key.split(".", 1)[1]: value for key, value in values.items()
+              if key.startswith("error_model.") and key.count(".") == 1}
+    fields = {k: v for k, v in fields.items() if k.endswith("_std")}
+    with field_prefix("error_model"):
+        for name in _ERROR_MODEL_LENGTHS:
+            if name in fields:
+                fields[name] = _scaled_std(name, fields[name], MM_PER_M)
+        return ErrorModel.from_mapping(fields)
+
+
+def error_model_to_parameters(error_model: ErrorModel) -> dict[str, Any]:
+    """``error_model.*`` parameter values (SI) of an error model."""
+    values = {}
+    for name, value in error_model.as_dict().items():
+        scale = 1.0 / MM_PER_M if name in _ERROR_MODEL_LENGTHS else 1.0
+        values[f"error_model.{name}"] = (list(value) if isinstance(value, list)
+                                         else float(value) * scale)
+    return values
+
+
+def _scaled_std(name: str, value: Any, scale: float) -> Any:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InvalidInputError(name, f"must be a number, got {value!r}")
+    return float(value) * scale
+
+
+def prediction_to_msg(prediction, response) -> None:
+    """Fill a PlanSuture response's prediction fields (SI) from a Prediction (mm, rad)."""
+    std = prediction.std
+    response.success_probability = float(prediction.success_probability)
+    response.success_probability_first_order = float(
+        prediction.first_order.success_probability)
+    response.predicted_std = SutureParameters(
+        entry_angle=float(std.beta_in), entry_error=float(metres(std.e_in)),
+        depth=float(metres(std.d_h)), symmetry=float(metres(std.s_n)),
+        exit_angle=float(std.beta_out), exit_error=float(metres(std.e_out)),
+        grasp_length=float(metres(prediction.handoff_length_std)))
+    response.constraint_names = list(prediction.constraint_probability)
+    response.constraint_probabilities = [float(p) for p in
+                                         prediction.constraint_probability.values()]
 
 
 # --- console side: model objects to request messages ------------------------------------------

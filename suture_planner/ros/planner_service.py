@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,9 +17,11 @@ from std_msgs.msg import Header
 from suture_msgs.srv import PlanSuture
 
 from suture_planner.core.catalog import NeedleSpec, load_catalog
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
 from suture_planner.core.optimizer import PlanResult, plan
+from suture_planner.core.robust import check_min_success
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     TrajectoryOptions,
@@ -46,6 +48,9 @@ PARAMETER_DEFAULTS: dict[str, Any] = {
     "trajectory.approach_speed": 0.005,
     "trajectory.retreat_distance": 0.010,
     "trajectory.handoff_dwell": 2.0,
+    # The error model of every plan's prediction (docs/uncertainty.md), SI; its defaults.
+    **conversions.error_model_to_parameters(ErrorModel()),
+    "error_model.min_success": 0.95,
 }
 
 MODES = {PlanSuture.Request.MODE_CATALOG: "catalog",
@@ -61,6 +66,8 @@ class PlannerSettings:
     weights: SutureWeights
     constraints: PlanningConstraints
     trajectory: TrajectoryOptions
+    error_model: ErrorModel = field(default_factory=ErrorModel)
+    min_success: float = 0.95
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
@@ -92,7 +99,11 @@ def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
         )
     except ValueError as error:
         raise InvalidInputError("trajectory", str(error)) from error
-    return PlannerSettings(catalog, domain, weights, constraints, trajectory)
+    error_model = conversions.error_model_from_parameters(values)
+    with conversions.field_prefix("error_model"):
+        min_success = check_min_success(values["error_model.min_success"])
+    return PlannerSettings(catalog, domain, weights, constraints, trajectory, error_model,
+                           min_success)
 
 
 @dataclass(frozen=True)
@@ -133,7 +144,9 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
     with conversions.field_prefix("request"):
         result = plan(tissue, weights=weights, constraints=constraints,
                       mode=MODES[request.mode], catalog=settings.catalog,
-                      needle_names=list(request.needle_names) or None, domain=settings.domain)
+                      needle_names=list(request.needle_names) or None, domain=settings.domain,
+                      robust=request.robust, error_model=settings.error_model,
+                      min_success=request.min_success or settings.min_success)
     if not result.feasible:
         response.success = False
         response.message = result.message
@@ -151,4 +164,6 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
     response.alternatives = [conversions.needle_to_msg(a.needle) for a in result.alternatives]
     response.alternative_costs = [float(a.cost) for a in result.alternatives]
     response.trajectory = conversions.trajectory_to_msg(trajectory, wound_pose, header)
+    conversions.prediction_to_msg(result.prediction, response)
+    response.robust_reached = bool(result.robust is not None and result.robust.reached)
     return PlanOutcome(result, trajectory, wound_pose, header.frame_id)

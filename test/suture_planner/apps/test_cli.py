@@ -56,3 +56,39 @@ def test_bad_input_exits_2_naming_the_field(args, field):
     proc = run(*args)
     assert proc.returncode == 2
     assert field in proc.stderr and "error" in proc.stderr
+
+
+def test_json_carries_the_prediction_and_robust_plans_reach_min_success():
+    from suture_planner.core.model import CONSTRAINT_NAMES
+
+    proc = run("--json")
+    assert proc.returncode == 0, proc.stderr
+    nominal = json.loads(proc.stdout)
+    assert 0.3 <= nominal["success_probability"] <= 0.7
+    assert set(nominal["predicted_std"]) == {"beta_in", "e_in", "d_h", "s_n", "beta_out",
+                                             "e_out"}
+    assert set(nominal["constraint_probability"]) == set(CONSTRAINT_NAMES)
+    proc = run("--json", "--robust", "--min-success", "0.9")
+    robust = json.loads(proc.stdout)
+    assert robust["success_probability"] >= 0.9 and robust["robust"]["reached"]
+    assert robust["cost"] >= nominal["cost"]
+
+
+def test_the_report_prints_the_spread_and_a_bad_min_success_exits_2():
+    proc = run()
+    assert proc.returncode == 0, proc.stderr
+    assert "P(success) = " in proc.stdout
+    assert "Constraint probabilities below 1: grasp_switching" in proc.stdout
+    proc = run("--robust", "--min-success", "2")
+    assert proc.returncode == 2 and "min_success" in proc.stderr
+
+
+def test_an_error_model_file_is_read_and_a_bad_one_refused(tmp_path):
+    model = tmp_path / "errors.yaml"
+    model.write_text("error_model:\n  grasp_position_std: 0.0\n  grasp_angle_std: 0.0\n")
+    proc = run("--json", "--error-model", str(model))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["predicted_std"]["e_in"] > 0.0
+    model.write_text("error_model:\n  grasp_angle_std: .nan\n")
+    proc = run("--error-model", str(model))
+    assert proc.returncode == 2 and "grasp_angle_std" in proc.stderr

@@ -114,6 +114,8 @@ def invalid_requests() -> list[tuple[str, PlanSuture.Request]]:
     case("tissue_clearance").constraints.tissue_clearance = math.nan
     case("mode").mode = 7
     case("needle_names").needle_names = ["No Such Needle 9000"]
+    too_sure = case("min_success")
+    too_sure.robust, too_sure.min_success = True, 1.5
     return cases
 
 
@@ -205,3 +207,29 @@ def test_invalid_parameters_are_refused_with_a_reason(start_process, ros):
     assert coarse.success and abs(coarse.trajectory.rotation_angle[-1]
                                   - coarse.trajectory.rotation_angle[-2]) <= 0.05 + 1e-9
     assert node.process.poll() is None
+
+
+def test_plans_carry_their_prediction_and_a_robust_request_reaches_min_success(planner, ros):
+    node, client = planner
+    nominal = ros.call(client, paper_request())
+    assert nominal is not None, node.output()
+    assert 0.3 <= nominal.success_probability <= 0.7 and not nominal.robust_reached
+    assert nominal.predicted_std.entry_error > 0.0 and nominal.predicted_std.entry_angle > 0.0
+    assert nominal.predicted_std.entry_error < 0.005  # m: a few tenths of a mm, not metres
+    probability = dict(zip(nominal.constraint_names, nominal.constraint_probabilities,
+                           strict=True))
+    assert probability["grasp_switching"] == pytest.approx(nominal.success_probability)
+    request = paper_request()
+    request.robust = True  # min_success 0: the node's default, 0.95
+    robust = ros.call(client, request)
+    assert robust.success and robust.robust_reached, robust.message
+    assert robust.success_probability >= 0.95
+    assert robust.cost > nominal.cost
+    assert robust.predicted.grasp_length > nominal.predicted.grasp_length
+
+
+def test_a_bad_error_model_parameter_is_refused_naming_it(start_process, ros):
+    bad_start = start_process("planner_node", "--ros-args", "-p",
+                              "error_model.grasp_angle_std:=-0.1")
+    assert bad_start.process.wait(timeout=30) == 2
+    assert "error_model.grasp_angle_std" in bad_start.output()
