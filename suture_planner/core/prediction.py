@@ -216,6 +216,12 @@ def first_order(stitch: Stitch, model: ErrorModel) -> FirstOrderEstimate:
 def predict_stitch(stitch: Stitch, model: ErrorModel, samples: int = DEFAULT_SAMPLES,
                    seed: int = 0, note: str = "") -> Prediction:
     """Monte Carlo prediction of one stitch (scalars in ``stitch``), first order beside it."""
+    return predict_with_outcome(stitch, model, samples, seed, note)[0]
+
+
+def predict_with_outcome(stitch: Stitch, model: ErrorModel, samples: int = DEFAULT_SAMPLES,
+                         seed: int = 0, note: str = "") -> tuple[Prediction, Outcome]:
+    """:func:`predict_stitch` with the draws' outcome, for callers that need more of it."""
     draws = standard_draws(samples, seed) * error_scales(model)
     out = outcome(stitch, draws)
     ok = _success(out.margins)
@@ -234,7 +240,7 @@ def predict_stitch(stitch: Stitch, model: ErrorModel, samples: int = DEFAULT_SAM
         first_order=first_order(stitch, model), handoff_length_mean=handoff_mean,
         handoff_length_std=handoff_std, samples=samples, seed=seed,
         entry_offsets=out.signed[1, shown].copy(), exit_offsets=out.signed[5, shown].copy(),
-        note=note)
+        note=note), out
 
 
 def stitch_of(plan, model: ErrorModel, arm: str = "right") -> tuple[Stitch, str]:

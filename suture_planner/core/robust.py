@@ -26,21 +26,21 @@ from suture_planner.core.model import (
     evaluate,
 )
 from suture_planner.core.prediction import (
-    DEFAULT_SAMPLES,
     Prediction,
     Stitch,
     error_scales,
     outcome,
     predict,
-    predict_stitch,
+    predict_with_outcome,
     standard_draws,
     stitch_of,
 )
 
-SCREEN_SAMPLES = 1000  # draws per candidate while searching (common to all candidates)
+SCREEN_SAMPLES = 500  # draws per candidate of the coarse screen (common to all candidates)
+FINE_SAMPLES = 2000  # ... and of the finer screen around the best coarse candidate
 _CHECKED = 6  # best screened candidates confirmed with a full prediction, at most
 # Centre grid around each needle's nominal optimum (mm): l0 mostly upward, where l_g grows.
-_S0_OFFSETS = np.linspace(-1.0, 1.0, 5)
+_S0_OFFSETS = np.linspace(-1.0, 1.0, 3)
 _L0_OFFSETS = np.linspace(-1.0, 6.0, 15)
 _ACTIVE_TOLERANCE = 1e-2
 
@@ -97,20 +97,20 @@ def _fine_grid(row: np.ndarray) -> np.ndarray:
     """Rows around ``row`` at a quarter of the coarse grid's steps."""
     ds = 0.25 * (_S0_OFFSETS[1] - _S0_OFFSETS[0])
     dl = 0.25 * (_L0_OFFSETS[1] - _L0_OFFSETS[0])
-    s_grid, l_grid = np.meshgrid(ds * np.arange(-4, 5), dl * np.arange(-4, 5), indexing="ij")
+    s_grid, l_grid = np.meshgrid(ds * np.arange(-2, 3), dl * np.arange(-4, 5), indexing="ij")
     fine = np.tile(row, (s_grid.size, 1))
     fine[:, 0] += s_grid.ravel()
     fine[:, 1] += l_grid.ravel()
     return fine
 
 
-def _screen(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, seed: int
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _screen(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, seed: int,
+            samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nominal feasibility, P(success) and expected cost of every candidate row."""
     tissue, limits = result.tissue, result.constraints
     nominal = evaluate(tissue, limits, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3])
     feasible = nominal.feasible
-    draws = standard_draws(SCREEN_SAMPLES, seed + 1) * error_scales(model)
+    draws = standard_draws(samples, seed + 1) * error_scales(model)
     grid = replace(stitch, s0=rows[:, 0, None], l0=rows[:, 1, None], d_c=rows[:, 2, None],
                    a_n=rows[:, 3, None])
     out = outcome(grid, draws[None, :, :])
@@ -123,13 +123,6 @@ def _screen(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, seed: i
     return feasible, ok.mean(axis=1), expected
 
 
-def _expected_cost(result, stitch: Stitch, model: ErrorModel, seed: int) -> float:
-    """Expected cost of one stitch over a full set of draws."""
-    out = outcome(stitch, standard_draws(DEFAULT_SAMPLES, seed) * error_scales(model))
-    costs = _cost(result, out.deviations)
-    return float(np.mean(costs[np.isfinite(costs)])) if np.isfinite(costs).any() else math.inf
-
-
 def robust_choice(result, model: ErrorModel, min_success: float = 0.95, seed: int = 0):
     """The robust plan for a feasible nominal ``result`` (a PlanResult), with its prediction
     and a :class:`RobustOutcome`; the nominal result is returned unchanged if infeasible."""
@@ -137,56 +130,76 @@ def robust_choice(result, model: ErrorModel, min_success: float = 0.95, seed: in
     if not result.feasible:
         return result
     stitch, note = stitch_of(result, model)
-    nominal = predict_stitch(stitch, model, seed=seed, note=note)
-    nominal_expected = _expected_cost(result, stitch, model, seed)
+    nominal, nominal_expected = _assess(result, stitch, model, seed, note)
     rows, needles = _candidates(result)
-    feasible, probability, expected = _screen(result, stitch, model, rows, seed)
-    first = _ranked(feasible, probability, expected, min_success)
-    if first.size:  # a finer grid around the best coarse candidate
-        fine = _fine_grid(rows[first[0]])
-        rows, needles = np.vstack([rows, fine]), needles + [needles[first[0]]] * len(fine)
-        screened = _screen(result, stitch, model, fine, seed)
-        feasible, probability, expected = (np.concatenate(pair) for pair in zip(
-            (feasible, probability, expected), screened, strict=True))
-    order = _ranked(feasible, probability, expected, min_success)
-    best_k, best_prediction = None, None
-    for k in order[:_CHECKED]:
-        candidate = replace(stitch, s0=rows[k, 0], l0=rows[k, 1], d_c=rows[k, 2], a_n=rows[k, 3])
-        prediction = predict_stitch(candidate, model, seed=seed, note=note)
-        if best_prediction is None or _better(prediction, best_prediction, min_success):
-            best_k, best_prediction = k, prediction
+    order = _search(result, stitch, model, rows, needles, min_success, seed)
+    rows, needles = order[1], order[2]
+    best = None  # (prediction, expected cost, row index)
+    for k in order[0][:_CHECKED]:
+        prediction, expected = _assess(result, _at(stitch, rows[k]), model, seed, note)
+        if best is None or _better(prediction, best[0], min_success):
+            best = (prediction, expected, k)
         if prediction.success_probability >= min_success:
             break
-    if nominal.success_probability >= best_prediction.success_probability and (
+    if best is None or (nominal.success_probability >= best[0].success_probability and (
             nominal.success_probability >= min_success
-            or best_prediction.success_probability < min_success):
-        chosen = result  # the nominal plan is already robust enough, or the best there is
-        best_prediction, expected_cost = nominal, nominal_expected
-    else:
-        chosen = _plan_at(result, needles[best_k], rows[best_k])
-        expected_cost = _expected_cost(result, replace(
-            stitch, s0=rows[best_k, 0], l0=rows[best_k, 1], d_c=rows[best_k, 2],
-            a_n=rows[best_k, 3]), model, seed)
-    reached = best_prediction.success_probability >= min_success
-    message = (f"robust: P(success) {best_prediction.success_probability:.3f} >= "
-               f"{min_success:g} at cost {chosen.cost:.4f} (nominal {result.cost:.4f}, "
-               f"P {nominal.success_probability:.3f})" if reached else
-               f"robust: no candidate reaches P(success) >= {min_success:g}; the most probable"
-               f" plan has P {best_prediction.success_probability:.3f} at cost {chosen.cost:.4f}")
+            or best[0].success_probability < min_success)):
+        chosen, prediction, expected_cost = result, nominal, nominal_expected
+    else:  # the nominal plan is not robust enough, or a candidate is more probable
+        prediction, expected_cost, k = best
+        chosen = _plan_at(result, needles[k], rows[k])
+    reached = prediction.success_probability >= min_success
+    p = prediction.success_probability
+    message = (f"robust: P(success) {p:.3f} >= {min_success:g} at cost {chosen.cost:.4f} "
+               f"(nominal {result.cost:.4f}, P {nominal.success_probability:.3f})" if reached
+               else f"robust: no candidate reaches P(success) >= {min_success:g}; the most "
+                    f"probable plan has P {p:.3f} at cost {chosen.cost:.4f}")
     outcome_ = RobustOutcome(min_success, reached, float(result.cost),
                              nominal.success_probability, nominal_expected, expected_cost,
                              len(rows), message)
-    return replace(chosen, prediction=best_prediction, robust=outcome_,
+    return replace(chosen, prediction=prediction, robust=outcome_,
                    message=f"{chosen.message}; {message}")
 
 
+def _at(stitch: Stitch, row: np.ndarray) -> Stitch:
+    return replace(stitch, s0=float(row[0]), l0=float(row[1]), d_c=float(row[2]),
+                   a_n=float(row[3]))
+
+
+def _assess(result, stitch: Stitch, model: ErrorModel, seed: int, note: str
+            ) -> tuple[Prediction, float]:
+    """Full prediction and expected cost of one stitch, from one set of draws."""
+    prediction, out = predict_with_outcome(stitch, model, seed=seed, note=note)
+    costs = _cost(result, out.deviations)
+    finite = np.isfinite(costs)
+    return prediction, float(np.mean(costs[finite])) if finite.any() else math.inf
+
+
+def _search(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, needles: list,
+            min_success: float, seed: int) -> tuple[np.ndarray, np.ndarray, list]:
+    """Ranked candidate indices after a coarse screen and a finer one around its best, with
+    the rows and needles they index."""
+    feasible, probability, expected = _screen(result, stitch, model, rows, seed,
+                                              SCREEN_SAMPLES)
+    first = _ranked(feasible, probability, expected, min_success, SCREEN_SAMPLES)
+    if first.size == 0:
+        return first, rows, needles
+    fine = _fine_grid(rows[first[0]])
+    fine_screen = _screen(result, stitch, model, fine, seed, FINE_SAMPLES)
+    order = _ranked(*fine_screen, min_success, FINE_SAMPLES)
+    rows = np.vstack([fine, rows])
+    needles = [needles[first[0]]] * len(fine) + needles
+    # The fine candidates first, then the coarse ones as a fall-back.
+    return np.concatenate([order, len(fine) + first]), rows, needles
+
+
 def _ranked(feasible: np.ndarray, probability: np.ndarray, expected: np.ndarray,
-            min_success: float) -> np.ndarray:
+            min_success: float, samples: int) -> np.ndarray:
     """Candidate indices, best first: those surely reaching ``min_success`` by expected cost,
     then the rest by P(success) (nominally infeasible candidates are left out)."""
     index = np.flatnonzero(feasible)
-    # Screened on few draws: ask for two standard errors more, so the check mostly passes.
-    needed = min_success + 2.0 * math.sqrt(min_success * (1.0 - min_success) / SCREEN_SAMPLES)
+    # Screened on few draws: ask for one standard error more, so the check mostly passes.
+    needed = min_success + math.sqrt(min_success * (1.0 - min_success) / samples)
     sure = probability[index] >= min(needed, 1.0)
     reaching, rest = index[sure], index[~sure]
     return np.concatenate([reaching[np.argsort(expected[reaching], kind="stable")],
