@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SutureWeights.msg"
   "msg/TissueGeometry.msg"
   "msg/TrialMarker.msg"
+  "msg/TrialTruth.msg"
   "srv/PlanSuture.srv"
   "srv/SolveTrajectoryIK.srv"
   "action/ExecuteTrajectory.action"

@@ -13,6 +13,9 @@ Under an :class:`~suture_planner.core.error_model.ErrorModel`, every error sourc
 * robot: joint errors move the whole motion rigidly, linearised by
   :func:`~suture_planner.core.robot_error.robot_sensitivity` (centre shift and turn).
 
+``s_n`` is the needle's own centre (as the trials measure it), averaged over the passage
+through the tissue; with the needle turned in the jaw it circles the tip circle's centre.
+
 The tip's circle (centre, radius) and the needle's arc go into the model. The hand-off happens
 at the planned rotation (docs/trajectory.md: the tip out by ``l_ins``), so the length outside
 the tissue on the tail side at hand-off is ``r' (arc - theta') - tip out``, and
@@ -141,44 +144,107 @@ class Outcome:
     deviations: np.ndarray  # (6, ...) |error| from the true tissue's ideal, for the cost
 
 
+@dataclass(frozen=True)
+class _Seat:
+    """The needle as it sits in the jaw, in the planned needle frame (x_N to the planned tip,
+    y_N along the travel): the tip's circle radius about the planned centre, how far the tip
+    leads the plan (rad), the real needle frame's origin ``v`` and turn ``turn``."""
+
+    radius: np.ndarray
+    lead: np.ndarray
+    v_x: np.ndarray
+    v_y: np.ndarray
+    turn: np.ndarray
+
+
+def _seat(stitch: Stitch, slide: np.ndarray, angle: np.ndarray) -> _Seat:
+    """Slide along the needle, then a turn about the grasp point, l_ins/2 from the tail."""
+    r = 0.5 * stitch.d_c
+    grasp_back = 2.0 * math.pi * stitch.a_n - 0.5 * stitch.constraints.min_grasp_length / r
+    gx, gy = r * np.cos(-grasp_back), r * np.sin(-grasp_back)
+    c, s = np.cos(angle), np.sin(angle)
+    tip_x, tip_y = gx + c * (r - gx) + s * gy, gy + s * (r - gx) - c * gy
+    return _Seat(np.hypot(tip_x, tip_y), np.arctan2(tip_y, tip_x) + slide / r,
+                 gx - (c * gx - s * gy), gy - (s * gx + c * gy), angle + slide / r)
+
+
+def _in_needle_frame(seat: _Seat, center: tuple, omega_x: np.ndarray, point: tuple
+                     ) -> np.ndarray:
+    """Angle (rad, + toward the tip's travel) of a plane point about the real needle frame,
+    when the planned needle frame's x axis points at ``omega_x`` (from straight down)."""
+    dx, dy = point[0] - center[0], point[1] - center[1]
+    a = dx * np.sin(omega_x) - dy * np.cos(omega_x) - seat.v_x
+    b = -dx * np.cos(omega_x) - dy * np.sin(omega_x) - seat.v_y
+    c, s = np.cos(seat.turn), np.sin(seat.turn)
+    return np.arctan2(-s * a + c * b, c * a + s * b)
+
+
 def outcome(stitch: Stitch, errors: np.ndarray) -> Outcome:
     """Carry errors ``(..., sources + joints)`` (model units) through the model."""
     e = np.moveaxis(np.asarray(errors, dtype=float), -1, 0)
-    tissue = stitch.tissue
-    gamma = np.minimum(tissue.tissue_angle + e[0], math.pi)
-    true = _SampledTissue(gamma, tissue.entry_exit_distance + e[1], tissue.wound_width + e[2],
+    tissue, limits = stitch.tissue, stitch.constraints
+    true = _SampledTissue(np.minimum(tissue.tissue_angle + e[0], math.pi),
+                          tissue.entry_exit_distance + e[1], tissue.wound_width + e[2],
                           tissue.desired_depth)
     robot = np.tensordot(stitch.robot_matrix, e[len(SOURCES):], axes=1)  # (3, ...)
-    r = 0.5 * stitch.d_c
-    arc = 2.0 * math.pi * stitch.a_n
-    # Grasp: the needle turns by dphi about the grasp point, l_ins/2 from the tail.
-    grasp_back = arc - 0.5 * stitch.constraints.min_grasp_length / r  # from the tip, rad
-    gx, gy = r * np.cos(-grasp_back), r * np.sin(-grasp_back)
-    c, s = np.cos(e[7]), np.sin(e[7])
-    tip_x, tip_y = gx + c * (r - gx) + s * gy, gy + s * (r - gx) - c * gy
-    radius = np.hypot(tip_x, tip_y)
-    lead = np.arctan2(tip_y, tip_x) + e[6] / r  # tip ahead along the travel, rad
-    # Centre seen from the true wound frame (turned by e[5], shifted by e[3], e[4]).
-    cx = stitch.s0 + robot[0] - e[3]
-    cy = stitch.l0 + robot[1] - e[4]
+    seat = _seat(stitch, e[6], e[7])
+    # Centre seen from the true wound frame (turned by e[5], shifted by e[3], e[4]); angles
+    # seen from it turn by robot[2] - e[5].
+    cx, cy = stitch.s0 + robot[0] - e[3], stitch.l0 + robot[1] - e[4]
     cos_w, sin_w = np.cos(e[5]), np.sin(e[5])
     s0, l0 = cos_w * cx + sin_w * cy, -sin_w * cx + cos_w * cy
-    ev = evaluate(true, stitch.constraints, s0, l0, 2.0 * radius, stitch.a_n)
-    # Hand-off at the planned rotation: the tip out by l_ins past the planned exit, in angle.
-    nominal = evaluate(tissue, stitch.constraints, stitch.s0, stitch.l0, stitch.d_c,
-                       stitch.a_n)
-    omega_out_true = (ev.beta_out - _HALF_PI) - (_HALF_PI - true.phi)
-    omega_out_plan = (nominal.beta_out - _HALF_PI) - (_HALF_PI - tissue.phi)
-    tip_out = radius * (omega_out_true - omega_out_plan + stitch.constraints.min_grasp_length / r
-                        + e[5] + lead - robot[2])
-    handoff = 2.0 * ev.grasp_length - tip_out
+    turn = robot[2] - e[5]
+    ev = evaluate(true, limits, s0, l0, 2.0 * seat.radius, stitch.a_n)
+    plan = evaluate(tissue, limits, stitch.s0, stitch.l0, stitch.d_c, stitch.a_n)
+    omega_in_plan = _HALF_PI - tissue.phi - (plan.beta_in - _HALF_PI)
+    entry_offset, beta_in = _entry(true, ev, s0, l0, seat, omega_in_plan + turn - seat.lead)
+    entry = (0.5 * true.entry_exit_distance - entry_offset * np.cos(true.phi),
+             entry_offset * np.sin(true.phi))
+    # Hand-off at the planned rotation, the planned tip l_ins past the planned exit: the
+    # needle outside the tissue behind the entry point, measured along the needle.
+    omega_out_plan = (plan.beta_out - _HALF_PI) - (_HALF_PI - tissue.phi)
+    r = 0.5 * stitch.d_c
+    omega_handoff = omega_out_plan - limits.min_grasp_length / r + turn
+    handoff = r * (2.0 * math.pi * stitch.a_n
+                   + _in_needle_frame(seat, (s0, l0), omega_handoff, entry))
     margins = dict(ev.margins)
-    margins["grasp_switching"] = handoff - stitch.constraints.min_grasp_length
-    signed = np.stack([ev.beta_in, ev.entry_offset, ev.d_h, s0 + 0.0 * ev.d_h, ev.beta_out,
-                       ev.exit_offset])
+    margins["entry_on_tissue"] = true.surface_length - entry_offset
+    margins["grasp_switching"] = handoff - limits.min_grasp_length
+    center_x = _needle_center_x(true, ev, s0, seat, beta_in)
+    signed = np.stack([beta_in, entry_offset, ev.d_h, center_x + 0.0 * ev.d_h,
+                       ev.beta_out, ev.exit_offset])
     parameters = signed.copy()
     parameters[[1, 3, 5]] = np.abs(parameters[[1, 3, 5]])
-    return Outcome(parameters, signed, margins, handoff, ev.deviations(true))
+    deviations = ev.deviations(true)
+    deviations[0], deviations[1] = np.abs(beta_in - _HALF_PI), np.abs(entry_offset)
+    return Outcome(parameters, signed, margins, handoff, deviations)
+
+
+def _entry(true: _SampledTissue, ev, s0, l0, seat: _Seat, omega_tip: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Entry offset and angle. A tip leading the plan is in the tissue already at the bite
+    pose: it went in during the approach, straight down, where it stands (the trajectory lowers
+    the needle along z_W); otherwise it enters where its circle crosses the surface."""
+    half, c, s = 0.5 * true.entry_exit_distance, np.cos(true.phi), np.sin(true.phi)
+    tip_x = s0 + seat.radius * np.sin(omega_tip)
+    tip_y = l0 - seat.radius * np.cos(omega_tip)
+    early = (tip_x - half) * s + tip_y * c < 0.0
+    offset = np.where(early, -(tip_x - half) / c, ev.entry_offset)
+    point_x, point_y = half - offset * c, offset * s
+    omega = np.arctan2(point_x - s0, l0 - point_y)  # of the entry point, from straight down
+    return offset, np.where(early, math.pi - true.phi - omega, ev.beta_in)
+
+
+def _needle_center_x(true: _SampledTissue, ev, s0, seat: _Seat, beta_in) -> np.ndarray:
+    """x of the needle's own centre averaged over the passage through the tissue (what the
+    trials measure as s_n): turned in the jaw, it is off the tip circle's centre by ``v``,
+    which turns with the needle."""
+    omega_in = math.pi - true.phi - beta_in + seat.lead
+    omega_out = (ev.beta_out - _HALF_PI) - (_HALF_PI - true.phi) + seat.lead
+    span = np.where(np.abs(omega_in - omega_out) > 1e-9, omega_in - omega_out, 1e-9)
+    mean_sin = (np.cos(omega_out) - np.cos(omega_in)) / span
+    mean_cos = (np.sin(omega_in) - np.sin(omega_out)) / span
+    return s0 + seat.v_x * mean_sin - seat.v_y * mean_cos
 
 
 def _success(margins: dict[str, np.ndarray]) -> np.ndarray:

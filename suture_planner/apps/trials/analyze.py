@@ -27,10 +27,11 @@ be lined up with the bag clock.
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 
@@ -41,6 +42,16 @@ from suture_msgs.msg import TrialMarker
 
 from raven_bridge.robot import joints
 from suture_planner.apps.trials.bag import BagError, BagReader, TypeRegistry, message_class
+from suture_planner.apps.trials.calibration import (
+    Calibration,
+    PredictedTrial,
+    calibrate,
+    measured_margins,
+    needle_path,
+    predicted_trial,
+    write_calibration,
+)
+from suture_planner.apps.trials.injected_errors import TRUTH_TOPIC, needle_seat
 from suture_planner.apps.trials.joint_states import (
     JointStateDecoder,
     JointStateError,
@@ -75,10 +86,24 @@ class AnalysisError(SuturePlannerError):
 
 @dataclass(frozen=True)
 class PlannedMotion:
-    """A recorded plan: its needle trajectory (robot base frame, m) and the needle's radius."""
+    """A recorded plan: its needle trajectory (robot base frame, m) and the needle's radius.
+
+    ``seat`` (4x4, m): the needle frame as it really sat in the jaws, in the planned needle
+    frame (injected errors, :mod:`.injected_errors`); ``true_wound_pose``: the wound frame the
+    stitch is measured in when it differs from the planned one.
+    """
 
     trajectory: conversions.NeedleTrajectoryArrays
     needle_radius_mm: float
+    seat: np.ndarray | None = None
+    true_wound_pose: np.ndarray | None = None
+    needle_arc_angle: float = math.nan
+
+    @property
+    def wound_pose(self) -> np.ndarray:
+        """The wound frame the measured stitch is expressed in (base frame, m)."""
+        return self.trajectory.wound_pose if self.true_wound_pose is None \
+            else self.true_wound_pose
 
     def grasp_to_needle(self, driver: bool) -> np.ndarray:
         """Pose of the needle in an instrument's grasp frame, constant while it grasps."""
@@ -90,7 +115,8 @@ class PlannedMotion:
             raise AnalysisError(f"the plan's {'driver' if driver else 'receiver'} never grasps "
                                 "the needle")
         k = held[0]
-        return np.linalg.inv(poses[k]) @ t.needle_poses[k]
+        planned = np.linalg.inv(poses[k]) @ t.needle_poses[k]
+        return planned if self.seat is None else planned @ self.seat
 
 
 def tip_and_center(needle_poses_m: np.ndarray, wound_pose_m: np.ndarray, radius_mm: float
@@ -112,11 +138,17 @@ def measured_tip_path(planned: PlannedMotion, driver_grasp_m: np.ndarray,
     ``sample_index`` (M,) is the planned sample of each measurement: the driver carries the
     needle where the plan has it grasping, the receiver elsewhere.
     """
+    needle = measured_needle_poses(planned, driver_grasp_m, receiver_grasp_m, sample_index)
+    return tip_and_center(needle, planned.wound_pose, planned.needle_radius_mm)
+
+
+def measured_needle_poses(planned: PlannedMotion, driver_grasp_m: np.ndarray,
+                          receiver_grasp_m: np.ndarray, sample_index: np.ndarray) -> np.ndarray:
+    """Needle poses (M, 4, 4, base frame, m) carried by the instrument the plan has holding it."""
     by_driver = planned.trajectory.driver_grasping[np.asarray(sample_index)]
-    needle = np.where(by_driver[:, None, None],
-                      driver_grasp_m @ planned.grasp_to_needle(driver=True),
-                      receiver_grasp_m @ planned.grasp_to_needle(driver=False))
-    return tip_and_center(needle, planned.trajectory.wound_pose, planned.needle_radius_mm)
+    return np.where(by_driver[:, None, None],
+                    driver_grasp_m @ planned.grasp_to_needle(driver=True),
+                    receiver_grasp_m @ planned.grasp_to_needle(driver=False))
 
 
 def match_samples(measured_q: np.ndarray, planned_q: np.ndarray, scale: np.ndarray
@@ -156,6 +188,7 @@ class TrialRecord:
     ik: object  # suture_msgs/srv/SolveTrajectoryIK_Response
     driver_arm: str
     joints: dict[str, tuple[np.ndarray, np.ndarray]]  # arm -> (times, positions)
+    truth: object | None = None  # suture_msgs/msg/TrialTruth, if the trial injected errors
 
 
 def _last_before(stamped: list[tuple[float, object]], end: float, what: str, label: str):
@@ -190,7 +223,8 @@ def read_trials(path: Path | str) -> tuple[list[TrialRecord], list[str]]:
 
 
 def _read_trials(path: Path) -> tuple[list[TrialRecord], list[str]]:
-    stamped_topics = (MARKER_TOPIC, PLAN_REQUEST_TOPIC, PLAN_RESPONSE_TOPIC, IK_TOPIC)
+    stamped_topics = (MARKER_TOPIC, PLAN_REQUEST_TOPIC, PLAN_RESPONSE_TOPIC, IK_TOPIC,
+                      TRUTH_TOPIC)
     with BagReader(path) as reader:
         batches = reader.batches([*stamped_topics, *JOINT_TOPICS.values()])
     for topic in stamped_topics:
@@ -202,7 +236,7 @@ def _read_trials(path: Path) -> tuple[list[TrialRecord], list[str]]:
                 "one (recorded with another version of the package): analyse it with that version")
     records = {arm: JointStateDecoder(arm, f"{path}: {topic}").decode(batches.get(topic))
                for arm, topic in JOINT_TOPICS.items()}
-    markers, requests, responses, iks = (
+    markers, requests, responses, iks, truths = (
         [(raw.timestamp_ns * 1e-9, deserialize_message(raw.data, message_class(raw.msgtype)))
          for raw in (batches[topic].raw_messages() if topic in batches else ())]
         for topic in stamped_topics)
@@ -234,6 +268,7 @@ def _read_trials(path: Path) -> tuple[list[TrialRecord], list[str]]:
                 ik=_last_before(iks, time, IK_TOPIC, label),
                 driver_arm=driver.group(1),
                 joints={arm: records[arm].between(start, time) for arm in ARMS},
+                truth=next((m for t, m in reversed(truths) if start <= t <= time), None),
             ))
     if open_start is not None:
         skipped.append(f"{path.name}#{open_start[1].trial_index}: no END marker")
@@ -253,6 +288,8 @@ class TrialResult:
     tip_path: np.ndarray
     measurement: Measurement | None
     error: str = ""
+    predicted: PredictedTrial | None = None  # the plan's prediction, if it carries one
+    margins: dict[str, float] | None = None  # measured constraint margins (calibration)
 
 
 def planned_motion(response, label: str = "plan response") -> PlannedMotion:
@@ -261,7 +298,18 @@ def planned_motion(response, label: str = "plan response") -> PlannedMotion:
         trajectory = conversions.trajectory_from_msg(response.trajectory)
     except InvalidInputError as error:
         raise AnalysisError(f"{label}: {error}") from error
-    return PlannedMotion(trajectory, 0.5 * conversions.mm(response.needle.diameter))
+    radius = 0.5 * conversions.mm(response.needle.diameter)
+    return PlannedMotion(trajectory, radius,
+                         needle_arc_angle=conversions.mm(response.needle.arc_length) / radius)
+
+
+def with_truth(truth, planned: PlannedMotion) -> tuple[TissueGeometry, PlannedMotion]:
+    """The true tissue of a trial with injected errors, and its plan with the needle as it
+    really sat and the true wound frame."""
+    tissue, wound_pose = conversions.tissue_from_msg(truth.tissue)
+    seat = needle_seat(planned.grasp_to_needle(driver=True), planned.needle_radius_mm,
+                       conversions.mm(truth.grasp_slide), truth.grasp_angle)
+    return tissue, replace(planned, seat=seat, true_wound_pose=wound_pose)
 
 
 def _ik_positions(trajectory, arm: str, samples: int, label: str) -> np.ndarray:
@@ -289,6 +337,8 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
         raise AnalysisError(f"{label}: the recorded plan failed: {record.response.message}")
     tissue, _ = conversions.tissue_from_msg(record.request.tissue)
     planned = planned_motion(record.response, label)
+    if record.truth is not None:
+        tissue, planned = with_truth(record.truth, planned)
     samples = len(planned.trajectory)
     receiver_arm = next(arm for arm in ARMS if arm != record.driver_arm)
     roles = (record.driver_arm, receiver_arm)
@@ -302,17 +352,25 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
     receiver_q = resample(times, receiver_times, receiver_q)
     scale = np.tile(joints.UPPER - joints.LOWER, 2)
     index = match_samples(np.hstack([driver_q, receiver_q]), planned_q, scale)
-    tip, center = measured_tip_path(planned, kinematics(record.driver_arm, driver_q),
-                                    kinematics(receiver_arm, receiver_q), index)
+    needle = measured_needle_poses(planned, kinematics(record.driver_arm, driver_q),
+                                   kinematics(receiver_arm, receiver_q), index)
+    tip, center = tip_and_center(needle, planned.wound_pose, planned.needle_radius_mm)
     planned_tip, _ = tip_and_center(planned.trajectory.needle_poses,
                                     planned.trajectory.wound_pose, planned.needle_radius_mm)
     common = dict(label=label, tissue=tissue,
                   simulation=conversions.parameters_from_msg(record.response.predicted),
-                  planned_tip_path=planned_tip, tip_path=tip)
+                  planned_tip_path=planned_tip, tip_path=tip,
+                  predicted=predicted_trial(record.response))
     try:
-        return TrialResult(measurement=measure(tissue, tip, center), **common)
+        measurement, failure = measure(tissue, tip, center), ""
     except MeasurementError as error:
-        return TrialResult(measurement=None, error=str(error), **common)
+        measurement, failure = None, str(error)
+    in_wound = conversions.to_mm_transform(np.linalg.inv(planned.wound_pose) @ needle)
+    path = needle_path(in_wound, planned.needle_radius_mm, planned.needle_arc_angle,
+                       planned.trajectory.phase[index])
+    limits = conversions.constraints_from_msg(record.request.constraints)
+    return TrialResult(measurement=measurement, error=failure, **common,
+                       margins=measured_margins(tissue, limits, path, measurement, failure))
 
 
 # --- all trials --------------------------------------------------------------------------------
@@ -326,12 +384,15 @@ class Analysis:
     table: TableI
 
 
-def _same_stitch(results: Sequence[TrialResult]) -> None:
+def _same_stitch(results: Sequence[TrialResult], planned_apart: bool = False) -> None:
+    """One tissue and one prediction (unless ``planned_apart``: each trial planned on its own
+    measurement of the true tissue, which must then be the same)."""
     first = results[0]
     reference = np.array(list(first.simulation.as_dict().values()))
     for result in results[1:]:
         predicted = np.array(list(result.simulation.as_dict().values()))
-        if result.tissue != first.tissue or not np.allclose(predicted, reference, atol=1e-9):
+        if result.tissue != first.tissue or not (
+                planned_apart or np.allclose(predicted, reference, atol=1e-9)):
             raise AnalysisError(f"{result.label} plans another stitch than {first.label} "
                                 "(tissue or prediction differ); analyse them separately")
 
@@ -339,11 +400,12 @@ def _same_stitch(results: Sequence[TrialResult]) -> None:
 def analyze(trials: Iterable[TrialRecord], skipped: Sequence[str] = (),
             kinematics: Kinematics | None = None) -> Analysis:
     """Analyse trials of one stitch into Table I; failed measurements are listed as skipped."""
+    trials = list(trials)
     results = tuple(analyze_trial(record, kinematics) for record in trials)
     if not results:
         raise AnalysisError("no complete trial found" + (
             f" (skipped: {'; '.join(skipped)})" if skipped else ""))
-    _same_stitch(results)
+    _same_stitch(results, planned_apart=any(r.truth is not None for r in trials))
     measured = [r for r in results if r.measurement is not None]
     skipped = (*skipped, *(f"{r.label}: {r.error}" for r in results if r.measurement is None))
     if not measured:
@@ -376,7 +438,21 @@ def write_outputs(analysis: Analysis, directory: Path | str) -> dict[str, Path]:
         first.tissue, first.planned_tip_path,
         [TipPath(r.label, r.tip_path, r.measurement) for r in analysis.trials],
         directory / "tip_paths.png")
+    calibration = calibration_of(analysis)
+    if calibration is not None:
+        paths.update(write_calibration([calibration], directory))
     return paths
+
+
+def calibration_of(analysis: Analysis, label: str = "trials") -> Calibration | None:
+    """Predicted against measured over the analysed trials (None: no plan carried a
+    prediction)."""
+    trials = [r for r in analysis.trials if r.predicted is not None]
+    if not trials:
+        return None
+    return calibrate(label, [r.predicted for r in trials],
+                     [r.measurement.parameters if r.measurement else None for r in trials],
+                     [r.margins for r in trials])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -397,6 +473,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for note in analysis.skipped:
         print(f"skipped {note}", file=sys.stderr)
     print(analysis.table.to_markdown(), end="")
+    calibration = calibration_of(analysis)
+    if calibration is not None:
+        print("\n" + calibration.to_markdown(), end="")
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return 0
 

@@ -39,9 +39,16 @@ from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
 from suture_planner.apps.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
+from suture_planner.apps.trials.injected_errors import (
+    TRUTH_TOPIC,
+    TrialErrors,
+    draw_trial_errors,
+    truth_msg,
+)
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import RecorderNode, drain
 from suture_planner.apps.trials.system import NodeProcess, start_node
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
@@ -89,6 +96,17 @@ class TrialOptions:
     approach_speed: float = 0.010
     handoff_dwell: float = 1.0
     wound_pose: np.ndarray = field(default_factory=default_wound_pose)
+    inject_errors: bool = False  # plan on a perturbed tissue, seat the needle off its plan
+    robust: bool = False
+    min_success: float = 0.0  # 0: the planner's default
+    error_model: ErrorModel = field(default_factory=ErrorModel)
+
+    def trial_errors(self, trial: int) -> TrialErrors | None:
+        """The tissue and grasp errors of one trial (None unless ``inject_errors``)."""
+        if not self.inject_errors:
+            return None
+        return draw_trial_errors(self.error_model, PAPER_TISSUE, self.wound_pose, self.seed,
+                                 trial)
 
     def driver_parameters(self, trial: int) -> dict[str, object]:
         """The mock driver's parameters for one trial: its seed and constant joint errors."""
@@ -112,15 +130,20 @@ class TrialOptions:
     def planner_parameters(self) -> dict[str, object]:
         return {"trajectory.angular_speed": self.angular_speed,
                 "trajectory.approach_speed": self.approach_speed,
-                "trajectory.handoff_dwell": self.handoff_dwell}
+                "trajectory.handoff_dwell": self.handoff_dwell,
+                **conversions.error_model_to_parameters(self.error_model)}
 
 
-def plan_request(options: TrialOptions) -> PlanSuture.Request:
-    """The paper's stitch at the work cell's wound pose."""
+def plan_request(options: TrialOptions, errors: TrialErrors | None = None
+                 ) -> PlanSuture.Request:
+    """The paper's stitch at the work cell's wound pose, or as measured with ``errors``."""
+    tissue, pose = ((PAPER_TISSUE, options.wound_pose) if errors is None
+                    else (errors.measured_tissue, errors.measured_wound_pose))
     return PlanSuture.Request(
-        tissue=conversions.tissue_to_msg(PAPER_TISSUE, options.wound_pose, ROBOT_FRAME),
+        tissue=conversions.tissue_to_msg(tissue, pose, ROBOT_FRAME),
         constraints=conversions.constraints_to_msg(PAPER_CONSTRAINTS),
-        mode=PlanSuture.Request.MODE_CATALOG,
+        mode=PlanSuture.Request.MODE_CATALOG, robust=options.robust,
+        min_success=options.min_success,
     )
 
 
@@ -313,7 +336,10 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         marker.event = TrialMarker.EVENT_START
         session.record(MARKER, _stamped(marker, session))
         progress.step("planning")
-        request = plan_request(options)
+        errors = options.trial_errors(trial)
+        if errors is not None:
+            session.record(TRUTH_TOPIC, truth_msg(errors, trial, ROBOT_FRAME))
+        request = plan_request(options, errors)
         session.record(PLAN_REQUEST, request)
         planned = session.call(session.plan_client, request, "/plan_suture")
         session.record(PLAN_RESPONSE, planned)
@@ -413,6 +439,13 @@ def _parser():
     parser.add_argument("--angular-speed-deg", type=float, default=30.0,
                         help="nominal needle rotation speed, deg/s (30)")
     parser.add_argument("--no-analysis", action="store_true", help="record only")
+    parser.add_argument("--inject-errors", action="store_true",
+                        help="plan on a perturbed measurement of the tissue and seat the needle "
+                             "off its planned grasp, as the error model assumes")
+    parser.add_argument("--robust", action="store_true",
+                        help="ask for robust plans (P(success) >= --min-success)")
+    parser.add_argument("--min-success", type=float, default=0.0,
+                        help="probability of success robust plans need (0: the planner's 0.95)")
     return parser
 
 
@@ -426,7 +459,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         trials=args.trials, seed=args.seed, storage=Storage(args.storage),
         driver_arm=args.driver_arm, noise=not args.no_noise,
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
-        angular_speed=math.radians(args.angular_speed_deg))
+        angular_speed=math.radians(args.angular_speed_deg), inject_errors=args.inject_errors,
+        robust=args.robust, min_success=args.min_success)
     progress = Progress()
     try:
         bags = run_trials(options, args.out, progress)

@@ -1,0 +1,189 @@
+"""Produce docs/uncertainty.md: the error model, and its calibration against the mock Raven II.
+
+Runs ``suture_trials --inject-errors`` twice on the paper's case, nominal and ``--robust``
+(the same seed, so both see the same tissue measurements, grasps and joint errors), analyses
+both and writes the page with its figure. Needs the installed environment (``. ./env.sh``)
+and a ROS_DOMAIN_ID of its own.
+
+Usage: python docs/make_uncertainty_report.py [--trials 32] [--out trials/uncertainty]
+       [--reuse] [--page docs/uncertainty.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from suture_planner.apps.trials.analyze import analyze, calibration_of, read_trials
+from suture_planner.apps.trials.calibration import Calibration, plot_spread
+from suture_planner.core.error_model import ErrorModel
+from suture_planner.core.model import PARAMETER_NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNS = (("nominal", []), ("robust", ["--robust"]))
+
+
+def run_trials(trials: int, out: Path, seed: int, reuse: bool) -> dict[str, list[Path]]:
+    """Record both runs (or reuse recorded ones); returns the bags of each."""
+    bags = {}
+    for label, flags in RUNS:
+        directory = out / label
+        if not (reuse and any(directory.glob("trial_*"))):
+            subprocess.run(["suture_trials", "--trials", str(trials), "--inject-errors",
+                            "--seed", str(seed), "--no-analysis", "--out", str(directory),
+                            *flags], check=True)
+        bags[label] = sorted(directory.glob("trial_*"))
+    return bags
+
+
+def calibrate_run(label: str, bags: list[Path]) -> tuple[Calibration, list[str]]:
+    records, skipped = [], []
+    for bag in bags:
+        found, missed = read_trials(bag)
+        records += found
+        skipped += missed
+    analysis = analyze(records, skipped)
+    calibration = calibration_of(analysis, label)
+    costs = [float(r.response.cost) for r in records]
+    calibration = Calibration(**{**calibration.__dict__, "mean_cost": float(np.mean(costs))})
+    return calibration, list(analysis.skipped)
+
+
+def _checks(nominal: Calibration, robust: Calibration) -> list[str]:
+    lines = []
+    for c in (nominal, robust):
+        ratio = c.measured_std / c.predicted_std
+        inside = [n for n, r in zip(PARAMETER_NAMES, ratio, strict=True) if 0.7 <= r <= 1.4]
+        outside = [f"{n} ({r:.2f})" for n, r in zip(PARAMETER_NAMES, ratio, strict=True)
+                   if not 0.7 <= r <= 1.4]
+        lines.append(f"* {c.label}: measured std within a factor [0.7, 1.4] of the predicted "
+                     f"for {len(inside)} of 6 parameters"
+                     + (f"; outside: {', '.join(outside)}" if outside else ""))
+    v_nominal = nominal.measured_violation["grasp_switching"]
+    v_robust = robust.measured_violation["grasp_switching"]
+    met = (not math.isnan(v_nominal) and not math.isnan(v_robust)
+           and v_robust <= 0.25 * v_nominal)
+    lines.append(f"* `grasp_switching` violation rate: nominal {v_nominal:.3f}, robust "
+                 f"{v_robust:.3f} (target: robust <= 1/4 of nominal: "
+                 f"{'met' if met else 'NOT met'})")
+    increase = robust.mean_cost - nominal.mean_cost
+    lines.append(f"* what it costs: mean planned cost {nominal.mean_cost:.4f} (nominal) against "
+                 f"{robust.mean_cost:.4f} (robust), +{increase:.4f} "
+                 f"({100.0 * increase / nominal.mean_cost:+.1f} %)")
+    return lines
+
+
+def _defaults_table() -> list[str]:
+    model = ErrorModel()
+    rows = ["| source | field | default | unit |", "|---|---|---|---|"]
+    units = {"tissue_angle_std": "rad", "wound_rotation_std": "rad", "grasp_angle_std": "rad",
+             "joint_offset_std": "rad (ins: m)", "joint_noise_std": "rad (ins: m)"}
+    for name, value in model.as_dict().items():
+        source = ("robot (mock driver)" if name.startswith("joint_") else
+                  "needle in the jaw" if name.startswith("grasp") else "tissue measurement")
+        shown = ", ".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:.4g}"
+        rows.append(f"| {source} | `{name}` | {shown} | {units.get(name, 'mm')} |")
+    return rows
+
+
+def page(calibrations: list[Calibration], trials: int, seed: int, skipped: list[str],
+         figure: str) -> str:
+    nominal, robust = calibrations
+    text = [
+        "# Uncertainty: predicted spread, P(success) and the robust choice",
+        "",
+        "Produced by `python docs/make_uncertainty_report.py --trials "
+        f"{trials}` (seed {seed}); do not edit by hand.",
+        "",
+        "The paper's optimum lies on a constraint: for the paper's case the Ethicon CTX is placed",
+        "with `l_g = l_ins` (`grasp_switching` active), so about half of all real stitches would",
+        "miss the length the receiving instrument needs. Every plan therefore carries a",
+        "prediction under an error model, and `plan(..., robust=True, min_success=0.95)`",
+        "(`suture-plan --robust [--min-success P]`, PlanSuture `robust`, `min_success`) picks",
+        "the needle and centre of least expected cost whose P(success) reaches `min_success`,",
+        "or the most probable one, saying so.",
+        "",
+        "## Error model (`suture_planner/core/error_model.py`, `config/error_model.yaml`)",
+        "",
+        "Zero-mean Gaussian errors with these standard deviations. The robot part is what the",
+        "mock driver injects (`raven_bridge/robot/joint_errors.py`, the one source of those",
+        "numbers); the tissue and grasp parts are this package's assumptions, not measurements.",
+        "",
+        *_defaults_table(),
+        "",
+        "## Prediction (`suture_planner/core/prediction.py`)",
+        "",
+        "* Monte Carlo: 10,000 seeded draws of every source, carried through the model on the",
+        "  true tissue. The plan was made on a measurement: the true tissue angle, entry-exit",
+        "  distance and wound width differ by the draws, and the true wound frame is shifted",
+        "  and turned in the suture plane, which moves the plan's centre seen from the tissue.",
+        "* Grasp: the needle sits further out of the jaw (the tip leads) and is turned about the",
+        "  grasp point; the robot still turns the grasp about the planned centre, so the tip",
+        "  traces a circle about that centre of radius `|tip' - C|`. `s_n` is the needle's own",
+        "  centre averaged over the passage through the tissue, as the trials measure it.",
+        "* Robot: the joint errors (offset and noise, combined) are mapped to an equivalent",
+        "  centre shift and turn of the needle by linearising the Raven II forward kinematics",
+        "  at the plan's driver grasp pose half-way through the drive (inverse kinematics at",
+        "  the default work cell, right arm driving; `suture_planner/core/robot_error.py`).",
+        "  Only the driving arm matters for the measured parameters: the tip enters and leaves",
+        "  the tissue before the hand-off. One linearisation point is a choice: the offsets are",
+        "  a few mrad and the robot part is a fraction of the total spread.",
+        "* The hand-off happens at the planned rotation (tip out by `l_ins`, docs/trajectory.md),",
+        "  so `grasp_switching` is judged on the tail side: the needle length outside the tissue",
+        "  behind the entry point at hand-off must be `>= l_ins` (nominally `2 l_g - l_ins`).",
+        "* First order beside it: central differences of the same map in each standardised",
+        "  error; std per output, `Phi(margin / std)` per constraint, their product as",
+        "  P(success). `test_prediction.py` checks that both agree where the model is smooth.",
+        "",
+        "## Calibration against the mock Raven II",
+        "",
+        f"`suture_trials --trials {trials} --inject-errors` and the same with `--robust`: each",
+        "trial plans on a perturbed measurement of the true tissue, seats the needle with a",
+        "drawn slide and turn (recorded on `/trial/truth`, carried by the analysis), and the",
+        "mock driver adds its joint offsets and noise as before. `suture_analyze` writes the",
+        "same tables (`calibration.md`) for any run with predictions.",
+        "",
+        *_checks(nominal, robust),
+        "",
+        nominal.to_markdown(),
+        robust.to_markdown(),
+        f"![predicted against measured spread]({figure})",
+        "",
+        "Measured violation rates are of what the recorded motion shows (the entry/exit on",
+        "the tissue, the hand-off length on the tail side, the clearances); the others are not",
+        "measured. Trials skipped by the analysis: " + ("; ".join(skipped) or "none") + ".",
+        "",
+    ]
+    return "\n".join(text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=32)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=ROOT / "trials" / "uncertainty")
+    parser.add_argument("--page", type=Path, default=ROOT / "docs" / "uncertainty.md")
+    parser.add_argument("--reuse", action="store_true", help="analyse runs already recorded")
+    args = parser.parse_args(argv)
+    bags = run_trials(args.trials, args.out, args.seed, args.reuse)
+    calibrations, skipped = [], []
+    for label, _ in RUNS:
+        calibration, missed = calibrate_run(label, bags[label])
+        calibrations.append(calibration)
+        skipped += [f"{label}: {note}" for note in missed]
+    figure = args.page.parent / "img" / "uncertainty_calibration.png"
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    plot_spread(calibrations, figure)
+    args.page.write_text(page(calibrations, args.trials, args.seed, skipped,
+                              str(figure.relative_to(args.page.parent))))
+    print(f"wrote {args.page} and {figure}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
