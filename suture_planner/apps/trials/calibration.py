@@ -8,7 +8,8 @@ recorded motion lets one measure, as margins like the model's (mm, >= 0 when it 
 * ``grasp_switching``: at the first hand-off sample, the needle length outside the tissue on
   the tail side (the arc from the tail to the measured entry point) minus ``l_ins``;
 * ``bite_clearance``: the tail's height above the wound edges when the tip enters, minus h_ti;
-* ``extraction_clearance``: the tip's height when the tail leaves the tissue, minus h_ti.
+* ``extraction_clearance``: the tip's height at the end of the extraction (the plan has the
+  tail at the exit point then) above the wound edges, minus h_ti.
 
 Over the trials: measured mean and std of each parameter beside the predicted ones (the plans'
 parameters and predicted std, averaged over the trials), and the measured violation rate of
@@ -112,22 +113,11 @@ def measured_margins(tissue: TissueGeometry, limits: PlanningConstraints, path: 
         outside = radius * _angle_between(path.tail[k] - path.center[k],
                                           measurement.entry_point - path.center[k])
         margins["grasp_switching"] = outside - limits.min_grasp_length
-        margins["extraction_clearance"] = _tip_when_tail_leaves(tissue, path, k) - clearance
+    extraction = np.flatnonzero(path.phase == 4)  # Phase.EXTRACTION ends with the tail at Oa
+    if extraction.size and np.any(path.phase == 5):  # ... and the recording went past it
+        margins["extraction_clearance"] = float(path.tip[extraction[-1], 1]) - clearance
     margins["bite_clearance"] = float(path.tail[measurement.entry_index + 1, 1]) - clearance
     return margins
-
-
-def _tip_when_tail_leaves(tissue: TissueGeometry, path: NeedlePath, start: int) -> float:
-    """Height of the tip at the first sample after ``start`` where the tail is out on the exit
-    side (NaN if it never gets there)."""
-    half, phi = 0.5 * tissue.entry_exit_distance, tissue.phi
-    normal = np.array([-math.sin(phi), math.cos(phi)])  # exit surface, + on the air side
-    side = (path.tail[start:] - np.array([-half, 0.0])) @ normal
-    inside = np.flatnonzero(side <= 0.0)
-    if inside.size == 0:
-        return math.nan
-    out = np.flatnonzero(side[inside[0]:] > 0.0)
-    return float(path.tip[start + inside[0] + out[0], 1]) if out.size else math.nan
 
 
 @dataclass(frozen=True)
