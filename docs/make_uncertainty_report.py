@@ -34,9 +34,11 @@ def run_trials(trials: int, out: Path, seed: int, reuse: bool) -> dict[str, list
     for label, flags in RUNS:
         directory = out / label
         if not (reuse and any(directory.glob("trial_*"))):
+            # A trial that fails (e.g. a time-out on an overloaded machine) ends the run; the
+            # trials recorded until then are analysed, and the page says how many there were.
             subprocess.run(["suture_trials", "--trials", str(trials), "--inject-errors",
                             "--seed", str(seed), "--no-analysis", "--out", str(directory),
-                            *flags], check=True)
+                            *flags], check=False)
         bags[label] = sorted(directory.glob("trial_*"))
     return bags
 

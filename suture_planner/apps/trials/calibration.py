@@ -5,8 +5,9 @@ recorded motion lets one measure, as margins like the model's (mm, >= 0 when it 
 
 * ``entry_on_tissue``/``exit_on_tissue``: the measured entry/exit point lies on the tissue
   (``t - offset``), violated when the tip path never enters or leaves through the tissue;
-* ``grasp_switching``: at the first hand-off sample, the needle length outside the tissue on
-  the tail side (the arc from the tail to the measured entry point) minus ``l_ins``;
+* ``grasp_switching``: at the hand-off (the last sample before the extraction), the needle
+  length outside the tissue on the tail side (the arc from the tail to the measured entry
+  point) minus ``l_ins``;
 * ``bite_clearance``: the tail's height above the wound edges when the tip enters, minus h_ti;
 * ``extraction_clearance``: the tip's height at the end of the extraction (the plan has the
   tail at the exit point then) above the wound edges, minus h_ti.
@@ -106,9 +107,11 @@ def measured_margins(tissue: TissueGeometry, limits: PlanningConstraints, path: 
     clearance = tissue.edge_height + limits.tissue_clearance
     margins["entry_on_tissue"] = t - measurement.entry_offset
     margins["exit_on_tissue"] = t - measurement.exit_offset
-    handoff = np.flatnonzero(path.phase == 3)  # Phase.HANDOFF
-    if handoff.size:
-        k = int(handoff[0])
+    # The needle stands still from the end of the drive (at the hand-off angle) through the
+    # hand-off: its last sample before the extraction.
+    handoff = np.flatnonzero((path.phase >= 2) & (path.phase <= 3))  # DRIVE, HANDOFF
+    if handoff.size and np.any(path.phase >= 4):
+        k = int(handoff[-1])
         radius = float(np.linalg.norm(path.tip[k] - path.center[k]))
         outside = radius * _angle_between(path.tail[k] - path.center[k],
                                           measurement.entry_point - path.center[k])

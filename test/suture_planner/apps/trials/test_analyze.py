@@ -319,3 +319,40 @@ def test_a_bag_of_other_interfaces_is_refused_by_name(recorded, tmp_path):
                                             r"suture_msgs/srv/PlanSuture_Response is not the "
                                             r"installed one"):
         read_trials(tmp_path / "older")
+
+
+def test_a_trial_with_injected_errors_is_measured_on_the_truth(recorded, tmp_path):
+    """The recorded truth (needle turned in the jaw) moves the measurement as the prediction
+    says, and the analysis writes the calibration beside Table I."""
+    from suture_msgs.msg import TrialTruth
+
+    from suture_planner.apps.trials.analyze import write_outputs
+    from suture_planner.core.error_model import ErrorModel
+    from suture_planner.core.prediction import outcome, stitch_of
+
+    _, response = recorded
+    request = plan_request()
+    motion = analyze_module.planned_motion(response)
+    driver_q = pose_as_joints(motion.trajectory.driver_grasp_poses)
+    receiver_q = pose_as_joints(motion.trajectory.receiver_grasp_poses)
+    truth = TrialTruth(trial_index=0, tissue=request.tissue, grasp_slide=0.0, grasp_angle=0.04)
+    bag = tmp_path / "truth"
+    with BagWriter(bag) as writer:
+        writer.write("/trial/truth", truth, round(100.005e9))
+        write_trial(writer, 0, 100.0, request, response, driver_q, receiver_q, 0.0)
+    trials, _ = read_trials(bag)
+    assert trials[0].truth is not None
+    result = analyze(trials, kinematics=joints_as_pose)
+    measured = values(result.trials[0].measurement.parameters)
+    planned = plan(PAPER, constraints=PlanningConstraints())
+    stitch, _ = stitch_of(planned, ErrorModel.zero())
+    errors = np.zeros(15)
+    errors[7] = 0.04
+    predicted = outcome(stitch, errors).parameters
+    np.testing.assert_allclose(measured, predicted, atol=0.05)
+    assert abs(measured[1] - planned.parameters.e_in) > 0.2  # the turn moved the entry
+    margins = result.trials[0].margins
+    assert margins["grasp_switching"] == pytest.approx(
+        float(outcome(stitch, errors).margins["grasp_switching"]), abs=0.1)
+    paths = write_outputs(result, tmp_path / "out")
+    assert "grasp_switching" in paths["calibration_md"].read_text()
