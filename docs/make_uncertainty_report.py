@@ -19,8 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from suture_planner.apps.trials.analyze import analyze, calibration_of, read_trials
-from suture_planner.apps.trials.calibration import Calibration, plot_spread
+from suture_planner.apps.trials.analyze import (
+    AnalysisError,
+    analyze,
+    calibration_of,
+    read_trials,
+)
+from suture_planner.apps.trials.calibration import Calibration, calibrate, plot_spread
+from suture_planner.apps.trials.replay_calibration import replay_trial
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.model import PARAMETER_NAMES
 
@@ -43,17 +49,28 @@ def run_trials(trials: int, out: Path, seed: int, reuse: bool) -> dict[str, list
     return bags
 
 
-def calibrate_run(label: str, bags: list[Path]) -> tuple[Calibration, list[str]]:
+def calibrate_run(label: str, bags: list[Path]) -> tuple[Calibration | None, list[str]]:
+    """The calibration of one recorded run (None if no trial could be measured)."""
     records, skipped = [], []
     for bag in bags:
         found, missed = read_trials(bag)
         records += found
         skipped += missed
-    analysis = analyze(records, skipped)
+    try:
+        analysis = analyze(records, skipped)
+    except AnalysisError as error:
+        return None, [*skipped, str(error)]
     calibration = calibration_of(analysis, label)
     costs = [float(r.response.cost) for r in records]
     calibration = Calibration(**{**calibration.__dict__, "mean_cost": float(np.mean(costs))})
     return calibration, list(analysis.skipped)
+
+
+def replay_run(label: str, robust: bool, trials: int, seed: int) -> Calibration:
+    """The calibration of trials replayed through the kinematics, without ROS."""
+    replayed = [replay_trial(k, seed, robust, ErrorModel()) for k in range(trials)]
+    return calibrate(label, [r.predicted for r in replayed], [r.measured for r in replayed],
+                     [r.margins for r in replayed], [r.cost for r in replayed])
 
 
 def _checks(nominal: Calibration, robust: Calibration) -> list[str]:
@@ -93,14 +110,25 @@ def _defaults_table() -> list[str]:
     return rows
 
 
-def page(calibrations: list[Calibration], trials: int, seed: int, skipped: list[str],
-         figure: str) -> str:
-    nominal, robust = calibrations
+def _section(title: str, intro: list[str], pair: list[Calibration] | None,
+             figure: str | None) -> list[str]:
+    lines = [f"### {title}", "", *intro, ""]
+    if pair is None:
+        return [*lines, "No trial of this kind could be measured in this run.", ""]
+    nominal, robust = pair
+    lines += [*_checks(nominal, robust), "", nominal.to_markdown(), robust.to_markdown()]
+    if figure:
+        lines += [f"![predicted against measured spread, {title}]({figure})", ""]
+    return lines
+
+
+def page(sections: list[list[str]], trials: int, replayed: int, seed: int,
+         skipped: list[str]) -> str:
     text = [
         "# Uncertainty: predicted spread, P(success) and the robust choice",
         "",
         "Produced by `python docs/make_uncertainty_report.py --trials "
-        f"{trials}` (seed {seed}); do not edit by hand.",
+        f"{trials} --replay {replayed}` (seed {seed}); do not edit by hand.",
         "",
         "The paper's optimum lies on a constraint: for the paper's case the Ethicon CTX is placed",
         "with `l_g = l_ins` (`grasp_switching` active), so about half of all real stitches would",
@@ -144,18 +172,10 @@ def page(calibrations: list[Calibration], trials: int, seed: int, skipped: list[
         "",
         "## Calibration against the mock Raven II",
         "",
-        f"`suture_trials --trials {trials} --inject-errors` and the same with `--robust`: each",
-        "trial plans on a perturbed measurement of the true tissue, seats the needle with a",
-        "drawn slide and turn (recorded on `/trial/truth`, carried by the analysis), and the",
-        "mock driver adds its joint offsets and noise as before. `suture_analyze` writes the",
-        "same tables (`calibration.md`) for any run with predictions.",
+        "Nominal against robust plans, each trial on a perturbed measurement of the true",
+        "tissue with the needle seated by a drawn slide and turn. Measured std uses ddof = 1.",
         "",
-        *_checks(nominal, robust),
-        "",
-        nominal.to_markdown(),
-        robust.to_markdown(),
-        f"![predicted against measured spread]({figure})",
-        "",
+        *[line for section in sections for line in section],
         "Measured violation rates are of what the recorded motion shows (the entry/exit on",
         "the tissue, the hand-off length on the tail side, the clearances); the others are not",
         "measured. Trials skipped by the analysis: " + ("; ".join(skipped) or "none") + ".",
@@ -164,26 +184,53 @@ def page(calibrations: list[Calibration], trials: int, seed: int, skipped: list[
     return "\n".join(text)
 
 
+MOCK_INTRO = [
+    "`suture_trials --inject-errors` and the same with `--robust`: the truth is recorded on",
+    "`/trial/truth` and carried by `suture_analyze` (which writes the same tables as",
+    "`calibration.md` for any run with predictions); the mock driver adds its joint offsets",
+    "and noise as before.",
+]
+REPLAY_INTRO = [
+    "The same draws, and the mock driver's joint offsets and sensor noise, replayed through",
+    "the Raven II kinematics without ROS (`suture_planner/apps/trials/replay_calibration.py`):",
+    "IK of the driving arm along the plan, forward kinematics of the erroneous joints, the",
+    "analysis' measurement. No tracking dynamics or latency.",
+]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=32)
+    parser.add_argument("--trials", type=int, default=32, help="mock trials per side (0: none)")
+    parser.add_argument("--replay", type=int, default=32, help="replayed trials per side")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--out", type=Path, default=ROOT / "trials" / "uncertainty")
     parser.add_argument("--page", type=Path, default=ROOT / "docs" / "uncertainty.md")
     parser.add_argument("--reuse", action="store_true", help="analyse runs already recorded")
     args = parser.parse_args(argv)
-    bags = run_trials(args.trials, args.out, args.seed, args.reuse)
-    calibrations, skipped = [], []
-    for label, _ in RUNS:
-        calibration, missed = calibrate_run(label, bags[label])
-        calibrations.append(calibration)
-        skipped += [f"{label}: {note}" for note in missed]
-    figure = args.page.parent / "img" / "uncertainty_calibration.png"
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    plot_spread(calibrations, figure)
-    args.page.write_text(page(calibrations, args.trials, args.seed, skipped,
-                              str(figure.relative_to(args.page.parent))))
-    print(f"wrote {args.page} and {figure}")
+    images = args.page.parent / "img"
+    images.mkdir(parents=True, exist_ok=True)
+    sections, skipped = [], []
+    if args.trials > 0:
+        bags = run_trials(args.trials, args.out, args.seed, args.reuse)
+        pair = []
+        for label, _ in RUNS:
+            calibration, missed = calibrate_run(label, bags[label])
+            pair.append(calibration)
+            skipped += [f"{label}: {note}" for note in missed]
+        mock = None if None in pair else pair
+        figure = images / "uncertainty_mock.png"
+        if mock:
+            plot_spread(mock, figure)
+        sections.append(_section(f"Mock Raven II, {args.trials} trials per side", MOCK_INTRO,
+                                 mock, f"img/{figure.name}" if mock else None))
+    if args.replay > 0:
+        pair = [replay_run(label, bool(flags), args.replay, args.seed) for label, flags in RUNS]
+        figure = images / "uncertainty_replay.png"
+        plot_spread(pair, figure)
+        sections.append(_section(f"Replayed through the kinematics, {args.replay} trials per "
+                                 "side", REPLAY_INTRO, pair, f"img/{figure.name}"))
+    args.page.write_text(page(sections, args.trials, args.replay, args.seed, skipped))
+    print(f"wrote {args.page}")
     return 0
 
 

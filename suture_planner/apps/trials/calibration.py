@@ -110,7 +110,7 @@ def measured_margins(tissue: TissueGeometry, limits: PlanningConstraints, path: 
     # The needle stands still from the end of the drive (at the hand-off angle) through the
     # hand-off: its last sample before the extraction.
     handoff = np.flatnonzero((path.phase >= 2) & (path.phase <= 3))  # DRIVE, HANDOFF
-    if handoff.size and np.any(path.phase >= 4):
+    if handoff.size and np.any(path.phase >= 3):
         k = int(handoff[-1])
         radius = float(np.linalg.norm(path.tip[k] - path.center[k]))
         outside = radius * _angle_between(path.tail[k] - path.center[k],
