@@ -109,3 +109,21 @@ def test_a_bad_trajectory_message_names_the_field(paper_trajectory, spoil, field
     with pytest.raises(InvalidInputError) as raised:
         conversions.trajectory_from_msg(msg)
     assert raised.value.field == field
+
+
+def test_error_model_parameters_are_si_and_round_trip():
+    from suture_planner.core.error_model import ErrorModel
+    from suture_planner.core.errors import InvalidInputError
+    from suture_planner.ros.conversions import (
+        error_model_from_parameters,
+        error_model_to_parameters,
+    )
+
+    values = error_model_to_parameters(ErrorModel())
+    assert values["error_model.grasp_position_std"] == pytest.approx(0.0005)  # m
+    assert values["error_model.grasp_angle_std"] == pytest.approx(ErrorModel().grasp_angle_std)
+    assert error_model_from_parameters(values) == ErrorModel()
+    values["error_model.wound_width_std"] = -0.001
+    with pytest.raises(InvalidInputError) as error:
+        error_model_from_parameters(values)
+    assert error.value.field == "error_model.wound_width_std"
