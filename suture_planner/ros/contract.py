@@ -63,6 +63,7 @@ TRIAL_MARKER_TOPIC = "/trial/marker"
 TRIAL_PLAN_REQUEST_TOPIC = "/trial/plan_request"
 TRIAL_PLAN_RESPONSE_TOPIC = "/trial/plan_response"
 TRIAL_IK_TOPIC = "/trial/ik"
+TRIAL_TRUTH_TOPIC = "/trial/truth"                  # suture_msgs/msg/TrialTruth (--inject-errors)
 
 # --- QoS ---------------------------------------------------------------------------------------
 

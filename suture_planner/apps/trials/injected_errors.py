@@ -18,9 +18,9 @@ from suture_msgs.msg import TrialTruth
 
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.model import TissueGeometry
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 
-TRUTH_TOPIC = "/trial/truth"
+TRUTH_TOPIC = contract.TRIAL_TRUTH_TOPIC
 
 
 @dataclass(frozen=True)
