@@ -79,6 +79,8 @@ def _parser() -> argparse.ArgumentParser:
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--plot", metavar="FILE.png", help="draw the suture plane to FILE")
+    o.add_argument("--plot-best", type=int, metavar="N",
+                   help="with --plot: draw the best N needles side by side instead (e.g. 3)")
     o.add_argument("--compare-paper", action="store_true",
                    help="also print the Table I comparison (markdown)")
     return p
@@ -146,13 +148,23 @@ def _desired_depth(depth: object) -> float | None:
                                           "l_io / 2") from None
 
 
+def _wound_length(options: dict[str, Any], name: str) -> object:
+    """l_io or w_w (mm) as given, checked for a value in metres by mistake; else the paper's."""
+    if name not in options:
+        return getattr(PAPER_TISSUE, name)
+    value = options[name]
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
+        return validation.length_in_millimetres(name, value)
+    return value  # TissueGeometry names what is wrong with it
+
+
 def problem_from_args(args: argparse.Namespace) -> Problem:
     """Validate the stitch's options; raises InvalidInputError naming the field."""
     o = _options(args)
     tissue = TissueGeometry(
         tissue_angle=o.get("tissue_angle", PAPER_TISSUE.tissue_angle),
-        entry_exit_distance=o.get("entry_exit_distance", PAPER_TISSUE.entry_exit_distance),
-        wound_width=o.get("wound_width", PAPER_TISSUE.wound_width),
+        entry_exit_distance=_wound_length(o, "entry_exit_distance"),
+        wound_width=_wound_length(o, "wound_width"),
         desired_depth=_desired_depth(o.get("depth")))
     weights = SutureWeights(**{name: o[option] for option, name in WEIGHT_OPTIONS.items()
                                if option in o})
@@ -181,10 +193,16 @@ def run(argv: Sequence[str] | None = None) -> int:
     except InvalidInputError as exc:
         print(f"suture-plan: error: {exc}", file=sys.stderr)
         return 2
+    if args.plot_best is not None and not (args.plot and args.plot_best >= 1):
+        print("suture-plan: error: plot_best: needs --plot and N >= 1", file=sys.stderr)
+        return 2
     if args.plot:
-        from suture_planner.apps.plot import plot_plan
+        from suture_planner.apps.plot import plot_best_needles, plot_plan
 
-        plot_plan(result, args.plot)
+        if args.plot_best:
+            plot_best_needles(result, args.plot, args.plot_best)
+        else:
+            plot_plan(result, args.plot)
     if args.json:
         print(json.dumps(to_dict(result)))
     else:
