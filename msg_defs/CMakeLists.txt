@@ -18,6 +18,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialMarker.msg"
   "msg/Wound.msg"
   "msg/StitchPlan.msg"
+  "msg/TrialTruth.msg"
   "srv/PlanSuture.srv"
   "srv/SolveTrajectoryIK.srv"
   "srv/PlanWound.srv"

@@ -93,6 +93,27 @@ def _needle_poses(result: PlanResult) -> tuple[tuple[str, float], ...]:
             ("extraction", omega_out - arc))
 
 
+def _draw_spread(ax, result: PlanResult) -> None:
+    """The predicted band of actual entry and exit points (drawn offsets along the surfaces)."""
+    p = result.prediction
+    if p is None:
+        return
+    entry, exit_ = entry_exit_points(result.tissue, p.entry_offsets, p.exit_offsets)
+    for points, label in ((entry, "predicted entry/exit spread"), (exit_, None)):
+        ax.scatter(points[0], points[1], s=6, color="darkorange", alpha=0.3, lw=0,
+                   label=label, zorder=5)
+
+
+def _success_label(result: PlanResult) -> str:
+    p = result.prediction
+    if p is None:
+        return ""
+    text = f"; P(success) {p.success_probability:.2f}"
+    if result.robust is not None:
+        text += " (robust" + ("" if result.robust.reached else ", target not reached") + ")"
+    return text
+
+
 def _stitch(result: PlanResult, reach: float):
     tissue, c, needle = result.tissue, result.center_mm, result.needle
     r = needle.radius_mm
@@ -111,6 +132,7 @@ def _stitch(result: PlanResult, reach: float):
         ax.plot(pts[0, 0], pts[1, 0], "^", color=COLOURS["needle"], ms=8, label="needle tip")
         ax.plot(*np.stack([result.entry_point_mm, result.exit_point_mm]).T, "o",
                 color=COLOURS["measured"], ms=7, label="planned entry / exit")
+        _draw_spread(ax, result)
         ax.plot(*c, "+", color="k", ms=10, label="needle centre (s0, l0)")
         ax.set_title(label)
         ax.set_aspect("equal")
@@ -127,7 +149,8 @@ def _stitch(result: PlanResult, reach: float):
     axes[0].legend(loc="upper left", fontsize=7)
     fig.suptitle(f"{needle.name}: needle diameter d_c = {needle.diameter_mm:.2f} mm, centre "
                  f"s0 = {c[0]:.2f} mm, l0 = {c[1]:.2f} mm; grasp length l_g = "
-                 f"{result.grasp_length_mm:.2f} mm; cost {result.cost:.3f}")
+                 f"{result.grasp_length_mm:.2f} mm; cost {result.cost:.3f}"
+                 + _success_label(result))
     fig.supxlabel("s0: needle centre across the wound, from its midline;  l0: centre height "
                   "above the desired entry and exit points;  l_g: needle length outside the "
                   "tissue on each side at the hand-off;\nd_h: depth of the needle's lowest "

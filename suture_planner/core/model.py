@@ -343,7 +343,9 @@ def evaluate(
     Inputs broadcast against each other; intermediate values keep the smallest shape they
     need (the angles do not depend on ``a_n``), so a grid passed as orthogonal axes is cheap.
     Candidates whose circle misses a surface get NaN parameters and NaN margins (a NaN
-    margin counts as violated: feasibility tests ``margin >= 0``).
+    margin counts as violated: feasibility tests ``margin >= 0``). ``tissue`` may also be an
+    object with the same attributes holding arrays that broadcast to the candidates' shape
+    (sampled tissues of the uncertainty prediction).
     """
     s0, l0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
     shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
@@ -405,7 +407,8 @@ class _Side:
 def _side(tissue: TissueGeometry, l0: np.ndarray, run: np.ndarray, r: np.ndarray) -> _Side:
     """The circle of radius ``r`` about ``C`` against the surface whose desired point lies
     ``run`` along x from C's foot (``l_io/2 - s0`` on the entry side, ``l_io/2 + s0`` exit)."""
-    sin_phi, cos_phi = math.sin(tissue.phi), math.cos(tissue.phi)
+    # numpy, not math: a sampled tissue (the uncertainty prediction) holds arrays
+    sin_phi, cos_phi = np.sin(tissue.phi), np.cos(tissue.phi)
     delta = l0 * cos_phi - run * sin_phi
     with np.errstate(invalid="ignore"):
         alpha = np.arcsin(delta / r)

@@ -15,8 +15,11 @@ from typing import Any
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from raven_bridge.robot.joint_errors import JOINT_NOISE_STD
 from raven_bridge.robot.joints import ARMS
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.workcell import ROBOT_FRAME
+from suture_planner.ros import conversions
 
 __all__ = ["ARMS", "ROBOT_FRAME"]  # re-exported: their science-layer homes define them
 
@@ -63,6 +66,7 @@ TRIAL_PLAN_RESPONSE_TOPIC = "/trial/plan_response"
 TRIAL_IK_TOPIC = "/trial/ik"
 TRIAL_WOUND_REQUEST_TOPIC = "/trial/wound_request"    # a wound trial's PlanWound request
 TRIAL_WOUND_RESPONSE_TOPIC = "/trial/wound_response"  # ... and its answer
+TRIAL_TRUTH_TOPIC = "/trial/truth"                  # suture_msgs/msg/TrialTruth (--inject-errors)
 
 # --- QoS ---------------------------------------------------------------------------------------
 
@@ -131,6 +135,32 @@ PLANNER_PARAMETERS: dict[str, ParameterSpec] = {
                                     "the insertion's limits [m]", 0.0, 0.16),
 }
 
+_PER_JOINT = " per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (rad; ins in m)"
+_ERROR = "error model of every plan's prediction (docs/uncertainty.md): standard deviation of "
+_ERROR_DEFAULTS = conversions.error_model_to_parameters(ErrorModel())
+_ERROR_FIELDS = {
+    "tissue_angle_std": ("the measured tissue angle [rad]", 0.0, 1.0),
+    "entry_exit_distance_std": ("the measured entry-exit distance [m]", 0.0, 0.05),
+    "wound_width_std": ("the measured wound width [m]", 0.0, 0.05),
+    "wound_position_std": ("the measured wound frame's origin along each suture-plane axis "
+                           "[m]", 0.0, 0.05),
+    "wound_rotation_std": ("the measured wound frame's turn about the needle axis [rad]",
+                           0.0, 1.0),
+    "grasp_position_std": ("the needle's grasp position along the needle [m]", 0.0, 0.05),
+    "grasp_angle_std": ("the needle's angle in the jaw, in its plane [rad]", 0.0, 1.0),
+    "joint_offset_std": ("the constant joint offsets, as the mock driver's trials draw them,"
+                         + _PER_JOINT, None, None),
+    "joint_noise_std": ("the joint sensor noise, as the mock driver adds it," + _PER_JOINT,
+                        None, None),
+}
+PLANNER_PARAMETERS.update({
+    **{f"error_model.{name}": _spec(_ERROR_DEFAULTS[f"error_model.{name}"], _ERROR + meaning,
+                                    low, high)
+       for name, (meaning, low, high) in _ERROR_FIELDS.items()},
+    "error_model.min_success": _spec(0.95, "probability of success a robust request asks for "
+                                           "when its min_success is 0, in (0, 1] [1]", 0.0, 1.0),
+})
+
 _POSE = "[x, y, z, qx, qy, qz, qw] (m, unit quaternion)"
 
 IK_PARAMETERS: dict[str, ParameterSpec] = {
@@ -148,7 +178,6 @@ IK_PARAMETERS: dict[str, ParameterSpec] = {
                                                  "the needle [rad]", 0.0, math.radians(120.0)),
 }
 
-_PER_JOINT = " per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (rad; ins in m)"
 
 MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "arms": _spec(list(ARMS), "arms to simulate, each with its <arm>/ topics and action",
@@ -166,7 +195,7 @@ MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "bandwidth": _spec(20.0, "second_order: natural frequency [Hz]"),
     "damping_ratio": _spec(1.0, "second_order: damping ratio [1]"),
     "latency": _spec(0.002, "measurement delay, rounded to whole simulation steps [s]"),
-    "noise_std": _spec([2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
+    "noise_std": _spec(list(JOINT_NOISE_STD),
                        "standard deviation of the measurement noise" + _PER_JOINT),
     **{f"{arm}.joint_offset": _spec([0.0] * 7, "constant measurement error of the "
                                                f"{arm} arm" + _PER_JOINT) for arm in ARMS},

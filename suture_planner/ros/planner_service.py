@@ -17,10 +17,12 @@ from suture_msgs.srv import PlanSuture
 
 from suture_planner.core import validation
 from suture_planner.core.catalog import NeedleSpec, load_catalog
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
 from suture_planner.core.optimizer import PlanResult, plan
 from suture_planner.core.reachability import ReachOptions
+from suture_planner.core.robust import check_min_success
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     TrajectoryOptions,
@@ -65,6 +67,8 @@ class PlannerSettings:
     """Frame of a request whose wound frame names none, and so of its plan."""
     reach: ReachOptions = field(default_factory=ReachOptions)
     """Joint margins of /plan_wound's in-process IK."""
+    error_model: ErrorModel = field(default_factory=ErrorModel)
+    min_success: float = 0.95
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
@@ -102,8 +106,12 @@ def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
                              insertion_margin_mm=mm(values["reach.insertion_margin"]))
     except ValueError as error:
         raise InvalidInputError("reach", str(error)) from error
+    error_model = conversions.error_model_from_parameters(values)
+    with conversions.field_prefix("error_model"):
+        min_success = check_min_success(values["error_model.min_success"])
     return PlannerSettings(catalog, domain, weights, constraints, trajectory,
-                           values["default_frame"], reach)
+                           values["default_frame"], reach=reach, error_model=error_model,
+                           min_success=min_success)
 
 
 @dataclass(frozen=True)
@@ -149,7 +157,9 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
     with conversions.field_prefix("request"):
         result = plan(tissue, weights=weights, constraints=constraints,
                       mode=MODES[request.mode], catalog=settings.catalog,
-                      needle_names=list(request.needle_names) or None, domain=settings.domain)
+                      needle_names=list(request.needle_names) or None, domain=settings.domain,
+                      robust=request.robust, error_model=settings.error_model,
+                      min_success=request.min_success or settings.min_success)
     if not result.feasible:
         response.success = False
         response.message = _infeasible_message(request, result)
@@ -167,6 +177,8 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
     response.alternatives = [conversions.needle_to_msg(a.needle) for a in result.alternatives]
     response.alternative_costs = [float(a.cost) for a in result.alternatives]
     response.trajectory = conversions.trajectory_to_msg(trajectory, wound_pose, header)
+    conversions.prediction_to_msg(result.prediction, response)
+    response.robust_reached = bool(result.robust is not None and result.robust.reached)
     return PlanOutcome(result, trajectory, wound_pose, header.frame_id)
 
 

@@ -40,12 +40,19 @@ from suture_msgs.msg import TrialMarker
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory
 
+from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
 from suture_planner.apps.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
 from suture_planner.apps.trials.bag_thread import ThreadBoundBagWriter
+from suture_planner.apps.trials.injected_errors import (
+    TRUTH_TOPIC,
+    TrialErrors,
+    draw_trial_errors,
+    truth_msg,
+)
 from suture_planner.apps.trials.outcome import (
     RunReport,
     Status,
@@ -57,6 +64,7 @@ from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import RecorderNode, drain
 from suture_planner.apps.trials.start_timing import StartLead
 from suture_planner.apps.trials.system import NodeProcess, start_node
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
@@ -99,13 +107,24 @@ class TrialOptions:
     storage: Storage = Storage.MCAP
     driver_arm: str = "right"
     noise: bool = True
-    noise_std: tuple[float, ...] = (2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4)
-    joint_offset_std: tuple[float, ...] = (3e-3, 3e-3, 3e-4, 3e-3, 3e-3, 0.0, 0.0)
+    noise_std: tuple[float, ...] = JOINT_NOISE_STD
+    joint_offset_std: tuple[float, ...] = JOINT_OFFSET_STD
     time_constant: float = 0.005
     angular_speed: float = math.radians(30.0)
     approach_speed: float = 0.010
     handoff_dwell: float = 1.0
     wound_pose: np.ndarray = field(default_factory=default_wound_pose)
+    inject_errors: bool = False  # plan on a perturbed tissue, seat the needle off its plan
+    robust: bool = False
+    min_success: float = 0.0  # 0: the planner's default
+    error_model: ErrorModel = field(default_factory=ErrorModel)
+
+    def trial_errors(self, trial: int) -> TrialErrors | None:
+        """The tissue and grasp errors of one trial (None unless ``inject_errors``)."""
+        if not self.inject_errors:
+            return None
+        return draw_trial_errors(self.error_model, PAPER_TISSUE, self.wound_pose, self.seed,
+                                 trial)
 
     def driver_parameters(self, trial: int) -> dict[str, object]:
         """The mock driver's parameters for one trial: its seed and constant joint errors."""
@@ -130,15 +149,20 @@ class TrialOptions:
     def planner_parameters(self) -> dict[str, object]:
         return {"trajectory.angular_speed": self.angular_speed,
                 "trajectory.approach_speed": self.approach_speed,
-                "trajectory.handoff_dwell": self.handoff_dwell}
+                "trajectory.handoff_dwell": self.handoff_dwell,
+                **conversions.error_model_to_parameters(self.error_model)}
 
 
-def plan_request(options: TrialOptions) -> PlanSuture.Request:
-    """The paper's stitch at the work cell's wound pose."""
+def plan_request(options: TrialOptions, errors: TrialErrors | None = None
+                 ) -> PlanSuture.Request:
+    """The paper's stitch at the work cell's wound pose, or as measured with ``errors``."""
+    tissue, pose = ((PAPER_TISSUE, options.wound_pose) if errors is None
+                    else (errors.measured_tissue, errors.measured_wound_pose))
     return PlanSuture.Request(
-        tissue=conversions.tissue_to_msg(PAPER_TISSUE, options.wound_pose, ROBOT_FRAME),
+        tissue=conversions.tissue_to_msg(tissue, pose, ROBOT_FRAME),
         constraints=conversions.constraints_to_msg(PAPER_CONSTRAINTS),
-        mode=PlanSuture.Request.MODE_CATALOG,
+        mode=PlanSuture.Request.MODE_CATALOG, robust=options.robust,
+        min_success=options.min_success,
     )
 
 
@@ -349,7 +373,10 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         marker.event = TrialMarker.EVENT_START
         session.record(MARKER, _stamped(marker, session))
         progress.step("planning")
-        request = plan_request(options)
+        errors = options.trial_errors(trial)
+        if errors is not None:
+            session.record(TRUTH_TOPIC, truth_msg(errors, trial, ROBOT_FRAME))
+        request = plan_request(options, errors)
         session.record(PLAN_REQUEST, request)
         planned = session.call(session.plan_client, request, "/plan_suture")
         session.record(PLAN_RESPONSE, planned)
@@ -531,6 +558,13 @@ def _parser():
     parser.add_argument("--no-analysis", action="store_true", help="record only")
     parser.add_argument("--wound", type=Path, metavar="FILE.yaml",
                         help="execute every stitch of this wound in order (docs/wound.md)")
+    parser.add_argument("--inject-errors", action="store_true",
+                        help="plan on a perturbed measurement of the tissue and seat the needle "
+                             "off its planned grasp, as the error model assumes")
+    parser.add_argument("--robust", action="store_true",
+                        help="ask for robust plans (P(success) >= --min-success)")
+    parser.add_argument("--min-success", type=float, default=0.0,
+                        help="probability of success robust plans need (0: the planner's 0.95)")
     parser.add_argument("--use-running-nodes", action="store_true",
                         help="use planner_node, raven_ik_node and mock_raven_node already running "
                         "on the domain instead of refusing to start beside them (a running "
@@ -548,7 +582,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         trials=args.trials, seed=args.seed, storage=Storage(args.storage),
         driver_arm=args.driver_arm, noise=not args.no_noise,
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
-        angular_speed=math.radians(args.angular_speed_deg))
+        angular_speed=math.radians(args.angular_speed_deg), inject_errors=args.inject_errors,
+        robust=args.robust, min_success=args.min_success)
     progress, report = Progress(), RunReport()
     if args.wound:
         from suture_planner.apps.trials.wound_trial import main_for_wound
