@@ -16,7 +16,15 @@ the client add: the response converted to CDR (``serialize_message``, as rclpy d
 and back to Python on the client (``deserialize_message``); the rest is DDS, executors and
 logging. The node's RViz outputs are published after the response, outside the round trip.
 
-Usage: ``python bench/service_bench.py [--calls 200] [--warmup 5] [--strict]``.
+Load: then ``--clients`` clients (16), each an rclpy context of its own in a thread of its
+own, call /plan_suture back to back for ``--seconds`` (60) against the same node; prints the
+calls, failures (no answer in 60 s, success=false or another needle than the single client
+got), throughput and the latency p50, p99 and max under that load. Target: 0 failures. The
+load clients call as suture_console does (up to 3 requests within the 60 s) and are answered
+once before the clock starts.
+
+Usage: ``python bench/service_bench.py [--calls 200] [--warmup 5] [--clients 16]
+[--seconds 60] [--strict]`` (``--seconds 0`` skips the load).
 """
 
 from __future__ import annotations
@@ -26,8 +34,10 @@ import os
 import re
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +53,7 @@ from suture_planner import plan
 from suture_planner.apps.trials.run import TrialOptions, plan_request
 from suture_planner.apps.trials.system import start_node
 from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.planner_node import SERVICE_QOS
 from suture_planner.ros.planner_service import (
     PARAMETER_DEFAULTS,
     answer_plan_request,
@@ -52,6 +63,7 @@ from suture_planner.ros.ros_env import call_with_retries, ensure_localhost_disco
 
 TARGET_OVERHEAD_MS = 5.0
 SERVICE_TIMEOUT_S = 60.0
+CONSOLE_ATTEMPTS = 3  # as suture_console asks
 
 
 def machine() -> str:
@@ -83,25 +95,99 @@ def timed(call: Callable[[], object], count: int) -> list[float]:
     return times
 
 
+@dataclass
+class LoadResult:
+    """What the concurrent clients saw: per-call latencies (s) and failure reasons."""
+
+    latencies: list[float] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def add(self, latency: float, failure: str | None) -> None:
+        with self.lock:
+            self.latencies.append(latency)
+            if failure:
+                self.failures.append(failure)
+
+
+def call_until(client: PlanClient, request: PlanSuture.Request, needle: str, deadline: float,
+               result: LoadResult) -> None:
+    """One client's share of the load: calls back to back until ``deadline``."""
+    while time.monotonic() < deadline:
+        started = time.perf_counter()
+        try:
+            response = client.call(request, attempts=CONSOLE_ATTEMPTS)
+            failure = (None if response.needle.name == needle
+                       else f"needle {response.needle.name!r}, expected {needle!r}")
+        except RuntimeError as error:
+            failure = str(error)
+        result.add(time.perf_counter() - started, failure)
+
+
+def run_load(request: PlanSuture.Request, needle: str, clients: int, seconds: float
+             ) -> LoadResult:
+    """``clients`` concurrent clients for ``seconds``.
+
+    Each first waits for the service and is answered once, untimed, as a console starting up
+    would be (a new client's first reply can be lost while discovery completes, see
+    ``call_with_retries``), so the load measures a running system.
+    """
+    result = LoadResult()
+    pool = [PlanClient(f"service_bench_load_{k}") for k in range(clients)]
+    try:
+        for client in pool:
+            if not client.wait(30.0):
+                result.failures.append("a load client did not see /plan_suture in 30 s")
+                return result
+            client.call(request, attempts=CONSOLE_ATTEMPTS)
+        deadline = time.monotonic() + seconds
+        threads = [threading.Thread(target=call_until, args=(c, request, needle, deadline,
+                                                             result)) for c in pool]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        for client in pool:
+            client.close()
+    return result
+
+
+def print_load(result: LoadResult, clients: int, seconds: float) -> bool:
+    """Print the load figures; True when no call failed."""
+    calls = len(result.latencies)
+    print(f"load: {clients} concurrent clients for {seconds:g} s: {calls} calls "
+          f"({calls / seconds:.1f}/s), {len(result.failures)} failures")
+    if calls:
+        p50, p99 = percentiles_ms(result.latencies, (50, 99))
+        print(f"  latency under load: p50 {p50:.1f}  p99 {p99:.1f}  "
+              f"max {max(result.latencies) * 1e3:.1f} ms")
+    for reason in sorted(set(result.failures))[:5]:
+        print(f"  failure: {reason}")
+    return calls > 0 and not result.failures
+
+
 class PlanClient:
     """An rclpy client of /plan_suture in a context of its own."""
 
-    def __init__(self) -> None:
+    def __init__(self, name: str = "service_bench") -> None:
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node("service_bench", context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.client = self.node.create_client(PlanSuture, "/plan_suture")
+        self.client = self.node.create_client(PlanSuture, "/plan_suture",
+                                              qos_profile=SERVICE_QOS)
 
     def wait(self, timeout: float) -> bool:
         return self.client.wait_for_service(timeout_sec=timeout)
 
-    def call(self, request: PlanSuture.Request) -> PlanSuture.Response:
-        """As suture_console calls: ``call_with_retries`` spinning with ``ros_env.spin_until``."""
+    def call(self, request: PlanSuture.Request, attempts: int = 1) -> PlanSuture.Response:
+        """As suture_console calls (``attempts=3``): ``call_with_retries`` spinning with
+        ``ros_env.spin_until``."""
         response = call_with_retries(
             self.client, request, lambda done, seconds: spin_until(self.executor, done, seconds),
-            SERVICE_TIMEOUT_S, attempts=1)
+            SERVICE_TIMEOUT_S, attempts=attempts)
         return self._checked(response)
 
     def call_with_future_spin(self, request: PlanSuture.Request) -> PlanSuture.Response:
@@ -127,10 +213,13 @@ def main() -> int:
     parser.add_argument("--calls", type=int, default=200, help="timed calls (200)")
     parser.add_argument("--warmup", type=int, default=5,
                         help="untimed calls first, at least 1 so the cache is warm (5)")
-    parser.add_argument("--strict", action="store_true", help="exit 1 when the target is missed")
+    parser.add_argument("--clients", type=int, default=16, help="concurrent load clients (16)")
+    parser.add_argument("--seconds", type=float, default=60.0,
+                        help="duration of the load, 0 to skip it (60)")
+    parser.add_argument("--strict", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args()
-    if args.calls < 1 or args.warmup < 1:
-        parser.error("--calls and --warmup must be at least 1")
+    if args.calls < 1 or args.warmup < 1 or args.clients < 1 or args.seconds < 0:
+        parser.error("--calls, --warmup and --clients must be at least 1, --seconds >= 0")
     dds = isolate_dds(190 + os.getpid() % 10)
     print(machine())
 
@@ -150,6 +239,8 @@ def main() -> int:
         round_trip = timed(lambda: client.call(request), args.calls)
         future_spin = timed(lambda: client.call_with_future_spin(request), args.calls)
         rmw = get_rmw_implementation_identifier()
+        load = (run_load(request, response.needle.name, args.clients, args.seconds)
+                if args.seconds else None)
     finally:
         client.close()
         node.stop()
@@ -191,7 +282,10 @@ def main() -> int:
     verdict = "PASS" if overhead <= TARGET_OVERHEAD_MS else "FAIL"
     print(f"p50 overhead (round trip - answer_plan_request): {overhead:.2f} ms "
           f"(target <= {TARGET_OVERHEAD_MS:g} ms): {verdict}")
-    return 1 if args.strict and verdict == "FAIL" else 0
+    load_passed = load is None or print_load(load, args.clients, args.seconds)
+    if load is not None:
+        print(f"load target 0 failures: {'PASS' if load_passed else 'FAIL'}")
+    return 1 if args.strict and (verdict == "FAIL" or not load_passed) else 0
 
 
 if __name__ == "__main__":

@@ -35,6 +35,9 @@ MARKERS_TOPIC = "plan_markers"
 VISUALISATION_IDLE_S = 0.05
 VISUALISATION_MAX_DELAY_S = 1.0
 VISUALISATION_CHECK_S = 0.025
+#: Requests queued for the service: the default of 10 drops requests when more clients than
+#: that call at once (the client then waits out its timeout), so room for many.
+SERVICE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
 
@@ -48,7 +51,7 @@ class PlannerNode(Node):
             self, PARAMETER_DEFAULTS, settings_from_parameters, self._use_settings)
         self.path_publisher = self.create_publisher(Path, TIP_PATH_TOPIC, LATCHED)
         self.marker_publisher = self.create_publisher(MarkerArray, MARKERS_TOPIC, LATCHED)
-        self.create_service(PlanSuture, SERVICE, self._serve)
+        self.create_service(PlanSuture, SERVICE, self._serve, qos_profile=SERVICE_QOS)
         # RViz output is built after the response has gone out, not on the request's clock.
         self._unpublished: tuple[PlanOutcome, Header] | None = None
         self._first_unpublished = self._last_request = time.monotonic()
