@@ -24,8 +24,11 @@ from suture_planner.core.model import (
 )
 from suture_planner.core.optimizer import plan
 from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.command_line import CommandLineError, new_output_path, print_error
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
+#: Figure formats of --plot (matplotlib writes each of them).
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 _WEIGHT_FIELDS = tuple(SutureWeights.__dataclass_fields__)
 _CONFIG_KEYS = ({"tissue_angle", "tissue_angle_deg", "entry_exit_distance", "wound_width",
                  "depth", "min_grasp_length", "tissue_clearance", "mode", "catalog", "needle",
@@ -145,13 +148,14 @@ def run(argv: Sequence[str] | None = None) -> int:
     ensure_localhost_discovery()
     args = _parser().parse_args(argv)
     try:
+        if args.plot:
+            new_output_path(args.plot, "--plot", PLOT_SUFFIXES, overwrite=True)
         problem = problem_from_args(args)
         result = plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
                       mode=problem.mode, catalog=problem.catalog,
                       needle_names=problem.needle_names, domain=problem.domain)
-    except InvalidInputError as exc:
-        print(f"suture-plan: error: {exc}", file=sys.stderr)
-        return 2
+    except (InvalidInputError, CommandLineError) as error:
+        return print_error("suture-plan", error)
     if args.plot:
         from suture_planner.apps.plot import plot_plan
 

@@ -25,6 +25,12 @@ from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import PARAMETER_NAMES, PARAMETER_UNITS, SutureParameters
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import conversions
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    new_output_path,
+    number,
+    print_error,
+)
 from suture_planner.ros.ros_env import (
     argument_parser,
     call_with_retries,
@@ -34,6 +40,7 @@ from suture_planner.ros.ros_env import (
 )
 
 EXIT_REFUSED, EXIT_INVALID, EXIT_TIMEOUT = 1, 2, 3
+SAVE_SUFFIXES = (".yaml", ".yml", ".json")
 
 
 def _parser():
@@ -41,7 +48,7 @@ def _parser():
     add_problem_arguments(parser, search=False)
     ros = parser.add_argument_group("planner service")
     ros.add_argument("--service", default="/plan_suture", help="service name (/plan_suture)")
-    ros.add_argument("--timeout", type=float, default=30.0,
+    ros.add_argument("--timeout", type=number(above=0.0), default=30.0,
                      help="seconds to wait for the service and the answer (30)")
     ros.add_argument("--frame", default=ROBOT_FRAME, help=f"wound frame's parent ({ROBOT_FRAME})")
     ros.add_argument("--wound-pose", type=float, nargs=7, metavar=("X", "Y", "Z", "QX", "QY",
@@ -126,9 +133,10 @@ def main(argv: list[str] | None = None) -> int:
         problem = problem_from_args(args)
         request = build_request(problem, wound_pose_from_args(args.wound_pose), args.frame,
                                 args.use_node_defaults)
-    except InvalidInputError as error:
-        print(f"suture_console: error: {error}", file=sys.stderr)
-        return EXIT_INVALID
+        if args.save:  # checked before the planner is asked: its answer must not be lost
+            new_output_path(args.save, "--save", SAVE_SUFFIXES)
+    except (InvalidInputError, CommandLineError) as error:
+        return print_error("suture_console", error)
     rclpy.init(args=argv)
     node = rclpy.create_node("suture_console")
     try:

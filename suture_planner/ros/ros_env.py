@@ -9,6 +9,7 @@ LOCALHOST``). This must happen before rclpy creates its context, so every ``main
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 import textwrap
@@ -36,8 +37,11 @@ def ensure_localhost_discovery(environ: MutableMapping[str, str] | None = None) 
 
 
 def argument_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    """An argparse parser whose --help ends with the networking note."""
-    return argparse.ArgumentParser(
+    """An argparse parser whose --help ends with the networking note; its errors are one line
+    (``command_line.OneLineArgumentParser``)."""
+    from suture_planner.ros.command_line import OneLineArgumentParser
+
+    return OneLineArgumentParser(
         prog=prog,
         description=description,
         epilog=textwrap.fill(DISCOVERY_HELP, 79),
@@ -51,18 +55,52 @@ def parse_node_arguments(
     """Parse our own flags, leaving ``--ros-args ...`` to rclpy."""
     from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv if argv is None else argv
-    return parser.parse_args(remove_ros_args(list(argv))[1:])
+    from suture_planner.ros.command_line import CommandLineError, print_error
+
+    argv = list(sys.argv if argv is None else argv)
+    try:
+        own = remove_ros_args(checked_ros_arguments(argv))[1:]
+    except CommandLineError as error:
+        sys.exit(print_error(parser.prog, error))
+    return parser.parse_args(own)
+
+
+def checked_ros_arguments(argv: Sequence[str]) -> list[str]:
+    """``argv``, once its --ros-args part parses: CommandLineError (status 1 for a missing
+    --params-file, else 2) names what is wrong, instead of rcl's exception."""
+    from rclpy._rclpy_pybind11 import RCLError, RCLInvalidROSArgsError, UnknownROSArgsError
+    from rclpy.utilities import remove_ros_args
+
+    from suture_planner.ros.command_line import CommandLineError, input_path
+
+    args = list(argv)
+    for flag, value in itertools.pairwise(args):
+        if flag == "--params-file":
+            input_path(value, "--params-file")
+    try:
+        remove_ros_args(args)
+    except (RCLError, RCLInvalidROSArgsError, UnknownROSArgsError) as error:
+        reason = str(error).split(", at ")[0]  # rcl appends its source locations
+        raise CommandLineError(f"bad --ros-args: {reason}") from None
+    return args
 
 
 def run_node(prog: str, description: str, make_node: Callable[[], Any],
              argv: Sequence[str] | None = None) -> int:
     """The life of a node executable: safe discovery, --help, init, spin, clean shutdown.
 
-    An invalid parameter (ValueError, InvalidInputError) ends it with status 2 and the reason.
+    An invalid parameter (ValueError, InvalidInputError) or --ros-args ends it with status 2
+    (1 for a missing file) and one line saying why.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
+
+    from suture_planner.ros.command_line import (
+        EXIT_MISSING_INPUT,
+        EXIT_USAGE,
+        CommandLineError,
+        print_error,
+    )
 
     argv = list(sys.argv if argv is None else argv)
     ensure_localhost_discovery()
@@ -71,9 +109,10 @@ def run_node(prog: str, description: str, make_node: Callable[[], Any],
     try:
         node = make_node()
     except ValueError as error:
-        print(f"{prog}: invalid parameter {error}", file=sys.stderr)
         rclpy.try_shutdown()
-        return 2
+        return print_error(prog, CommandLineError(
+            f"invalid parameter {error}",
+            EXIT_MISSING_INPUT if "file not found" in str(error) else EXIT_USAGE))
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -51,6 +51,13 @@ from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.core.model import SutureParameters, TissueGeometry
 from suture_planner.ros import conversions
+from suture_planner.ros.command_line import (
+    EXIT_USAGE,
+    CommandLineError,
+    input_path,
+    new_output_path,
+    print_error,
+)
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
 ARMS = ("left", "right")
@@ -389,11 +396,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="output directory: table1.md/.csv/.json and figures")
     args = parser.parse_args(argv)
     try:
+        for bag in args.bags:
+            input_path(bag, "bag")
+        if not args.out.is_dir():
+            new_output_path(args.out, "--out", create_parents=True)
+    except CommandLineError as error:
+        return print_error("suture_analyze", error)
+    try:
         analysis = analyze_bags(args.bags)
         paths = write_outputs(analysis, args.out)
     except (SuturePlannerError, OSError) as error:
+        unreadable = isinstance(error.__cause__, BagError)  # a malformed bag: bad input, 2
         print(f"suture_analyze: {error}", file=sys.stderr)
-        return 1
+        return EXIT_USAGE if unreadable else 1
     for note in analysis.skipped:
         print(f"skipped {note}", file=sys.stderr)
     print(analysis.table.to_markdown(), end="")

@@ -508,7 +508,7 @@ class BagReader:
         """rosbags' errors about a malformed bag, as a BagError naming the bag."""
         try:
             yield
-        except ReaderError as error:
+        except (ReaderError, FileNotFoundError) as error:  # no metadata.yaml: FileNotFoundError
             raise BagError(f"{self.path}: not a readable rosbag2 bag: {error}") from error
 
     def close(self) -> None:

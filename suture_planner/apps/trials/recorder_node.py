@@ -23,6 +23,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from suture_planner.apps.trials.bag import BagError, BagWriter, StopSignals, Storage, message_class
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    new_output_path,
+    number,
+    print_error,
+)
 from suture_planner.ros.ros_env import (
     argument_parser,
     ensure_localhost_discovery,
@@ -148,16 +154,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="bag directory to create (default: trial_<date>_<time>)")
     parser.add_argument("-s", "--storage", choices=[s.value for s in Storage],
                         default=Storage.MCAP.value, help="storage plugin (default: mcap)")
-    parser.add_argument("--discovery-period", type=float, default=0.5, metavar="S",
+    parser.add_argument("--discovery-period", type=number(above=0.0), default=0.5, metavar="S",
                         help="how often to look for new topics and publishers [s]")
-    parser.add_argument("--flush-interval", type=float, default=1.0, metavar="S",
+    parser.add_argument("--flush-interval", type=number(above=0.0), default=1.0, metavar="S",
                         help="how often to hand written data to the OS (hard-kill safety) [s]")
     args = parse_node_arguments(parser, sys.argv if argv is None else argv)
     if not args.topics and not args.all:
         parser.error("name topics to record, or --all")
     output = args.output or Path(datetime.now().strftime("trial_%Y%m%d_%H%M%S"))
-    if output.exists():
-        parser.error(f"{output} exists already; bags are never overwritten")
+    try:  # bags are never overwritten
+        new_output_path(output, "-o/--output", create_parents=True)
+    except CommandLineError as error:
+        return print_error("suture_recorder", error)
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:

@@ -26,6 +26,12 @@ from suture_planner.apps.trials.bag import (
     StopSignals,
     message_class,
 )
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    input_path,
+    number,
+    print_error,
+)
 from suture_planner.ros.ros_env import (
     argument_parser,
     ensure_localhost_discovery,
@@ -134,19 +140,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         "suture_replay", "Re-publish the messages of a rosbag2 bag with their recorded timing."
     )
     parser.add_argument("bag", type=Path, help="bag directory (or its .mcap/.db3 file)")
-    parser.add_argument("-r", "--rate", type=float, default=1.0,
+    parser.add_argument("-r", "--rate", type=number(above=0.0), default=1.0,
                         help="speed factor: 2 plays twice as fast (default 1)")
     parser.add_argument("-l", "--loop", action="store_true", help="play again and again")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
-    parser.add_argument("--delay", type=float, default=0.2, metavar="S",
+    parser.add_argument("--delay", type=number(minimum=0.0), default=0.2, metavar="S",
                         help="wait before the first message, for subscribers to connect [s]")
     parser.add_argument("--wait-for-subscribers", action="store_true",
                         help="start only once every replayed topic has a subscriber")
     args = parse_node_arguments(parser, sys.argv if argv is None else argv)
-    if not args.bag.exists():
-        parser.error(f"{args.bag} does not exist")
-    if args.rate <= 0:
-        parser.error("--rate must be > 0")
+    try:
+        input_path(args.bag, "bag")
+    except CommandLineError as error:
+        return print_error("suture_replay", error)
     options = ReplayOptions(
         rate=args.rate, loop=args.loop, topics=tuple(args.topics) if args.topics else None,
         delay_s=args.delay, wait_for_subscribers=args.wait_for_subscribers,
@@ -159,9 +165,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 player = BagPlayer(node, args.bag, options)
             except BagError as error:
-                print(f"suture_replay: {error}", file=sys.stderr)
-                return 1
+                return print_error("suture_replay", CommandLineError(str(error)))
             summary = player.summary
+            recorded = {t.topic for t in summary.topics}
+            if unknown := sorted(set(options.topics or ()) - recorded):
+                return print_error("suture_replay", CommandLineError(
+                    f"--topics {' '.join(unknown)}: not in {args.bag} (it holds "
+                    f"{', '.join(sorted(recorded)) or 'no topics'})"))
             selected = sum(t.count for t in summary.topics if t.topic in player.publishers)
             print(f"suture_replay: {args.bag}: {selected} messages on {len(player.publishers)} "
                   f"topics, {summary.duration_ns / NS_PER_S:.3f} s recorded, rate {args.rate:g}",

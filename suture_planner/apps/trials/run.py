@@ -45,6 +45,12 @@ from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import conversions
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    new_output_path,
+    number,
+    print_error,
+)
 from suture_planner.ros.ros_env import (
     argument_parser,
     call_with_retries,
@@ -400,16 +406,19 @@ def run_trials(options: TrialOptions, out: Path, progress: Progress) -> list[Pat
 
 def _parser():
     parser = argument_parser("suture_trials", __doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=8, help="number of trials (8, as the paper)")
-    parser.add_argument("--out", type=Path, default=Path("trials"), help="output directory")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the driver's errors (1)")
+    parser.add_argument("--trials", type=number(int, minimum=1), default=8,
+                        help="number of trials (8, as the paper)")
+    parser.add_argument("--out", type=Path, default=Path("trials"),
+                        help="output directory, must not exist (trials)")
+    parser.add_argument("--seed", type=number(int, minimum=0), default=1,
+                        help="seed of the driver's errors (1)")
     parser.add_argument("--storage", choices=[s.value for s in Storage], default="mcap")
     parser.add_argument("--driver-arm", choices=ARMS, default="right")
     parser.add_argument("--no-noise", action="store_true",
                         help="ideal robot: no sensor noise and no constant joint errors")
-    parser.add_argument("--offset-scale", type=float, default=1.0,
+    parser.add_argument("--offset-scale", type=number(minimum=0.0), default=1.0,
                         help="scale of the per-trial constant joint errors (1)")
-    parser.add_argument("--angular-speed-deg", type=float, default=30.0,
+    parser.add_argument("--angular-speed-deg", type=number(above=0.0), default=30.0,
                         help="nominal needle rotation speed, deg/s (30)")
     parser.add_argument("--no-analysis", action="store_true", help="record only")
     return parser
@@ -418,9 +427,10 @@ def _parser():
 def main(argv: Sequence[str] | None = None) -> int:
     ensure_localhost_discovery()
     args = _parser().parse_args(argv)
-    if args.trials < 1:
-        print("suture_trials: --trials must be at least 1", file=sys.stderr)
-        return 2
+    try:  # bags are never overwritten, and a run must not fail for want of a place to write
+        new_output_path(args.out, "--out", create_parents=True)
+    except CommandLineError as error:
+        return print_error("suture_trials", error)
     options = TrialOptions(
         trials=args.trials, seed=args.seed, storage=Storage(args.storage),
         driver_arm=args.driver_arm, noise=not args.no_noise,

@@ -295,7 +295,7 @@ def test_a_malformed_bag_is_named_not_a_traceback(tmp_path, capsys, bag):
         "rosbag2_bagfile_information:\n  version: 5\n")
     (tmp_path / "bad_yaml").mkdir()
     (tmp_path / "bad_yaml" / "metadata.yaml").write_text("rosbag2_bagfile_information: [\n")
-    assert analyze_module.main([str(tmp_path / bag), "--out", str(tmp_path / "out")]) == 1
+    assert analyze_module.main([str(tmp_path / bag), "--out", str(tmp_path / "out")]) == 2
     error = capsys.readouterr().err
     assert f"suture_analyze: {tmp_path / bag}: not a readable rosbag2 bag" in error, error
 

@@ -1,0 +1,158 @@
+"""Bad command lines, across every executable: each ends with one line saying what is wrong.
+
+Each case runs the installed executable as a user would. It must exit with status 2 (1 when an
+input file is missing), print exactly one line on stderr that names what is wrong, and never a
+traceback; nothing may be left half written.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+from std_msgs.msg import String
+
+from suture_planner.apps.trials.bag import BagWriter
+from test.conftest import installed_executable
+
+BAD_YAML = "tissue_angle: [1, 2\n"
+PARAMS_NOT_A_MAPPING = "- just\n- a list\n"
+BAD_CSV = "name,shape\nX,not-a-shape,1,2,3\n"
+MISSING = "missing_input"  # a file that does not exist
+NOT_A_DIR = "a_file/out"  # a path under a regular file: it can be written by nobody, root too
+OUT_TIMEOUT_S = 60
+
+
+def case(executable: str, *args: str, status: int = 2, names: str = "") -> pytest.param:
+    """One bad invocation; ``names`` must appear in the single error line."""
+    return pytest.param(executable, list(args), status, names,
+                        id=f"{executable} {' '.join(args)}"[:90])
+
+
+CORPUS = [
+    # suture-plan
+    case("suture-plan", "--bogus", names="--bogus"),
+    case("suture-plan", "--entry-exit-distance", "abc", names="--entry-exit-distance"),
+    case("suture-plan", "--wound-width", "-1", names="wound_width"),
+    case("suture-plan", "--tissue-angle-deg", "400", names="tissue_angle"),
+    case("suture-plan", "--entry-angle-weight", "nan", names="entry_angle"),
+    case("suture-plan", "--diameter-min", "50", "--diameter-max", "20", names="diameter_max"),
+    case("suture-plan", "--mode", "diagonal", names="--mode"),
+    case("suture-plan", "--needle", "NO-SUCH-NEEDLE", names="NO-SUCH-NEEDLE"),
+    case("suture-plan", "--plot", "missing_dir/x.png", names="missing_dir"),
+    case("suture-plan", "--plot", f"{NOT_A_DIR}.png", names="a_file"),
+    case("suture-plan", "--plot", "stitch.txt", names="stitch.txt"),
+    case("suture-plan", "--config", MISSING, status=1, names=MISSING),
+    case("suture-plan", "--config", "bad.yaml", names="bad.yaml"),
+    case("suture-plan", "--config", "list.yaml", names="list.yaml"),
+    case("suture-plan", "--config", "unknown_key.yaml", names="no_such_option"),
+    case("suture-plan", "--catalog", "bad.csv", names="bad.csv"),
+    case("suture-plan", "--catalog", f"{MISSING}.csv", status=1, names=f"{MISSING}.csv"),
+    # suture_console: everything it can check is checked before it waits for a planner
+    case("suture_console", "--bogus", names="--bogus"),
+    case("suture_console", "--timeout", "abc", names="--timeout"),
+    case("suture_console", "--timeout", "-1", names="--timeout"),
+    case("suture_console", "--wound-pose", "1", "2", "3", names="--wound-pose"),
+    case("suture_console", "--wound-pose", "0", "0", "0", "0", "0", "0", "0",
+         names="wound_pose"),
+    case("suture_console", "--tissue-angle", "inf", names="tissue_angle"),
+    case("suture_console", "--save", "missing_dir/plan.yaml", names="missing_dir"),
+    case("suture_console", "--save", f"{NOT_A_DIR}.yaml", names="a_file"),
+    case("suture_console", "--save", "plan.txt", names="plan.txt"),
+    case("suture_console", "--save", "existing.yaml", names="existing.yaml"),
+    case("suture_console", "--config", "bad.yaml", names="bad.yaml"),
+    case("suture_console", "--config", MISSING, status=1, names=MISSING),
+    # the nodes
+    case("planner_node", "--bogus", names="--bogus"),
+    case("planner_node", "--ros-args", "-p", "search.diameter_min:=-1.0",
+         names="search.diameter_min"),
+    case("planner_node", "--ros-args", "-p", "catalog_file:=missing.csv", status=1,
+         names="missing.csv"),
+    case("planner_node", "--ros-args", "-p", "catalog_file:=bad.csv", names="bad.csv"),
+    case("planner_node", "--ros-args", "--params-file", "bad.yaml", names="bad.yaml"),
+    case("planner_node", "--ros-args", "--params-file", f"{MISSING}.yaml", status=1,
+         names=f"{MISSING}.yaml"),
+    case("raven_ik_node", "--bogus", names="--bogus"),
+    case("raven_ik_node", "--ros-args", "--params-file", "params_list.yaml",
+         names="params_list.yaml"),
+    case("mock_raven_node", "--bogus", names="--bogus"),
+    case("mock_raven_node", "--ros-args", "--params-file", "bad.yaml", names="bad.yaml"),
+    case("suture_bringup", "--bogus", names="--bogus"),
+    case("suture_bringup", "--separate", "extra", names="extra"),
+    # the trial tools
+    case("suture_trials", "--trials", "0", names="--trials"),
+    case("suture_trials", "--trials", "many", names="--trials"),
+    case("suture_trials", "--seed", "-3", names="--seed"),
+    case("suture_trials", "--storage", "zip", names="--storage"),
+    case("suture_trials", "--offset-scale", "-1", names="--offset-scale"),
+    case("suture_trials", "--angular-speed-deg", "0", names="--angular-speed-deg"),
+    case("suture_trials", "--out", "existing_dir", names="existing_dir"),
+    case("suture_trials", "--out", NOT_A_DIR, names="a_file"),
+    case("suture_recorder", "--bogus", names="--bogus"),
+    case("suture_recorder", "-o", "rec", names="--all"),
+    case("suture_recorder", "-a", "-o", "existing_dir", names="existing_dir"),
+    case("suture_recorder", "-a", "-o", NOT_A_DIR, names="a_file"),
+    case("suture_recorder", "-a", "-o", "rec", "--discovery-period", "0",
+         names="--discovery-period"),
+    case("suture_recorder", "-a", "-o", "rec", "--flush-interval", "soon",
+         names="--flush-interval"),
+    case("suture_recorder", "-a", "-s", "zip", names="--storage"),
+    case("suture_replay", MISSING, status=1, names=MISSING),
+    case("suture_replay", "a_file", names="a_file"),
+    case("suture_replay", "empty_dir", names="empty_dir"),
+    case("suture_replay", "bag", "--rate", "0", names="--rate"),
+    case("suture_replay", "bag", "--rate", "-2", names="--rate"),
+    case("suture_replay", "bag", "--topics", "/no_such_topic", names="/no_such_topic"),
+    case("suture_replay", "bag", "--delay", "-1", names="--delay"),
+    case("suture_analyze", "bag", names="--out"),
+    case("suture_analyze", MISSING, "--out", "analysis", status=1, names=MISSING),
+    case("suture_analyze", "empty_dir", "--out", "analysis", names="empty_dir"),
+    case("suture_analyze", "bag", "--out", "a_file", names="a_file"),
+    case("suture_analyze", "bag", f"{MISSING}.mcap", "--out", "analysis", status=1,
+         names=f"{MISSING}.mcap"),
+    case("suture_analyze", "a_file", "--out", "analysis", names="a_file"),
+]
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory) -> Path:
+    """A directory with the files the corpus names (all relative to it)."""
+    root = tmp_path_factory.mktemp("command_lines")
+    (root / "bad.yaml").write_text(BAD_YAML)
+    (root / "list.yaml").write_text(PARAMS_NOT_A_MAPPING)
+    (root / "params_list.yaml").write_text(PARAMS_NOT_A_MAPPING)
+    (root / "unknown_key.yaml").write_text("no_such_option: 3\n")
+    (root / "bad.csv").write_text(BAD_CSV)
+    (root / "existing.yaml").write_text("keep: me\n")
+    (root / "a_file").write_text("not a directory, not a bag\n")
+    (root / "existing_dir").mkdir()
+    (root / "empty_dir").mkdir()
+    with BagWriter(root / "bag") as bag:  # a bag without trials: one chatter message
+        bag.write("/chatter", String(data="hello"), 1)
+    return root
+
+
+def test_the_corpus_covers_every_executable():
+    executables = {param.values[0] for param in CORPUS}
+    assert len(CORPUS) >= 40
+    assert executables == {"suture-plan", "suture_console", "planner_node", "raven_ik_node",
+                           "mock_raven_node", "suture_bringup", "suture_trials",
+                           "suture_recorder", "suture_replay", "suture_analyze"}
+
+
+@pytest.mark.parametrize(("executable", "args", "status", "names"), CORPUS)
+def test_a_bad_command_line_ends_with_one_line_naming_the_problem(
+        workdir, executable, args, status, names):
+    before = sorted(p.name for p in workdir.iterdir())
+    result = subprocess.run([str(installed_executable(executable)), *args], cwd=workdir,
+                            capture_output=True, text=True, timeout=OUT_TIMEOUT_S,
+                            env=os.environ.copy())
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert "Traceback" not in result.stderr + result.stdout, result.stderr
+    assert result.returncode == status, (result.returncode, result.stderr)
+    assert len(lines) == 1, result.stderr
+    assert names in lines[0], lines[0]
+    assert lines[0].startswith(f"{executable}: "), lines[0]
+    assert sorted(p.name for p in workdir.iterdir()) == before, "it left files behind"
