@@ -70,4 +70,17 @@ if [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_digest" ]; then
   echo "$build_digest" >"$build_stamp"
 fi
 
+# 5. Optional: ip and tcpdump for the two-host test (it skips, saying why, without them).
+# Installed only when missing, as root, with apt; never fatal.
+if { ! command -v ip || ! command -v tcpdump; } >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    say "installing iproute2 and tcpdump (for the two-host test)"
+    { apt-get install -y -qq iproute2 tcpdump || { apt-get update -qq && \
+        apt-get install -y -qq iproute2 tcpdump; }; } >/dev/null 2>&1 || \
+      say "could not install iproute2/tcpdump: the two-host test will skip"
+  else
+    say "no ip or tcpdump (and not root with apt): the two-host test will skip"
+  fi
+fi
+
 say "ready in $((SECONDS - started)) s; enter the environment with: . ./env.sh"
