@@ -76,7 +76,8 @@ def new_output_path(path: str | Path, what: str, suffixes: Sequence[str] = (),
     if suffixes and path.suffix.lower() not in suffixes:
         raise CommandLineError(f"{what} {path} must end in {' or '.join(suffixes)}")
     if path.exists() and not (overwrite and path.is_file()):
-        raise CommandLineError(f"{what} {path} already exists; choose a new path")
+        raise CommandLineError(f"{what} {path} exists already; choose a new path "
+                               "(nothing is overwritten)")
     parent = path.absolute().parent
     existing = next(p for p in (parent, *parent.parents) if p.exists())
     if not existing.is_dir():

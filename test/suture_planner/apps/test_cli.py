@@ -50,9 +50,14 @@ def test_needle_restriction_and_catalog_file(tmp_path):
     (["--depth-weight", "-1"], "depth"),
     (["--min-grasp-length", "-3"], "min_grasp_length"),
     (["--needle", "nope"], "needle_names"),
-    (["--catalog", "/no/such.csv"], "catalog"),
 ])
 def test_bad_input_exits_2_naming_the_field(args, field):
     proc = run(*args)
     assert proc.returncode == 2
     assert field in proc.stderr and "error" in proc.stderr
+
+
+def test_a_missing_catalogue_exits_1_naming_it():
+    proc = run("--catalog", "/no/such.csv")
+    assert proc.returncode == 1
+    assert "catalog" in proc.stderr and "/no/such.csv" in proc.stderr

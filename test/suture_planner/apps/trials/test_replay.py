@@ -68,5 +68,5 @@ def test_replay_names_a_malformed_bag(start_process, tmp_path):
     (tmp_path / "bag").mkdir()
     (tmp_path / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: 5\n")
     replay = start_process("suture_replay", str(tmp_path / "bag"))
-    assert replay.process.wait(timeout=30) == 1
+    assert replay.process.wait(timeout=30) == 2  # a bad input file (1: a missing one)
     assert "not a readable rosbag2 bag" in replay.output()
