@@ -50,7 +50,7 @@ from suture_planner.apps.trials.table import TableI, TipPath, plot_distributions
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.core.model import SutureParameters, TissueGeometry
-from suture_planner.ros import conversions
+from suture_planner.ros import contract, conversions
 from suture_planner.ros.command_line import (
     EXIT_USAGE,
     CommandLineError,
@@ -60,12 +60,12 @@ from suture_planner.ros.command_line import (
 )
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
-ARMS = ("left", "right")
-MARKER_TOPIC = "/trial/marker"
-PLAN_REQUEST_TOPIC = "/trial/plan_request"
-PLAN_RESPONSE_TOPIC = "/trial/plan_response"
-IK_TOPIC = "/trial/ik"
-JOINT_TOPICS = {arm: f"/{arm}/measured_js" for arm in ARMS}
+ARMS = contract.ARMS
+MARKER_TOPIC = contract.TRIAL_MARKER_TOPIC
+PLAN_REQUEST_TOPIC = contract.TRIAL_PLAN_REQUEST_TOPIC
+PLAN_RESPONSE_TOPIC = contract.TRIAL_PLAN_RESPONSE_TOPIC
+IK_TOPIC = contract.TRIAL_IK_TOPIC
+JOINT_TOPICS = contract.MEASURED_JS_TOPICS
 #: RavenArm frame whose pose the planned grasp poses prescribe.
 GRASP_FRAME = "needle_grasp"
 _DRIVER_NOTE = re.compile(r"\bdriver_arm\s*=\s*(left|right)\b")
@@ -260,6 +260,7 @@ class TrialResult:
     tip_path: np.ndarray
     measurement: Measurement | None
     error: str = ""
+    planned_phase: np.ndarray | None = None
 
 
 def planned_motion(response, label: str = "plan response") -> PlannedMotion:
@@ -315,7 +316,8 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
                                     planned.trajectory.wound_pose, planned.needle_radius_mm)
     common = dict(label=label, tissue=tissue,
                   simulation=conversions.parameters_from_msg(record.response.predicted),
-                  planned_tip_path=planned_tip, tip_path=tip)
+                  planned_tip_path=planned_tip, tip_path=tip,
+                  planned_phase=planned.trajectory.phase)
     try:
         return TrialResult(measurement=measure(tissue, tip, center), **common)
     except MeasurementError as error:
@@ -382,7 +384,7 @@ def write_outputs(analysis: Analysis, directory: Path | str) -> dict[str, Path]:
     paths["tip_paths"] = plot_tip_paths(
         first.tissue, first.planned_tip_path,
         [TipPath(r.label, r.tip_path, r.measurement) for r in analysis.trials],
-        directory / "tip_paths.png")
+        directory / "tip_paths.png", planned_phase=first.planned_phase)
     return paths
 
 
