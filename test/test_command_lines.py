@@ -8,6 +8,7 @@ traceback; nothing may be left half written.
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -50,6 +51,17 @@ CORPUS = [
     case("suture-plan", "--config", "unknown_key.yaml", names="no_such_option"),
     case("suture-plan", "--catalog", "bad.csv", names="bad.csv"),
     case("suture-plan", "--catalog", f"{MISSING}.csv", status=1, names=f"{MISSING}.csv"),
+    # suture-catalog
+    case("suture-catalog", names="command"),
+    case("suture-catalog", "check", "--bogus", names="--bogus"),
+    case("suture-catalog", "check", "bad.csv", names="bad.csv"),
+    case("suture-catalog", "check", f"{MISSING}.csv", status=1, names=f"{MISSING}.csv"),
+    # suture-map
+    case("suture-map", "--bogus", names="--bogus"),
+    case("suture-map", "--wound-width", "abc", names="--wound-width"),
+    case("suture-map", "--out", "missing_dir/m.png", names="missing_dir"),
+    case("suture-map", "--out", "map.txt", names="map.txt"),
+    case("suture-map", "--catalog", f"{MISSING}.csv", status=1, names=f"{MISSING}.csv"),
     # suture_console: everything it can check is checked before it waits for a planner
     case("suture_console", "--bogus", names="--bogus"),
     case("suture_console", "--timeout", "abc", names="--timeout"),
@@ -135,11 +147,12 @@ def workdir(tmp_path_factory) -> Path:
 
 
 def test_the_corpus_covers_every_executable():
-    executables = {param.values[0] for param in CORPUS}
+    """Every console script the package installs (setup.py) has bad invocations here."""
+    setup = (Path(__file__).parents[1] / "setup.py").read_text()
+    installed = set(re.findall(r'"([\w-]+) = [\w.]+:main"', setup))
+    assert len(installed) >= 10
+    assert {param.values[0] for param in CORPUS} == installed
     assert len(CORPUS) >= 40
-    assert executables == {"suture-plan", "suture_console", "planner_node", "raven_ik_node",
-                           "mock_raven_node", "suture_bringup", "suture_trials",
-                           "suture_recorder", "suture_replay", "suture_analyze"}
 
 
 @pytest.mark.parametrize(("executable", "args", "status", "names"), CORPUS)
