@@ -8,7 +8,7 @@ bad request: every problem becomes ``success=False`` with a message naming the f
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -20,11 +20,13 @@ from suture_planner.core.catalog import NeedleSpec, load_catalog
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.model import PlanningConstraints, SearchDomain, SutureWeights
 from suture_planner.core.optimizer import PlanResult, plan
+from suture_planner.core.reachability import ReachOptions
 from suture_planner.core.trajectory import (
     NeedleTrajectory,
     TrajectoryOptions,
     generate_needle_trajectory,
 )
+from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import contract, conversions
 
 # ROS parameters of the planner node and their defaults (SI: m, rad, s): see the contract.
@@ -61,6 +63,8 @@ class PlannerSettings:
     trajectory: TrajectoryOptions
     default_frame: str = contract.ROBOT_FRAME
     """Frame of a request whose wound frame names none, and so of its plan."""
+    reach: ReachOptions = field(default_factory=ReachOptions)
+    """Joint margins of /plan_wound's in-process IK."""
 
 
 def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
@@ -93,8 +97,13 @@ def settings_from_parameters(values: Mapping[str, Any]) -> PlannerSettings:
         trajectory = TrajectoryOptions(**options)
     except ValueError as error:
         raise InvalidInputError("trajectory", str(error)) from error
+    try:
+        reach = ReachOptions(revolute_margin=values["reach.revolute_margin"],
+                             insertion_margin_mm=mm(values["reach.insertion_margin"]))
+    except ValueError as error:
+        raise InvalidInputError("reach", str(error)) from error
     return PlannerSettings(catalog, domain, weights, constraints, trajectory,
-                           values["default_frame"])
+                           values["default_frame"], reach)
 
 
 @dataclass(frozen=True)
@@ -127,6 +136,11 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
         raise InvalidInputError("mode", f"must be MODE_CATALOG (0) or MODE_CONTINUOUS (1), "
                                         f"got {request.mode}")
     tissue, wound_pose = conversions.tissue_from_msg(request.tissue)
+    frame_id = request.tissue.wound_frame.header.frame_id
+    if not frame_id:  # an empty wound frame: the default frame, and in raven_base the work
+        frame_id = settings.default_frame  # cell's default wound pose
+        if frame_id == ROBOT_FRAME:
+            wound_pose = default_wound_pose()
     if request.use_node_defaults:
         weights, constraints = settings.weights, settings.constraints
     else:
@@ -142,7 +156,6 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
         return None
 
     trajectory = generate_needle_trajectory(result, settings.trajectory)
-    frame_id = request.tissue.wound_frame.header.frame_id or settings.default_frame
     header = Header(stamp=stamp, frame_id=frame_id)
     response.success = True
     response.message = result.message
