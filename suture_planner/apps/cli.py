@@ -26,8 +26,11 @@ from suture_planner.core.model import (
 )
 from suture_planner.core.optimizer import plan
 from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.command_line import CommandLineError, new_output_path, print_error
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
+#: Figure formats of --plot (matplotlib writes each of them).
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 _WEIGHT_FIELDS = tuple(SutureWeights.__dataclass_fields__)
 #: Option (flag dest, config key) of each weight: ``--depth-weight`` -> ``depth_weight``.
 WEIGHT_OPTIONS = {f"{name}_weight": name for name in _WEIGHT_FIELDS}
@@ -188,6 +191,8 @@ def run(argv: Sequence[str] | None = None) -> int:
     if args.wound:
         return run_wound(args)
     try:
+        if args.plot:
+            new_output_path(args.plot, "--plot", PLOT_SUFFIXES, overwrite=True)
         problem = problem_from_args(args)
         error_model = ErrorModel.load(args.error_model) if args.error_model else ErrorModel()
         result = plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
@@ -195,9 +200,8 @@ def run(argv: Sequence[str] | None = None) -> int:
                       needle_names=problem.needle_names, domain=problem.domain,
                       robust=args.robust, min_success=args.min_success,
                       error_model=error_model)
-    except InvalidInputError as exc:
-        print(f"suture-plan: error: {exc}", file=sys.stderr)
-        return 2
+    except (InvalidInputError, CommandLineError, OSError) as error:
+        return print_error("suture-plan", error)
     if args.plot_best is not None and not (args.plot and args.plot_best >= 1):
         print("suture-plan: error: plot_best: needs --plot and N >= 1", file=sys.stderr)
         return 2

@@ -53,7 +53,6 @@ def test_needle_restriction_and_catalog_file(tmp_path):
     (["--entry-exit-distance", "0.016"], "entry_exit_distance"),
     (["--min-grasp-length", "-3"], "min_grasp_length"),
     (["--needle", "nope"], "needle_names"),
-    (["--catalog", "/no/such.csv"], "catalog"),
 ])
 def test_bad_input_exits_2_naming_the_field(args, field):
     proc = run(*args)
@@ -95,6 +94,12 @@ def test_an_error_model_file_is_read_and_a_bad_one_refused(tmp_path):
     model.write_text("error_model:\n  grasp_angle_std: .nan\n")
     proc = run("--error-model", str(model))
     assert proc.returncode == 2 and "grasp_angle_std" in proc.stderr
+
+
+def test_a_missing_catalogue_exits_1_naming_it():
+    proc = run("--catalog", "/no/such.csv")
+    assert proc.returncode == 1
+    assert "catalog" in proc.stderr and "/no/such.csv" in proc.stderr
 
 
 def test_plot_of_the_best_three_needles(tmp_path):
