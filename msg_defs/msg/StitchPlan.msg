@@ -16,14 +16,17 @@ bool reachable
 string reason
 # Arm that drives the needle until the hand-off: "left" or "right" (empty if unreachable).
 string driver_arm
-# Instrument roll about the needle tangent at the grasp [rad], and whether the jaws are
-# swapped (half a turn about the jaw bisector), for the driver and the receiver.
+# Driver's instrument roll about the needle tangent at the grasp [rad].
 float64 driver_grasp_roll
+# Driver's jaws swapped (half a turn about the jaw bisector).
 bool driver_grasp_flipped
+# Receiver's instrument roll about the needle tangent at the grasp [rad].
 float64 receiver_grasp_roll
+# Receiver's jaws swapped (half a turn about the jaw bisector).
 bool receiver_grasp_flipped
 # Needle centre in the stitch's wound frame [m] (x = s0, z = l0, y = 0).
 geometry_msgs/Point center
+# The six suture parameters the model predicts at this stitch (SI: m, rad).
 SutureParameters predicted
 # The stitch's planning cost (dimensionless; inf if infeasible).
 float64 cost
