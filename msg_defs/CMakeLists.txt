@@ -11,6 +11,7 @@ find_package(trajectory_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Needle.msg"
   "msg/NeedleTrajectory.msg"
+  "msg/OperatingState.msg"
   "msg/PlanningConstraints.msg"
   "msg/SutureParameters.msg"
   "msg/SutureWeights.msg"

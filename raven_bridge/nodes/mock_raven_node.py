@@ -1,358 +1,340 @@
 """Mock Raven II driver: a simulated robot behind the driver's ROS interface.
 
+This module is the thin ROS interface; the pieces behind it are the simulation
+(:mod:`raven_bridge.robot.simulation`), the safety rules of streamed commands
+(:mod:`raven_bridge.robot.servo_safety`) and of goals
+(:mod:`raven_bridge.robot.trajectory_checks`), the 1 kHz loop
+(:mod:`raven_bridge.nodes.driver_loop`), goal preparation (:mod:`raven_bridge.nodes.driver_goals`)
+and the published state (:mod:`raven_bridge.nodes.driver_status`).
+
 Per arm ``<arm>`` ("left", "right"; parameter ``arms``), names relative to the node namespace:
 
-* action ``<arm>/execute_trajectory`` (suture_msgs/action/ExecuteTrajectory): every goal is
-  accepted, then checked (:mod:`raven_bridge.robot.trajectory_checks`); a bad goal, a second goal
-  on a busy arm (no preemption), a cancel, an e-stop or a tolerance violation aborts it with an
-  ``error_code`` and an ``error_string`` naming the joint and point. A non-zero
-  ``trajectory.header.stamp`` schedules the start; a stamp more than 50 ms old is
-  OLD_HEADER_TIMESTAMP. Feedback (desired, actual = measured, error) at ``feedback_rate``.
+* action ``<arm>/execute_trajectory`` (suture_msgs/action/ExecuteTrajectory): a goal is checked
+  in the goal callback and *rejected* there when it is malformed, larger than
+  ``max_goal_points``, outside the limits, too fast, badly stamped, or when the arm is busy,
+  e-stopped or faulted; the reason goes to the log and to ``/diagnostics``. An accepted goal ends
+  aborted with an ``error_code`` and ``error_string`` on an e-stop, a tolerance violation or
+  when the arm moved since the check, canceled on a cancel (no preemption). A non-zero
+  ``trajectory.header.stamp`` schedules the start (at most 10 s ahead, at most 50 ms old).
+  Feedback (desired, actual = measured, error) at ``feedback_rate``.
 * ``<arm>/measured_js`` (sensor_msgs/JointState) at ``publish_rate`` (1 kHz);
-  ``<arm>/setpoint_js`` (sensor_msgs/JointState) and ``<arm>/measured_cp``
-  (geometry_msgs/PoseStamped, frame ``<arm>_base`` = DH frame 0 at the RCM, *not* the rotated
-  CRTK frame of sheet §9; FK of the tool frame at the measured joints, with the same stamp as
-  the measured_js it was computed from) at ``state_rate`` (100 Hz: every extra 1 kHz topic
-  costs the Python loop ~20 µs per publish);
-* ``<arm>/servo_jp`` (sensor_msgs/JointState, subscribed): streamed joint targets, approached at
-  the velocity limits; held when none arrives for ``servo_timeout`` (a warning is logged);
+  ``<arm>/setpoint_js`` and ``<arm>/measured_cp`` (geometry_msgs/PoseStamped, frame
+  ``<arm>_base`` = DH frame 0 at the RCM; FK of the measured joints, same stamp as that
+  measured_js) at ``state_rate`` (100 Hz);
+* ``<arm>/servo_jp`` (sensor_msgs/JointState, subscribed): streamed joint targets, accepted only
+  within ``servo_step_limit`` of the setpoint, freshly stamped, complete and finite
+  (:mod:`raven_bridge.robot.servo_safety`), approached at the speed limits; the arm holds when
+  none arrives for ``servo_timeout``;
+* ``<arm>/operating_state`` (suture_msgs/OperatingState, latched), ``estop_engaged``
+  (std_msgs/Bool, latched) and every rejection on ``/diagnostics``;
 * ``/joint_states`` (all arms) at ``state_rate`` for robot_state_publisher;
 * services ``estop`` and ``estop_reset`` (std_srvs/Trigger): halt and hold both arms, abort
-  their goals with ESTOPPED and refuse motion until reset.
+  their goals with ESTOPPED and refuse motion until reset; after the reset the arms hold until a
+  command stamped after it arrives within one step of the held position.
 
-The simulation (:mod:`raven_bridge.robot.simulation`) runs in a thread of its own with absolute
-deadlines at ``sim_rate`` (1 kHz) and publishes from there; the executor threads only serve the
-actions, services and subscriptions. Stamps are system time (``time.time_ns``).
+Stamps are system time (``time.time_ns``).
 """
 
 from __future__ import annotations
 
-import array
+import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from suture_msgs.action import ExecuteTrajectory
+from suture_msgs.msg import OperatingState
 
+from raven_bridge.nodes.driver_goals import PreparedGoal, moved_since_check, prepare_goal
+from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state, stamp
+from raven_bridge.nodes.driver_status import DriverStatus
+from raven_bridge.nodes.parameters import ParameterSpec, declare_parameters
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
-from raven_bridge.robot.simulation import ArmSimulation, SimConfig
-from raven_bridge.robot.trajectory_checks import (
-    ErrorCode,
-    JointLimits,
-    TrajectoryRejectedError,
-    check_trajectory,
-    joint_order,
+from raven_bridge.robot.servo_safety import (
+    DEFAULT_STEP_LIMIT,
+    ServoCommand,
+    ServoLimits,
+    ServoRejectedError,
+    check_servo_command,
 )
+from raven_bridge.robot.simulation import ArmSimulation, SimConfig
+from raven_bridge.robot.trajectory_checks import ErrorCode, JointLimits, TrajectoryRejectedError
 from suture_planner.ros.ros_env import (
     argument_parser,
     ensure_localhost_discovery,
     parse_node_arguments,
 )
 
-OLD_STAMP_TOLERANCE = 0.05
-"""A goal whose header stamp is older than this (s) is OLD_HEADER_TIMESTAMP."""
-MAX_START_DELAY = 10.0
-"""A goal may not be scheduled further ahead than this (s)."""
-LATE_FACTOR = 1.5
-"""A loop iteration starting this many periods after the previous one counts as late."""
-MAX_CATCH_UP = 100
-"""Most simulation steps run in one loop iteration to catch up after a late wake-up."""
-
-
-def _stamp(msg_stamp, ns: int) -> None:
-    msg_stamp.sec, msg_stamp.nanosec = divmod(ns, 1_000_000_000)
-
-
-def _joint_state(names: list[str]) -> tuple[JointState, np.ndarray, np.ndarray]:
-    """A JointState with preallocated position/velocity arrays and numpy views onto them."""
-    msg = JointState(name=names)
-    msg.position = array.array("d", [0.0] * len(names))
-    msg.velocity = array.array("d", [0.0] * len(names))
-    return msg, np.frombuffer(msg.position), np.frombuffer(msg.velocity)
-
+JOINT_TOPICS = {"measured_js": JointState, "setpoint_js": JointState, "measured_cp": PoseStamped}
+"""Per-arm state topics, relative: ``<arm>/<topic>``."""
+SERVO_TOPIC = "servo_jp"
+ACTION = "execute_trajectory"
+ESTOP_SERVICE, ESTOP_RESET_SERVICE = "estop", "estop_reset"
+JOINT_STATES_TOPIC = "/joint_states"
+STATUS_RATE = 50.0
+"""How often (Hz) the operating state is compared with the last one published."""
 
 STATE_QOS_DEPTH = 5000
 """History of the state publishers: 5 s of measured_js, so that a reliable subscriber (a bag
 recorder) that falls behind for a while catches up instead of losing samples."""
 
-PARAMETER_DEFAULTS: dict[str, object] = {
-    "arms": list(ARMS),
-    "seed": 0,
-    "sim_rate": 1000.0,
-    "publish_rate": 1000.0,
-    "state_rate": 100.0,
-    "feedback_rate": 50.0,
-    "dynamics": "first_order",
-    "time_constant": 0.01,
-    "bandwidth": 20.0,
-    "damping_ratio": 1.0,
-    "latency": 0.002,
-    "noise_std": [2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
-    "path_tolerance": [0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2],
-    "goal_tolerance": [0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02],
-    "goal_time_tolerance": 0.5,
-    "servo_timeout": 0.1,
-    "start_tolerance": 0.01,
+_PER_JOINT = "per joint in arm order [shoulder, elbow, ins, roll, wrist, jaw1, jaw2]"
+
+PARAMETERS: dict[str, ParameterSpec] = {
+    "arms": ParameterSpec(list(ARMS), "arms to simulate, each with its <arm>/... endpoints"),
+    "seed": ParameterSpec(0, "noise seed; same seed and commands give the same samples",
+                          0, 2**31 - 1),
+    "sim_rate": ParameterSpec(1000.0, "simulation loop rate, Hz", 1.0, 10000.0),
+    "publish_rate": ParameterSpec(1000.0, "<arm>/measured_js rate, Hz (a divisor of sim_rate)",
+                                  1.0, 10000.0),
+    "state_rate": ParameterSpec(100.0, "setpoint_js, measured_cp, /joint_states rate, Hz",
+                                1.0, 10000.0),
+    "feedback_rate": ParameterSpec(50.0, "ExecuteTrajectory feedback rate, Hz", 1.0, 1000.0),
+    "dynamics": ParameterSpec("first_order", "tracking model: first_order or second_order"),
+    "time_constant": ParameterSpec(0.01, "first_order lag time constant, s (0 = ideal)",
+                                   0.0, 10.0),
+    "bandwidth": ParameterSpec(20.0, "second_order natural frequency, Hz", 0.01, 1000.0),
+    "damping_ratio": ParameterSpec(1.0, "second_order damping ratio, no unit", 0.01, 100.0),
+    "latency": ParameterSpec(0.002, "measurement delay, s (whole simulation steps)", 0.0, 1.0),
+    "noise_std": ParameterSpec([2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
+                               f"measurement noise standard deviation, rad (ins m), {_PER_JOINT}"),
+    "path_tolerance": ParameterSpec(
+        [0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2],
+        f"largest |measured - desired| while moving, rad (ins m), 0 = unchecked, {_PER_JOINT}"),
+    "goal_tolerance": ParameterSpec(
+        [0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02],
+        f"largest |measured - final| to succeed, rad (ins m), 0 = unchecked, {_PER_JOINT}"),
+    "goal_time_tolerance": ParameterSpec(0.5, "time after the end to settle, s", 0.0, 60.0),
+    "start_tolerance": ParameterSpec(
+        0.01, "a goal point at time 0 must be this close to the setpoint, rad (ins m)",
+        1e-9, 1.0, read_only=False),
+    "servo_timeout": ParameterSpec(
+        0.1, "servo_jp: older commands are refused, none for this long holds the arm, s",
+        0.001, 10.0, read_only=False),
+    "servo_step_limit": ParameterSpec(
+        list(DEFAULT_STEP_LIMIT),
+        f"servo_jp: largest step of one command from the setpoint, rad (ins m), > 0, "
+        f"{_PER_JOINT}", read_only=False),
+    "max_goal_points": ParameterSpec(
+        20000, "ExecuteTrajectory: most points in one goal, larger goals are rejected",
+        1, 10_000_000, read_only=False),
 }
-"""The node's parameters and defaults (documented in config/mock_raven.yaml); per-arm
-``<arm>.joint_offset`` parameters come on top."""
+"""The node's parameters (documented in config/mock_raven.yaml); per-arm ``<arm>.joint_offset``
+come on top. Read-only unless ``read_only=False``: a live change is applied or refused."""
+
+PARAMETER_DEFAULTS: dict[str, object] = {name: spec.default for name, spec in PARAMETERS.items()}
+
+JOINT_OFFSET = ParameterSpec([0.0] * 7, f"constant joint error of this arm (cables), rad "
+                                        f"(ins m), {_PER_JOINT}")
+_LIVE = [name for name, spec in PARAMETERS.items() if not spec.read_only]
 
 
-@dataclass
-class _Arm:
-    """One arm's simulation, kinematics and ROS endpoints."""
+def _seven(name: str, values: list[float], positive: bool = False) -> list[float]:
+    """Check a per-joint parameter: 7 finite values (each > 0 if ``positive``, else >= 0)."""
+    values = list(values)
+    if len(values) != 7:
+        raise ValueError(f"parameter {name} needs 7 values (one per joint), got {len(values)}")
+    array = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(array)) or np.any(array <= 0.0 if positive else array < 0.0):
+        raise ValueError(f"parameter {name}: every value must be finite and "
+                         f"{'> 0' if positive else '>= 0'}, got {values}")
+    return values
 
-    name: str
-    kinematics: RavenArm
-    limits: JointLimits
-    sim: ArmSimulation
-    measured: tuple[JointState, np.ndarray, np.ndarray]
-    setpoint: tuple[JointState, np.ndarray, np.ndarray]
-    pose: PoseStamped = field(default_factory=PoseStamped)
-    goal_active: bool = False
-    publishers: dict = field(default_factory=dict)
+
+def _validated(values: dict) -> dict:
+    """The node's parameter values checked together; ValueError names the bad one."""
+    for name in ("noise_std", "path_tolerance", "goal_tolerance"):
+        _seven(name, values[name])
+    _seven("servo_step_limit", values["servo_step_limit"], positive=True)
+    unknown = [arm for arm in values["arms"] if arm not in ARMS]
+    if unknown or not values["arms"]:
+        raise ValueError(f"parameter arms: must be some of {ARMS}, got {values['arms']}")
+    ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
+    return values
+
+
+def _sim_config(p: dict, offset: list[float]) -> SimConfig:
+    return SimConfig(
+        dt=1.0 / p["sim_rate"], dynamics=p["dynamics"], time_constant=p["time_constant"],
+        bandwidth=p["bandwidth"], damping_ratio=p["damping_ratio"], latency=p["latency"],
+        noise_std=tuple(p["noise_std"]), joint_offset=tuple(offset),
+        path_tolerance=tuple(p["path_tolerance"]), goal_tolerance=tuple(p["goal_tolerance"]),
+        goal_time_tolerance=p["goal_time_tolerance"], servo_timeout=p["servo_timeout"],
+    )
 
 
 class MockRavenNode(Node):
-    """Thin ROS adapter around :class:`ArmSimulation`, one per arm."""
+    """The driver's ROS interface around :class:`ControlLoop` and one simulation per arm."""
 
     def __init__(self) -> None:
         super().__init__("mock_raven_node")
-        p = self._declare_parameters()
+        p = self._declare()
         self._lock = threading.Lock()
-        self._running = threading.Event()
-        self._sim_period_ns = round(1e9 / p["sim_rate"])
-        self._publish_every = max(round(p["sim_rate"] / p["publish_rate"]), 1)
-        self._state_every = max(round(p["sim_rate"] / p["state_rate"]), 1)
-        self._feedback_period = 1.0 / p["feedback_rate"]
+        self._group = ReentrantCallbackGroup()
         self._start_tolerance = p["start_tolerance"]
-        self.late_iterations = 0
-        self.iterations = 0
-
-        group = ReentrantCallbackGroup()
-        self.arms: dict[str, _Arm] = {}
-        for name in p["arms"]:
-            if name not in ARMS:
-                raise ValueError(f"parameter arms: unknown arm {name!r} (use {ARMS})")
-            self.arms[name] = self._make_arm(name, p, group)
-        all_names = [n for arm in self.arms.values() for n in arm.kinematics.joint_names]
-        self._joint_states = _joint_state(all_names)
-        self._joint_states_pub = self.create_publisher(JointState, "/joint_states",
-                                                       STATE_QOS_DEPTH)
-        self.create_service(Trigger, "estop", self._on_estop)
-        self.create_service(Trigger, "estop_reset", self._on_estop_reset)
-        self._thread = threading.Thread(target=self._loop, name="raven_sim", daemon=True)
-        self.get_logger().info(
-            f"mock Raven II: arms {list(self.arms)}, sim {p['sim_rate']:.0f} Hz, measured_js "
-            f"{p['sim_rate'] / self._publish_every:.0f} Hz, {p['dynamics']}, seed {p['seed']}"
+        self._max_goal_points = p["max_goal_points"]
+        self._feedback_period = 1.0 / p["feedback_rate"]
+        self._estopped_at = 0.0
+        """System time (s) of the last e-stop or reset: nothing sent before moves an arm."""
+        self._estopped = False
+        self._fault_reported = False
+        self._prepared: dict[int, tuple[object, PreparedGoal]] = {}
+        self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
+        self.status = DriverStatus(self, list(self.arms))
+        self.loop = ControlLoop(
+            self.arms, self._lock, p["sim_rate"],
+            max(round(p["sim_rate"] / p["publish_rate"]), 1),
+            max(round(p["sim_rate"] / p["state_rate"]), 1),
+            self.create_publisher(JointState, JOINT_STATES_TOPIC, STATE_QOS_DEPTH),
         )
+        self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
+        self.create_service(Trigger, ESTOP_RESET_SERVICE, self._on_estop_reset)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.create_timer(1.0 / STATUS_RATE, self._update_status)
+        self._update_status()
+        self.get_logger().info(
+            f"mock Raven II: arms {list(self.arms)}, sim {p['sim_rate']:.0f} Hz, "
+            f"{p['dynamics']}, seed {p['seed']}, servo step limit {p['servo_step_limit']}, "
+            f"servo_timeout {p['servo_timeout']} s, max_goal_points {p['max_goal_points']}"
+        )
+
+    # ------------------------------------------------------------------ parameters
+    def _declare(self) -> dict:
+        p = declare_parameters(self, PARAMETERS)
+        offsets = {f"{arm}.joint_offset": JOINT_OFFSET for arm in p["arms"] if arm in ARMS}
+        p.update(declare_parameters(self, offsets))
+        for name in offsets:
+            _seven(name, p[name])
+        return _validated(p)
+
+    def _check_parameters(self, changes) -> SetParametersResult:
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values.update({c.name: c.value for c in changes if c.name in values})
+        try:
+            _validated(values)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, changes) -> None:
+        """Apply the live parameters (already checked) to every arm."""
+        values = {name: self.get_parameter(name).value for name in _LIVE}
+        limits = ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
+        with self._lock:
+            self._start_tolerance = values["start_tolerance"]
+            self._max_goal_points = values["max_goal_points"]
+            for arm in self.arms.values():
+                arm.servo_limits = limits
+                arm.sim.set_servo_timeout(limits.timeout)
+        self.get_logger().info(f"parameters applied: {', '.join(c.name for c in changes)}")
 
     # ------------------------------------------------------------------ setup
-    def _declare_parameters(self) -> dict:
-        values = {
-            name: self.declare_parameter(name, default).value
-            for name, default in PARAMETER_DEFAULTS.items()
-        }
-        for arm in values["arms"]:
-            values[f"{arm}.joint_offset"] = self.declare_parameter(
-                f"{arm}.joint_offset", [0.0] * 7
-            ).value
-        for name in ("sim_rate", "publish_rate", "state_rate", "feedback_rate"):
-            if values[name] <= 0.0:
-                raise ValueError(f"parameter {name} must be > 0")
-        for name in ("noise_std", "path_tolerance", "goal_tolerance"):
-            if len(values[name]) != 7:
-                raise ValueError(f"parameter {name} needs 7 values (one per joint)")
-        return values
-
-    def _make_arm(self, name: str, p: dict, group: ReentrantCallbackGroup) -> _Arm:
+    def _make_arm(self, name: str, p: dict) -> DriverArm:
         kinematics = RavenArm(name)
-        offset = p[f"{name}.joint_offset"]
-        if len(offset) != 7:
-            raise ValueError(f"parameter {name}.joint_offset needs 7 values (one per joint)")
-        config = SimConfig(
-            dt=1.0 / p["sim_rate"],
-            dynamics=p["dynamics"],
-            time_constant=p["time_constant"],
-            bandwidth=p["bandwidth"],
-            damping_ratio=p["damping_ratio"],
-            latency=p["latency"],
-            noise_std=tuple(p["noise_std"]),
-            joint_offset=tuple(offset),
-            path_tolerance=tuple(p["path_tolerance"]),
-            goal_tolerance=tuple(p["goal_tolerance"]),
-            goal_time_tolerance=p["goal_time_tolerance"],
-            servo_timeout=p["servo_timeout"],
-        )
-        limits = JointLimits(
-            kinematics.joint_names,
-            kinematics.lower,
-            kinematics.upper,
-            kinematics.velocity_limit,
-        )
+        limits = JointLimits(kinematics.joint_names, kinematics.lower, kinematics.upper,
+                             kinematics.velocity_limit)
         rng = np.random.default_rng([p["seed"], ARMS.index(name)])
         names = list(kinematics.joint_names)
-        arm = _Arm(
-            name=name,
-            kinematics=kinematics,
-            limits=limits,
-            sim=ArmSimulation(limits, kinematics.home, config, rng),
-            measured=_joint_state(names),
-            setpoint=_joint_state(names),
+        arm = DriverArm(
+            name=name, kinematics=kinematics, limits=limits,
+            sim=ArmSimulation(limits, kinematics.home,
+                              _sim_config(p, p[f"{name}.joint_offset"]), rng),
+            servo_limits=ServoLimits(np.asarray(p["servo_step_limit"]), p["servo_timeout"]),
+            measured=joint_state(names), setpoint=joint_state(names),
         )
         arm.pose.header.frame_id = f"{name}_base"
-        arm.publishers = {
-            topic: self.create_publisher(kind, f"{name}/{topic}", STATE_QOS_DEPTH)
-            for topic, kind in (
-                ("measured_js", JointState),
-                ("setpoint_js", JointState),
-                ("measured_cp", PoseStamped),
-            )
-        }
-        self.create_subscription(
-            JointState, f"{name}/servo_jp", lambda msg, a=arm: self._on_servo(a, msg), 10
-        )
+        arm.publishers = {topic: self.create_publisher(kind, f"{name}/{topic}", STATE_QOS_DEPTH)
+                          for topic, kind in JOINT_TOPICS.items()}
+        self.create_subscription(JointState, f"{name}/{SERVO_TOPIC}",
+                                 lambda msg, a=arm: self._on_servo(a, msg), 100)
         ActionServer(
-            self,
-            ExecuteTrajectory,
-            f"{name}/execute_trajectory",
+            self, ExecuteTrajectory, f"{name}/{ACTION}",
             execute_callback=lambda goal, a=arm: self._execute(a, goal),
-            goal_callback=lambda _request: GoalResponse.ACCEPT,
+            goal_callback=lambda request, a=arm: self._on_goal(a, request),
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
-            callback_group=group,
+            callback_group=self._group,
         )
         return arm
 
-    # ------------------------------------------------------------------ 1 kHz loop
     def start(self) -> None:
-        self._running.set()
-        self._thread.start()
+        self.loop.start()
 
     def stop(self) -> None:
-        self._running.clear()
-        if self._thread.is_alive():
-            self._thread.join(timeout=2.0)
+        self.loop.stop()
 
-    def _loop(self) -> None:
-        """Step the arms on absolute deadlines, catching up (not bursting) after a late wake."""
-        period = self._sim_period_ns
-        deadline = time.perf_counter_ns() + period
-        tick = 0
-        while self._running.is_set():
-            wait = deadline - time.perf_counter_ns()
-            if wait > 0:
-                time.sleep(wait * 1e-9)
-            late = time.perf_counter_ns() - deadline
-            steps = 1 + late // period if late > 0 else 1
-            if steps > MAX_CATCH_UP:  # stalled (e.g. suspended): resume from now, time slips
-                steps, deadline = 1, time.perf_counter_ns()
-            if late > (LATE_FACTOR - 1.0) * period:
-                self.late_iterations += 1
-            self.iterations += 1
-            publish = state = False
-            with self._lock:
-                for _ in range(steps):
-                    tick += 1
-                    for arm in self.arms.values():
-                        arm.sim.step()
-                    publish = publish or tick % self._publish_every == 0
-                    state = state or tick % self._state_every == 0
-                if publish or state:
-                    for arm in self.arms.values():
-                        arm.measured[1][:] = arm.sim.measured
-                        arm.measured[2][:] = arm.sim.measured_velocity
-                        arm.setpoint[1][:] = arm.sim.setpoint
-                        arm.setpoint[2][:] = arm.sim.setpoint_velocity
-                tripped = [a for a in self.arms.values() if a.sim.watchdog_tripped]
-                for arm in tripped:
-                    arm.sim.watchdog_tripped = False
-            deadline += steps * period
-            now = time.time_ns()
-            if publish:
-                for arm in self.arms.values():
-                    _stamp(arm.measured[0].header.stamp, now)
-                    arm.publishers["measured_js"].publish(arm.measured[0])
-            if state:
-                self._publish_state(now)
-            for arm in tripped:
-                self.get_logger().warning(
-                    f"{arm.name}/servo_jp: no command for {arm.sim.config.servo_timeout} s, "
-                    "holding position"
-                )
+    # ------------------------------------------------------------------ state
+    def _arm_state(self, arm: DriverArm) -> str:
+        if self.loop.failure:
+            return OperatingState.FAULT
+        return OperatingState.DISABLED if arm.sim.estopped else OperatingState.ENABLED
 
-    def _publish_state(self, now: int) -> None:
-        """setpoint_js, measured_cp (FK of the measured joints just published), /joint_states."""
-        offset = 0
-        msg, position, velocity = self._joint_states
-        for arm in self.arms.values():
-            _stamp(arm.setpoint[0].header.stamp, now)
-            arm.publishers["setpoint_js"].publish(arm.setpoint[0])
-            measured = arm.measured[1]
-            tool = arm.kinematics.fk(measured)
-            pose = arm.pose.pose
-            pose.position.x, pose.position.y, pose.position.z = tool[:3, 3].tolist()
-            q = pin.Quaternion(tool[:3, :3])
-            pose.orientation.x, pose.orientation.y = q.x, q.y
-            pose.orientation.z, pose.orientation.w = q.z, q.w
-            _stamp(arm.pose.header.stamp, now)
-            arm.publishers["measured_cp"].publish(arm.pose)
-            n = len(measured)
-            position[offset:offset + n] = measured
-            velocity[offset:offset + n] = arm.measured[2]
-            offset += n
-        _stamp(msg.header.stamp, now)
-        self._joint_states_pub.publish(msg)
-
-    # ------------------------------------------------------------------ callbacks
-    def _on_servo(self, arm: _Arm, msg: JointState) -> None:
-        try:
-            if msg.name:
-                order = joint_order(list(msg.name), arm.limits)
-            elif len(msg.position) == len(arm.limits.names):
-                order = np.arange(len(arm.limits.names))
-            else:
-                raise TrajectoryRejectedError(
-                    ErrorCode.INVALID_JOINTS, "no names and not one position per joint"
-                )
-            target = np.asarray(msg.position, dtype=float)[order]
-            outside = (target < arm.limits.lower) | (target > arm.limits.upper)
-            if not np.all(np.isfinite(target)) or np.any(outside):
-                joint = int(np.argmax(outside | ~np.isfinite(target)))
-                raise TrajectoryRejectedError(
-                    ErrorCode.INVALID_GOAL,
-                    f"{arm.limits.names[joint]} = {target[joint]:.6g} is outside the limits",
-                )
-        except (TrajectoryRejectedError, IndexError) as error:
-            self.get_logger().warning(
-                f"{arm.name}/servo_jp ignored: {error}", throttle_duration_sec=1.0
-            )
-            return
+    def _update_status(self) -> None:
+        """Publish changed operating states; report watchdog halts and a loop failure."""
         with self._lock:
-            accepted = arm.sim.servo(target)
-        if not accepted:
-            self.get_logger().warning(
-                f"{arm.name}/servo_jp ignored: arm is e-stopped or executing a trajectory",
-                throttle_duration_sec=1.0,
-            )
+            states = {name: (self._arm_state(arm), arm.sim.busy)
+                      for name, arm in self.arms.items()}
+            estopped = self._estopped
+        for name, (state, busy) in states.items():
+            self.status.update_arm(name, state, True, busy)
+        self.status.update_estop(estopped)
+        while self.loop.watchdog_trips:
+            name = self.loop.watchdog_trips.popleft()
+            reason = (f"no servo_jp for {self.arms[name].servo_limits.timeout:g} s, holding "
+                      "position")
+            self.get_logger().warning(f"{name}/{SERVO_TOPIC}: {reason}")
+            self.status.report(name, SERVO_TOPIC, "watchdog", reason)
+        if self.loop.failure and not self._fault_reported:
+            self._fault_reported = True
+            self.get_logger().error(f"control loop failed, arms held:\n{self.loop.failure}")
+            for name in self.arms:
+                self.status.report(name, "control_loop", "fault", self.loop.failure,
+                                   DiagnosticStatus.ERROR)
+
+    def _refuse(self, arm: DriverArm, source: str, rule: str, reason: str) -> None:
+        """Every refusal: on /diagnostics, and in the log (rate-limited there)."""
+        self.status.report(arm.name, source, rule, reason)
+        self.get_logger().warning(f"{arm.name}/{source} refused ({rule}): {reason}",
+                                  throttle_duration_sec=1.0)
+
+    # ------------------------------------------------------------------ servo, e-stop
+    def _on_servo(self, arm: DriverArm, msg: JointState) -> None:
+        command = ServoCommand(list(msg.name), msg.position, msg.velocity, msg.effort,
+                               msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+        try:
+            with self._lock:
+                if self.loop.failure:
+                    raise ServoRejectedError("fault", "driver fault: the control loop stopped")
+                if arm.sim.estopped or arm.sim.busy:
+                    raise ServoRejectedError(
+                        "estop" if arm.sim.estopped else "busy",
+                        "arm is e-stopped" if arm.sim.estopped else "arm executes a trajectory")
+                target = check_servo_command(command, arm.limits, arm.servo_limits,
+                                             arm.sim.setpoint, time.time(), self._estopped_at)
+                arm.sim.servo(target)
+        except ServoRejectedError as error:
+            self._refuse(arm, SERVO_TOPIC, error.rule, str(error))
 
     def _on_estop(self, _request: Trigger.Request, response: Trigger.Response):
         with self._lock:
+            self._estopped, self._estopped_at = True, time.time()
             for arm in self.arms.values():
                 arm.sim.estop()
+        self._update_status()
         self.get_logger().error("E-STOP: all arms halted; call estop_reset to move again")
         response.success = True
         response.message = f"e-stop engaged, halted {', '.join(self.arms)}"
@@ -360,25 +342,62 @@ class MockRavenNode(Node):
 
     def _on_estop_reset(self, _request: Trigger.Request, response: Trigger.Response):
         with self._lock:
+            self._estopped, self._estopped_at = False, time.time()
             for arm in self.arms.values():
                 arm.sim.reset_estop()
-        self.get_logger().info("e-stop reset")
+        self._update_status()
+        self.get_logger().info("e-stop reset: arms hold until a new command within one step")
         response.success = True
-        response.message = "e-stop reset"
+        response.message = "e-stop reset; arms hold until a new command within one step"
         return response
 
-    def _execute(self, arm: _Arm, goal: ServerGoalHandle) -> ExecuteTrajectory.Result:
-        """Check and run one goal; every failure ends as an aborted goal with a reason."""
+    # ------------------------------------------------------------------ goals
+    def _on_goal(self, arm: DriverArm, request) -> GoalResponse:
+        """Check and convert a goal here, outside the loop; reject it with its reason."""
         try:
-            code, message = self._start_goal(arm, goal.request.trajectory)
-        except Exception as error:  # a bad request must not kill the driver
-            code, message = ErrorCode.INVALID_GOAL, f"malformed goal: {error}"
-        if code is ErrorCode.SUCCESSFUL:
-            try:
+            with self._lock:
+                self._check_arm_free(arm)
+                setpoint = arm.sim.setpoint.copy()
+                tolerance, max_points = self._start_tolerance, self._max_goal_points
+            prepared = prepare_goal(request.trajectory, arm.limits, setpoint, tolerance,
+                                    max_points)
+            with self._lock:
+                self._check_arm_free(arm)
+                arm.goal_reserved = True
+        except TrajectoryRejectedError as error:
+            self._refuse(arm, ACTION, error.code.name, str(error))
+            return GoalResponse.REJECT
+        except Exception as error:  # a malformed goal must not kill the driver
+            self._refuse(arm, ACTION, "INVALID_GOAL", f"malformed goal: {error}")
+            return GoalResponse.REJECT
+        # rclpy keeps the request with the goal handle long after the goal ends: keep only
+        # the arrays.
+        request.trajectory.points = []
+        self._prepared[id(request)] = (request, prepared)
+        return GoalResponse.ACCEPT
+
+    def _check_arm_free(self, arm: DriverArm) -> None:
+        """Raise unless the arm may take a goal now (call under the lock)."""
+        if self.loop.failure:
+            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
+                                          "driver fault: the control loop stopped")
+        if arm.sim.estopped:
+            raise TrajectoryRejectedError(ErrorCode.ESTOPPED,
+                                          "e-stop is active; call estop_reset first")
+        if arm.goal_reserved:
+            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
+                                          f"arm {arm.name} is already executing a goal")
+
+    def _execute(self, arm: DriverArm, goal: ServerGoalHandle) -> ExecuteTrajectory.Result:
+        """Run one accepted goal; every failure ends it with a reason."""
+        _, prepared = self._prepared.pop(id(goal.request))
+        try:
+            code, message = self._start(arm, prepared)
+            if code is ErrorCode.SUCCESSFUL:
                 code, message = self._follow(arm, goal)
-            finally:
-                with self._lock:
-                    arm.goal_active = False
+        finally:
+            with self._lock:
+                arm.goal_reserved = False
         result = ExecuteTrajectory.Result(error_code=int(code), error_string=message)
         if code is ErrorCode.SUCCESSFUL:
             goal.succeed()
@@ -386,45 +405,22 @@ class MockRavenNode(Node):
             goal.canceled()
         else:
             goal.abort()
+            self.status.report(arm.name, ACTION, code.name, f"goal aborted: {message}")
             self.get_logger().warning(f"{arm.name}: goal aborted ({code.name}): {message}")
         return result
 
-    def _start_goal(self, arm: _Arm, trajectory) -> tuple[ErrorCode, str]:
-        """Check the goal against the arm's state and start it: (SUCCESSFUL, "") when started."""
-        stamp = trajectory.header.stamp.sec + 1e-9 * trajectory.header.stamp.nanosec
-        delay = stamp - time.time() if stamp else 0.0
-        if delay < -OLD_STAMP_TOLERANCE:
-            return ErrorCode.OLD_HEADER_TIMESTAMP, (
-                f"trajectory header.stamp is {-delay:.3f} s in the past; use a zero stamp to "
-                "start on acceptance"
-            )
-        if delay > MAX_START_DELAY:
-            return ErrorCode.INVALID_GOAL, (
-                f"trajectory header.stamp is {delay:.1f} s ahead (at most {MAX_START_DELAY} s)"
-            )
-        points = trajectory.points
+    def _start(self, arm: DriverArm, prepared: PreparedGoal) -> tuple[ErrorCode, str]:
+        """Hand the prepared path to the simulation, unless an e-stop or a move came between."""
         with self._lock:
-            if arm.sim.estopped:
-                return ErrorCode.ESTOPPED, "e-stop is active; call estop_reset first"
-            if arm.goal_active:
-                return ErrorCode.INVALID_GOAL, f"arm {arm.name} is already executing a goal"
-            try:
-                checked = check_trajectory(
-                    list(trajectory.joint_names),
-                    [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in points],
-                    [list(p.positions) for p in points],
-                    [list(p.velocities) for p in points],
-                    arm.limits,
-                    arm.sim.setpoint,
-                    self._start_tolerance,
-                )
-            except TrajectoryRejectedError as rejection:
-                return rejection.code, rejection.args[0]
-            arm.sim.start_trajectory(checked, max(delay, 0.0))
-            arm.goal_active = True
+            if arm.sim.estopped or prepared.accepted_at < self._estopped_at:
+                return ErrorCode.ESTOPPED, "an e-stop came after the goal was accepted"
+            moved = moved_since_check(prepared, arm.sim.setpoint, self._start_tolerance)
+            if moved:
+                return ErrorCode.INVALID_GOAL, moved
+            arm.sim.start_path(prepared.path, prepared.delay(time.time()))
         return ErrorCode.SUCCESSFUL, ""
 
-    def _follow(self, arm: _Arm, goal: ServerGoalHandle) -> tuple[ErrorCode, str]:
+    def _follow(self, arm: DriverArm, goal: ServerGoalHandle) -> tuple[ErrorCode, str]:
         """Publish feedback until the trajectory ends; turn a cancel request into a hold."""
         feedback = ExecuteTrajectory.Feedback(joint_names=list(arm.limits.names))
         while True:
@@ -435,31 +431,39 @@ class MockRavenNode(Node):
                     sim.stop(ErrorCode.CANCELED, "canceled by the client; holding position")
                 if sim.outcome is not None:
                     return sim.outcome.code, sim.outcome.message
-                desired, desired_velocity = sim.setpoint.tolist(), sim.setpoint_velocity.tolist()
-                actual, actual_velocity = sim.measured.tolist(), sim.measured_velocity.tolist()
+                desired, desired_velocity = sim.setpoint.copy(), sim.setpoint_velocity.copy()
+                actual, actual_velocity = sim.measured.copy(), sim.measured_velocity.copy()
                 elapsed = max(sim.trajectory_time, 0.0)
-            _stamp(feedback.header.stamp, time.time_ns())
+            stamp(feedback.header.stamp, time.time_ns())
             sec, nanosec = divmod(round(elapsed * 1e9), 1_000_000_000)
             for point, positions, velocities in (
                 (feedback.desired, desired, desired_velocity),
                 (feedback.actual, actual, actual_velocity),
-                (
-                    feedback.error,
-                    [d - a for d, a in zip(desired, actual, strict=True)],
-                    [d - a for d, a in zip(desired_velocity, actual_velocity, strict=True)],
-                ),
+                (feedback.error, desired - actual, desired_velocity - actual_velocity),
             ):
-                point.positions, point.velocities = positions, velocities
+                point.positions, point.velocities = positions.tolist(), velocities.tolist()
                 point.time_from_start.sec, point.time_from_start.nanosec = sec, nanosec
             goal.publish_feedback(feedback)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Entry point of ``mock_raven_node``."""
+def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
+    """Spin in short turns until Ctrl-C or SIGTERM; then the loop stops before the context."""
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    try:
+        while rclpy.ok() and not stopping.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``mock_raven_node``: exit 0 on SIGINT / SIGTERM, 2 on a bad parameter."""
     parser = argument_parser(
         "mock_raven_node",
         "Mock Raven II driver: simulated arms at 1 kHz behind ExecuteTrajectory actions, "
-        "CRTK-style topics (measured_js, setpoint_js, measured_cp, servo_jp), e-stop services. "
+        "CRTK-style topics (measured_js, setpoint_js, measured_cp, servo_jp, operating_state), "
+        "e-stop services, rejections on /diagnostics. "
         "Parameters: config/mock_raven.yaml (pass with --ros-args --params-file).",
     )
     parse_node_arguments(parser, argv)
@@ -467,32 +471,29 @@ def main(argv: list[str] | None = None) -> None:
     # Let the simulation thread take the GIL back quickly after its sleep (default 5 ms).
     sys.setswitchinterval(2e-4)
     # No rclpy signal handler: on SIGINT the simulation thread stops before the context goes.
-    rclpy.init(
-        args=sys.argv if argv is None else argv,
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
-    node = None
+    rclpy.init(args=sys.argv if argv is None else argv,
+               signal_handler_options=SignalHandlerOptions.NO)
     executor = MultiThreadedExecutor(num_threads=4)
     try:
         node = MockRavenNode()
-        executor.add_node(node)
-        node.start()
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
+    except ValueError as error:
+        print(f"mock_raven_node: invalid parameter {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor.add_node(node)
+    node.start()
+    try:
+        _spin(node, executor)
     finally:
-        if node is not None:
-            node.stop()
-            if node.iterations:
-                node.get_logger().info(
-                    f"loop: {node.iterations} iterations, {node.late_iterations} late "
-                    f"(> {LATE_FACTOR} periods)"
-                )
-            executor.shutdown()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        node.stop()
+        node.get_logger().info(
+            f"loop: {node.loop.iterations} iterations, {node.loop.late_iterations} late "
+            f"(> {LATE_FACTOR} periods)")
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

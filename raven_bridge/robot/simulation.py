@@ -230,7 +230,8 @@ class ArmSimulation:
         self._path_tolerance = np.asarray(config.path_tolerance, dtype=float)
         self._goal_tolerance = np.asarray(config.goal_tolerance, dtype=float)
         self._servo_step = limits.velocity * config.dt
-        self._servo_timeout_ticks = round(config.servo_timeout / config.dt)
+        self._servo_timeout_ticks = 0
+        self.set_servo_timeout(config.servo_timeout)
 
     @property
     def measured(self) -> np.ndarray:
@@ -249,11 +250,21 @@ class ArmSimulation:
         """Seconds since the running trajectory started (negative before a delayed start)."""
         return (self.tick - self._start_tick) * self.config.dt
 
+    def set_servo_timeout(self, seconds: float) -> None:
+        """Hold when no servo target has come for ``seconds`` (> 0; at least one period)."""
+        if not seconds > 0.0:
+            raise ValueError(f"servo_timeout must be > 0 s, got {seconds}")
+        self._servo_timeout_ticks = max(round(seconds / self.config.dt), 1)
+
     def start_trajectory(self, trajectory: CheckedTrajectory, delay: float = 0.0) -> None:
         """Run a checked trajectory (which starts at the current setpoint) after ``delay`` s."""
+        self.start_path(JointPath(trajectory), delay)
+
+    def start_path(self, path: JointPath, delay: float = 0.0) -> None:
+        """Run a prepared :class:`JointPath` (from the current setpoint) after ``delay`` s."""
         if self.estopped or self.busy:
             raise RuntimeError("arm is e-stopped or busy")
-        self._path = JointPath(trajectory)
+        self._path = path
         self._start_tick = self.tick + max(round(delay / self.config.dt), 0)
         self.outcome = None
         self.mode = Mode.TRAJECTORY

@@ -45,27 +45,44 @@ class Driver:
     """Client side of one running mock_raven_node (left arm)."""
 
     def __init__(self, ros, process) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.action import ActionClient
         from sensor_msgs.msg import JointState
+        from std_msgs.msg import Bool
         from std_srvs.srv import Trigger
         from suture_msgs.action import ExecuteTrajectory
+        from suture_msgs.msg import OperatingState
+
+        from raven_bridge.nodes.driver_status import LATCHED
 
         self.ros, self.process = ros, process
         self.action = ActionClient(ros.node, ExecuteTrajectory, "left/execute_trajectory")
         self.estop = ros.node.create_client(Trigger, "estop")
         self.reset = ros.node.create_client(Trigger, "estop_reset")
-        self.servo = ros.node.create_publisher(JointState, "left/servo_jp", 10)
+        self.servo = ros.node.create_publisher(JointState, "left/servo_jp", 100)
         self.measured: list = []
         ros.node.create_subscription(
             JointState, "left/measured_js", self.measured.append, 1000
         )
+        self.setpoints: list = []
+        ros.node.create_subscription(JointState, "left/setpoint_js", self.setpoints.append, 1000)
+        self.diagnostics: list = []
+        ros.node.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda msg: self.diagnostics.extend(msg.status), 1000)
+        self.states: list = []
+        ros.node.create_subscription(OperatingState, "left/operating_state", self.states.append,
+                                     LATCHED)
+        self.estop_states: list = []
+        ros.node.create_subscription(Bool, "estop_engaged",
+                                     lambda msg: self.estop_states.append(msg.data), LATCHED)
         self.feedback: list = []
         assert ros.spin_until(
             lambda: self.action.server_is_ready() and len(self.measured) > 10, TIMEOUT
         ), f"driver not up:\n{process.output()}"
 
-    def send(self, trajectory):
-        """Send a goal; return its goal handle (accepted) for :meth:`result`."""
+    def send_goal(self, trajectory):
+        """Send a goal; return its goal handle (accepted or not)."""
         from suture_msgs.action import ExecuteTrajectory
 
         future = self.action.send_goal_async(
@@ -74,7 +91,13 @@ class Driver:
         )
         self.ros.executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
         handle = future.result()
-        assert handle is not None and handle.accepted
+        assert handle is not None, f"no goal response:\n{self.process.output()}"
+        return handle
+
+    def send(self, trajectory):
+        """Send a goal that must be accepted; return its handle for :meth:`result`."""
+        handle = self.send_goal(trajectory)
+        assert handle.accepted, self.rejections()
         return handle
 
     def result(self, handle, timeout: float = TIMEOUT):
@@ -85,6 +108,29 @@ class Driver:
 
     def run(self, trajectory):
         return self.result(self.send(trajectory))
+
+    def rejections(self, source: str = "") -> list[tuple[str, str]]:
+        """(rule, reason) of every rejection reported on /diagnostics so far."""
+        return [(dict((v.key, v.value) for v in s.values)["rule"], s.message)
+                for s in self.diagnostics if s.name.endswith(source)]
+
+    def wait_rejections(self, count: int, source: str = "") -> list[tuple[str, str]]:
+        self.ros.spin_until(lambda: len(self.rejections(source)) >= count, TIMEOUT)
+        return self.rejections(source)
+
+    @staticmethod
+    def servo_msg(positions, names=NAMES, age: float = 0.0, **fields):
+        """A servo_jp command stamped ``age`` seconds ago."""
+        from sensor_msgs.msg import JointState
+
+        msg = JointState(name=list(names), position=[float(v) for v in positions], **fields)
+        sec, nanosec = divmod(time.time_ns() - round(age * 1e9), 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        return msg
+
+    def command(self, positions, names=NAMES, age: float = 0.0, **fields) -> None:
+        """Publish one servo_jp command stamped ``age`` seconds ago."""
+        self.servo.publish(self.servo_msg(positions, names, age, **fields))
 
     def trigger(self, client) -> None:
         from std_srvs.srv import Trigger
@@ -99,6 +145,9 @@ class Driver:
     def position(self) -> np.ndarray:
         return np.array(self.measured[-1].position)
 
+    def setpoint(self) -> np.ndarray:
+        return np.array(self.setpoints[-1].position)
+
     def positions_during(self, seconds: float) -> np.ndarray:
         start = len(self.measured)
         self.spin(seconds)
@@ -110,7 +159,7 @@ def quiet_driver(ros, start_process) -> Driver:
     """A noise-free driver that only succeeds once settled within 1e-6 of the goal."""
     return Driver(ros, _start(start_process, *QUIET, "goal_tolerance:=[1e-6, 1e-6, 1e-6, "
                                                      "1e-6, 1e-6, 1e-6, 1e-6]",
-                              "servo_timeout:=0.1"))
+                              "servo_timeout:=0.1", "max_goal_points:=200"))
 
 
 def test_a_valid_trajectory_executes_with_feedback(quiet_driver: Driver) -> None:
@@ -135,40 +184,39 @@ def test_a_valid_trajectory_executes_with_feedback(quiet_driver: Driver) -> None
     assert len(quiet_driver.measured) - count > 300
 
 
-def test_each_bad_goal_aborts_with_its_reason_and_the_driver_carries_on(
+def test_each_bad_goal_is_rejected_at_once_with_its_reason_on_diagnostics(
     quiet_driver: Driver,
 ) -> None:
     from suture_msgs.action import ExecuteTrajectory as Action
 
-    goal = Action.Goal
     too_high = HOME.copy()
     too_high[1] = joints.UPPER[1] + 0.05
     fast = HOME.copy()
     fast[0] += 0.5
-    cases = [
-        (_trajectory([(0.3, HOME)], names=NAMES[:6]), goal.INVALID_JOINTS, ["left_jaw2"]),
-        (
-            _trajectory([(0.3, HOME)], names=[n.replace("left", "right") for n in NAMES]),
-            goal.INVALID_JOINTS, ["right_shoulder"],
-        ),
-        (_trajectory([(0.3, HOME), (3.0, too_high)]), goal.INVALID_GOAL, ["point 1", "left_elbow"]),
-        (_trajectory([(0.1, fast)]), goal.INVALID_GOAL, ["left_shoulder", "limit"]),
-        (
-            _trajectory([(0.3, HOME), (0.3, HOME + STEP)]), goal.INVALID_GOAL,
-            ["point 1", "not after point 0"],
-        ),
-        (_trajectory([]), goal.INVALID_GOAL, ["no points"]),
-    ]
     old = _trajectory([(0.3, HOME)])
     old.header.stamp.sec = int(time.time()) - 10
-    cases.append((old, goal.OLD_HEADER_TIMESTAMP, ["in the past"]))
-    for trajectory, code, words in cases:
-        result = quiet_driver.run(trajectory)
-        assert result.error_code == code, result.error_string
+    cases = [
+        (_trajectory([(0.3, HOME)], names=NAMES[:6]), "INVALID_JOINTS", ["left_jaw2"]),
+        (_trajectory([(0.3, HOME)], names=[n.replace("left", "right") for n in NAMES]),
+         "INVALID_JOINTS", ["right_shoulder"]),
+        (_trajectory([(0.3, HOME), (3.0, too_high)]), "INVALID_GOAL", ["point 1", "left_elbow"]),
+        (_trajectory([(0.1, fast)]), "INVALID_GOAL", ["left_shoulder", "limit"]),
+        (_trajectory([(0.3, HOME), (0.3, HOME + STEP)]), "INVALID_GOAL",
+         ["point 1", "not after point 0"]),
+        (_trajectory([]), "INVALID_GOAL", ["no points"]),
+        (old, "OLD_HEADER_TIMESTAMP", ["in the past"]),
+        (_trajectory([(0.001 * (k + 1), HOME) for k in range(201)]), "INVALID_GOAL",
+         ["201 points", "max_goal_points = 200"]),
+    ]
+    for k, (trajectory, code, words) in enumerate(cases):
+        assert not quiet_driver.send_goal(trajectory).accepted, code
+        rule, reason = quiet_driver.wait_rejections(k + 1, "execute_trajectory")[k]
+        assert rule == code, reason
         for word in words:
-            assert word in result.error_string
+            assert word in reason, reason
+    assert "left/execute_trajectory refused" in quiet_driver.process.output()
     result = quiet_driver.run(_trajectory([(0.2, HOME + STEP)]))
-    assert result.error_code == goal.SUCCESSFUL, result.error_string
+    assert result.error_code == Action.Goal.SUCCESSFUL, result.error_string
     assert quiet_driver.process.process.poll() is None
 
 
@@ -186,18 +234,19 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     assert len(still) > 50
     np.testing.assert_array_equal(still, np.repeat(still[:1], len(still), axis=0))
     assert np.all(np.abs(still[0] - HOME) > 1e-3)  # it had moved, and stopped part-way
-    refused = driver.run(_trajectory([(0.5, HOME)]))
-    assert refused.error_code == Action.Goal.ESTOPPED
-    assert "estop_reset" in refused.error_string
+    reported = len(driver.wait_rejections(1, "execute_trajectory"))  # the aborted goal
+    assert not driver.send_goal(_trajectory([(0.5, HOME)])).accepted
+    rule, reason = driver.wait_rejections(reported + 1, "execute_trajectory")[-1]
+    assert rule == "ESTOPPED" and "estop_reset" in reason
 
     driver.trigger(driver.reset)
     seen = len(driver.feedback)
     first = driver.send(_trajectory([(3.0, HOME)]))
     # Accepted is not yet executing: wait for the first goal's feedback before the second.
     assert driver.ros.spin_until(lambda: len(driver.feedback) > seen, timeout=TIMEOUT)
-    second = driver.run(_trajectory([(3.0, HOME)]))
-    assert second.error_code == Action.Goal.INVALID_GOAL
-    assert "already executing" in second.error_string
+    assert not driver.send_goal(_trajectory([(3.0, HOME)])).accepted
+    rule, reason = driver.wait_rejections(reported + 2, "execute_trajectory")[-1]
+    assert rule == "INVALID_GOAL" and "already executing" in reason
     driver.spin(0.2)
     cancel = first.cancel_goal_async()
     driver.ros.executor.spin_until_future_complete(cancel, timeout_sec=TIMEOUT)
@@ -208,30 +257,93 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     np.testing.assert_array_equal(still, np.repeat(still[:1], len(still), axis=0))
 
 
-def test_the_servo_watchdog_stops_streamed_motion(quiet_driver: Driver) -> None:
-    from sensor_msgs.msg import JointState
-
+def test_servo_jp_refuses_every_unsafe_command_and_reports_each(quiet_driver: Driver) -> None:
     driver = quiet_driver
     start = driver.position()
-    for bad in (JointState(name=NAMES[:6], position=list(start[:6])),
-                JointState(name=NAMES, position=list(start + 10.0))):
-        driver.servo.publish(bad)
+    far = start.copy()
+    far[3] += 1.0  # the roll 1 rad away: once jumped the arm by 0.27 rad
+    nan_velocity = [0.0, 0.0, 0.0, float("nan"), 0.0, 0.0, 0.0]
+    bad = [
+        (dict(positions=far), "step", "left_roll"),
+        (dict(positions=start, age=0.5), "stale", "old"),
+        (dict(positions=start, age=3600.0), "stale", "old"),
+        (dict(positions=start, age=-1.0), "future", "future"),
+        (dict(positions=[*start, 0.0]), "field_count", "8 positions"),
+        (dict(positions=start, velocity=nan_velocity), "not_finite", "left_roll velocity"),
+        (dict(positions=start, names=NAMES[:6]), "field_count", "6 names"),
+    ]
+    for fields, _, _ in bad:  # all within one second: each one is reported all the same
+        driver.command(**fields)
+    seen = driver.wait_rejections(len(bad), "servo_jp")
+    assert [rule for rule, _ in seen] == [rule for _, rule, _ in bad], seen
+    for (_, reason), (_, _, word) in zip(seen, bad, strict=True):
+        assert word in reason, reason
     driver.spin(0.1)
     np.testing.assert_allclose(driver.position(), start, atol=1e-12)
-    assert "servo_jp ignored" in driver.process.output()
-    command = JointState(name=NAMES)
-    for k in range(40):  # 0.4 s of commands at 100 Hz moving the shoulder at 0.5 rad/s
-        command.position = list(start + np.array([0.005 * (k + 1), 0, 0, 0, 0, 0, 0]))
-        driver.servo.publish(command)
+
+
+def test_the_arm_halts_at_the_last_streamed_target(quiet_driver: Driver) -> None:
+    driver = quiet_driver
+    start = driver.position()
+    direction = np.array([1.0, 0, 0, 0, 0, 0, 0])
+    for k in range(30):  # 0.3 s of commands at 100 Hz moving the shoulder at 0.5 rad/s
+        driver.command(start + 0.005 * (k + 1) * direction)
         driver.spin(0.01)
-    last_command = command.position[0]
-    moving = driver.position()
-    assert moving[0] - start[0] > 0.1
-    driver.spin(0.25)  # 0.1 s timeout + settling (10 ms time constant, 2 ms latency)
-    still = driver.positions_during(0.3)
+    last = start + (0.15 + 0.04) * direction  # the last command: 0.04 rad ahead (limit 0.05)
+    driver.command(last)
+    seen = len(driver.setpoints)
+    # The setpoint reaches the target at 1 rad/s within 40 ms, then holds; the watchdog halts
+    # streaming 0.1 s after the last command. (Loose time bounds: a loaded machine.)
+    driver.spin(0.6)
+    setpoints = np.array([m.position for m in driver.setpoints[seen:]])
+    assert np.all(setpoints[:, 0] <= last[0] + 1e-12)
+    # Held where the arm is (the tracking lag behind the target is 1e-5 rad by then).
+    np.testing.assert_array_equal(setpoints[-20:], np.repeat(setpoints[-1:], 20, axis=0))
+    np.testing.assert_allclose(setpoints[-1], last, atol=1e-4)
+    still = driver.positions_during(0.2)
     np.testing.assert_allclose(still, np.repeat(still[:1], len(still), axis=0), atol=1e-9)
-    assert still[0][0] <= last_command + 1e-9
-    assert "holding position" in driver.process.output()
+    np.testing.assert_allclose(still[0], last, atol=1e-4)
+    rule, reason = driver.wait_rejections(1, "servo_jp")[-1]
+    assert rule == "watchdog" and "holding position" in reason, reason
+
+
+def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
+    from suture_msgs.action import ExecuteTrajectory as Action
+    from suture_msgs.msg import OperatingState
+
+    driver = quiet_driver
+    assert driver.ros.spin_until(lambda: driver.states and driver.estop_states, TIMEOUT)
+    assert driver.states[-1].state == OperatingState.ENABLED and driver.states[-1].is_homed
+    assert driver.estop_states[-1] is False
+    goal = driver.send(_trajectory([(2.0, HOME - STEP)]))
+    assert driver.ros.spin_until(lambda: driver.states[-1].is_busy, TIMEOUT)
+    driver.spin(0.2)
+    driver.trigger(driver.estop)
+    assert driver.result(goal).error_code == Action.Goal.ESTOPPED
+    assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.DISABLED,
+                                 TIMEOUT)
+    assert driver.estop_states[-1] is True and not driver.states[-1].is_busy
+    held = driver.setpoint()
+    # A client that kept streaming its own path, from where the arm was to far ahead.
+    stream = [held + 0.005 * (k + 1) * np.array([1.0, 0, 0, 1.0, 0, 0, 0]) for k in range(60)]
+    for target in stream[:20]:
+        driver.command(target)
+        driver.spin(0.01)
+    stamped_before_reset = driver.servo_msg(stream[21])
+    driver.trigger(driver.reset)
+    assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.ENABLED,
+                                 TIMEOUT)
+    driver.servo.publish(stamped_before_reset)
+    for target in stream[22:]:
+        driver.command(target)
+        driver.spin(0.01)
+    driver.spin(0.1)
+    np.testing.assert_array_equal(driver.setpoint(), held)  # the goal did not resume either
+    rules = {rule for rule, _ in driver.rejections("servo_jp")}
+    assert {"estop", "before_estop", "step"} <= rules, rules
+    driver.command(held + 0.01 * np.array([1.0, 0, 0, 0, 0, 0, 0]))  # within one step: moves
+    driver.spin(0.2)
+    assert driver.setpoint()[0] == pytest.approx(held[0] + 0.01, abs=1e-4)
 
 
 def test_measured_cp_is_the_fk_of_measured_js(ros, start_process) -> None:

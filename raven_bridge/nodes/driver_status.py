@@ -1,0 +1,73 @@
+"""What the mock driver lets others see: each arm's operating state, the e-stop, rejections.
+
+* ``<arm>/operating_state`` (suture_msgs/OperatingState, latched): CRTK's state, is_homed and
+  is_busy, published whenever one of them changes;
+* ``estop_engaged`` (std_msgs/Bool, latched): true while the e-stop holds the arms;
+* ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): one WARN status per refused command or
+  goal, with the arm, the source (servo_jp, execute_trajectory), the rule and the reason, and
+  an ERROR status when the control loop fails.
+"""
+
+from __future__ import annotations
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool
+from suture_msgs.msg import OperatingState
+
+OPERATING_STATE_TOPIC = "operating_state"
+"""Per arm, relative: ``<arm>/operating_state``."""
+ESTOP_STATE_TOPIC = "estop_engaged"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Late subscribers get the last state (subscribe with the same QoS)."""
+
+
+def _stamp(header, ns: int) -> None:
+    header.stamp.sec, header.stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+class DriverStatus:
+    """Publishers of the driver's state; publish only on change, report every rejection."""
+
+    def __init__(self, node, arms: list[str]) -> None:
+        self._node = node
+        self._state_publishers = {
+            arm: node.create_publisher(OperatingState, f"{arm}/{OPERATING_STATE_TOPIC}", LATCHED)
+            for arm in arms
+        }
+        self._estop_publisher = node.create_publisher(Bool, ESTOP_STATE_TOPIC, LATCHED)
+        self._diagnostics = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 100)
+        self._last_state: dict[str, tuple] = {}
+        self._last_estop: bool | None = None
+
+    def update_arm(self, arm: str, state: str, is_homed: bool, is_busy: bool) -> None:
+        """Publish the arm's operating state if it differs from the last one published."""
+        key = (state, is_homed, is_busy)
+        if self._last_state.get(arm) == key:
+            return
+        self._last_state[arm] = key
+        msg = OperatingState(state=state, is_homed=is_homed, is_busy=is_busy)
+        msg.header.frame_id = f"{arm}_base"
+        _stamp(msg.header, time.time_ns())
+        self._state_publishers[arm].publish(msg)
+
+    def update_estop(self, engaged: bool) -> None:
+        if engaged != self._last_estop:
+            self._last_estop = engaged
+            self._estop_publisher.publish(Bool(data=engaged))
+
+    def report(self, arm: str, source: str, rule: str, reason: str,
+               level: bytes = DiagnosticStatus.WARN) -> None:
+        """One status on /diagnostics: ``mock_raven_node: <arm>/<source>``, the rule, why."""
+        status = DiagnosticStatus(
+            level=level, name=f"{self._node.get_name()}: {arm}/{source}", message=reason,
+            hardware_id=arm, values=[KeyValue(key="rule", value=rule)],
+        )
+        array = DiagnosticArray(status=[status])
+        _stamp(array.header, time.time_ns())
+        self._diagnostics.publish(array)
