@@ -13,29 +13,55 @@ import sys
 
 import numpy as np
 from geometry_msgs.msg import Pose
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from suture_msgs.srv import SolveTrajectoryIK
 
-from raven_bridge.robot.bimanual import BimanualOptions, InstrumentTargets, solve_bimanual
+from raven_bridge.nodes.parameters import ParameterSpec, declare_parameters
+from raven_bridge.robot.bimanual import (
+    BimanualOptions,
+    InstrumentTargets,
+    first_step_over,
+    solve_bimanual,
+)
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
+from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.trajectory import Phase
 from suture_planner.ros.conversions import joint_trajectory_msg, pose_to_matrix, trajectory_from_msg
-from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
+from suture_planner.ros.ros_env import answer_safely, run_node
 
 SERVICE = "solve_trajectory_ik"
 IDENTITY_POSE = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+QUATERNION_TOLERANCE = 1e-6
+"""A pose's quaternion must have a norm within this of 1 (no silent normalisation)."""
+POSE_ARRAYS = ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")
+_POSE = "[x, y, z, qx, qy, qz, qw] (m, unit quaternion)"
 
-PARAMETER_DEFAULTS = {
-    "driver_arm": "right",
-    "robot_frame": "raven_base",
-    "left.base_pose": [0.0],   # [x, y, z, qx, qy, qz, qw] in robot_frame; [0.0] = URDF default
-    "right.base_pose": [0.0],
-    "grasp_offset": IDENTITY_POSE,
-    "grasp_opening": float(np.radians(10.0)),
-    "release_opening": float(np.radians(40.0)),
+PARAMETERS = {
+    "driver_arm": ParameterSpec("right", "arm driving the needle until the hand-off: left or "
+                                         "right; a request may override it", read_only=False),
+    "robot_frame": ParameterSpec("raven_base", "frame of the needle trajectory (no tf lookup)",
+                                 read_only=False),
+    "left.base_pose": ParameterSpec([0.0], f"left arm base in robot_frame, {_POSE}; [0.0] = "
+                                           "URDF default", read_only=False),
+    "right.base_pose": ParameterSpec([0.0], f"right arm base in robot_frame, {_POSE}; [0.0] = "
+                                            "URDF default", read_only=False),
+    "grasp_offset": ParameterSpec(IDENTITY_POSE, f"trajectory grasp frame in the jaws' "
+                                                 f"needle_grasp frame, {_POSE}", read_only=False),
+    "grasp_opening": ParameterSpec(float(np.radians(10.0)), "jaw opening jaw1 + jaw2 while "
+                                   "holding the needle, rad", 0.0, float(np.radians(120.0)),
+                                   read_only=False),
+    "release_opening": ParameterSpec(float(np.radians(40.0)), "jaw opening while not holding "
+                                     "the needle, rad", 0.0, float(np.radians(120.0)),
+                                     read_only=False),
+    "max_joint_step": ParameterSpec(
+        list(DEFAULT_STEP_LIMIT), "largest solved joint step between samples, rad (insertion "
+        "m), > 0, per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (jaws: the grasp "
+        "yaw); default the driver's servo step limit", read_only=False),
 }
+PARAMETER_DEFAULTS = {name: spec.default for name, spec in PARAMETERS.items()}
 
 
 def pose_parameter(name: str, values: list[float]) -> np.ndarray:
@@ -67,17 +93,46 @@ class IKConfig:
         for name in ("grasp_opening", "release_opening"):
             if not 0.0 <= values[name] <= np.radians(120.0):
                 raise InvalidInputError(name, f"must be in [0, 120 deg] rad, got {values[name]}")
+        step = np.asarray(values["max_joint_step"], dtype=float)
+        if step.shape != (7,) or not np.all(step > 0.0):
+            raise InvalidInputError("max_joint_step", f"needs 7 values > 0 (rad, insertion m), "
+                                                      f"got {step.tolist()}")
+        self.max_joint_step = step
         self.options = BimanualOptions(
             grasp_opening=values["grasp_opening"], release_opening=values["release_opening"],
             grasp_offset=pose_parameter("grasp_offset", list(values["grasp_offset"])),
         )
 
 
-def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
-                  ) -> SolveTrajectoryIK.Response:
-    """Answer one request; bad requests and unreachable poses become success=False."""
-    response = SolveTrajectoryIK.Response(failed_index=-1)
-    driver = request.driver_arm or config.driver_arm
+def input_problems(msg) -> list[str]:
+    """What IK refuses beyond trajectory_from_msg: quaternions that are not unit, negative
+    times, non-finite rotation angles; each names the array and the first bad sample."""
+    problems = []
+    for name in POSE_ARRAYS:
+        values = np.asarray(getattr(msg, name), dtype=float)
+        if values.size % 7:
+            continue  # trajectory_from_msg names the length
+        norms = np.linalg.norm(values.reshape(-1, 7)[:, 3:], axis=1)
+        bad = np.flatnonzero(~(np.abs(norms - 1.0) <= QUATERNION_TOLERANCE))
+        if bad.size:
+            k = int(bad[0])
+            problems.append(f"trajectory.{name}[{k}]: quaternion norm {norms[k]:.9g} differs "
+                            f"from 1 by more than {QUATERNION_TOLERANCE:g}; send unit "
+                            "quaternions")
+    times = np.asarray(msg.time_from_start, dtype=float)
+    if np.any(times < 0.0):
+        k = int(np.argmax(times < 0.0))
+        problems.append(f"trajectory.time_from_start[{k}]: must be >= 0 s, got {times[k]:g} s")
+    angles = np.asarray(msg.rotation_angle, dtype=float)
+    if not np.all(np.isfinite(angles)):
+        k = int(np.argmax(~np.isfinite(angles)))
+        problems.append(f"trajectory.rotation_angle[{k}]: must be finite (rad), got "
+                        f"{angles[k]}")
+    return problems
+
+
+def _read_request(request: SolveTrajectoryIK.Request, config: IKConfig, driver: str):
+    """The request's trajectory arrays, or None with every problem found."""
     problems = []
     if driver not in ARMS:
         problems.append(f"driver_arm: must be one of {ARMS} or empty, got {driver!r}")
@@ -85,14 +140,40 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
     if frame_id not in ("", config.robot_frame):
         problems.append(f"trajectory.header.frame_id: must be {config.robot_frame!r} (no tf "
                         f"lookup here), got {frame_id!r}")
+    trajectory = None
     try:
         trajectory = trajectory_from_msg(request.trajectory)
     except InvalidInputError as error:
         problems.append(str(error))
+    problems += input_problems(request.trajectory)
+    return (None if problems else trajectory), problems
+
+
+def _step_problem(result, config: IKConfig, trajectory) -> tuple[str, int, str]:
+    """(arm, sample, reason) of the first solved step over max_joint_step, or ("", -1, "")."""
+    for arm_name, q in result.q.items():
+        violation = first_step_over(q, config.max_joint_step)
+        if violation is None:
+            continue
+        arm, j, k = config.arms[arm_name], violation.joint, violation.index
+        joint = arm.joint_names[j] if j < 5 else f"{arm_name} grasp yaw"
+        unit = "m" if j == 2 else "rad"
+        return arm_name, k, (
+            f"{arm_name} arm: {joint} steps {violation.step:.4g} {unit} from sample {k - 1} to "
+            f"{k} (phase {Phase(int(trajectory.phase[k])).name}), over max_joint_step "
+            f"{config.max_joint_step[j]:g} {unit}: check the poses near sample {k}")
+    return "", -1, ""
+
+
+def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
+                  ) -> SolveTrajectoryIK.Response:
+    """Answer one request; bad requests, unreachable poses and jumps become success=False."""
+    response = SolveTrajectoryIK.Response(failed_index=-1)
+    driver = request.driver_arm or config.driver_arm
+    trajectory, problems = _read_request(request, config, driver)
     if problems:
         response.message = "; ".join(problems)
         return response
-    n = len(trajectory)
     receiver = next(a for a in ARMS if a != driver)
     targets = {
         driver: InstrumentTargets(trajectory.driver_grasp_poses, trajectory.driver_grasping),
@@ -110,30 +191,40 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
             f"{Phase(int(trajectory.phase[index])).name}, t = {nominal[index]:.2f} s): "
             f"{result.reason}")
         return response
+    response.failed_arm, response.failed_index, response.message = _step_problem(
+        result, config, trajectory)
+    if response.message:
+        return response
     header = request.trajectory.header
     header.frame_id = config.robot_frame
-    response.left = joint_trajectory_msg(header, config.arms["left"].joint_names, result.times,
-                                     result.q["left"])
-    response.right = joint_trajectory_msg(header, config.arms["right"].joint_names, result.times,
-                                      result.q["right"])
+    for arm_name in ARMS:
+        setattr(response, arm_name, joint_trajectory_msg(
+            header, config.arms[arm_name].joint_names, result.times, result.q[arm_name]))
     response.success = True
-    response.message = (f"{n} samples for both arms over {result.times[-1]:.2f} s "
+    response.message = (f"{len(trajectory)} samples for both arms over {result.times[-1]:.2f} s "
                         f"(nominal {nominal[-1]:.2f} s); driver: {driver}")
     return response
 
 
 class RavenIKNode(Node):
-    """The /solve_trajectory_ik service."""
+    """The /solve_trajectory_ik service; every parameter change is applied or refused."""
 
     def __init__(self) -> None:
         super().__init__("raven_ik_node")
-        self.config = declare_validated_parameters(self, PARAMETER_DEFAULTS, IKConfig,
-                                                   self._use_config)
+        self.config = IKConfig(declare_parameters(self, PARAMETERS))
+        self.add_on_set_parameters_callback(self._on_set)
         self.create_service(SolveTrajectoryIK, SERVICE, self._serve)
         self.get_logger().info(f"serving /{SERVICE}; driver arm {self.config.driver_arm}")
 
-    def _use_config(self, config: IKConfig) -> None:
-        self.config = config
+    def _on_set(self, changes) -> SetParametersResult:
+        """Build the whole new configuration; take it only if it is valid."""
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values.update({change.name: change.value for change in changes})
+        try:
+            self.config = IKConfig(values)
+        except (ValueError, TypeError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
 
     def _serve(self, request, _response) -> SolveTrajectoryIK.Response:
         response = answer_safely(

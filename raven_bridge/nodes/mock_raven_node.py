@@ -133,25 +133,30 @@ PARAMETERS: dict[str, ParameterSpec] = {
         20000, "ExecuteTrajectory: most points in one goal, larger goals are rejected",
         1, 10_000_000, read_only=False),
 }
-"""The node's parameters (documented in config/mock_raven.yaml); per-arm ``<arm>.joint_offset``
-come on top. Read-only unless ``read_only=False``: a live change is applied or refused."""
+"""The node's parameters (documented in config/mock_raven.yaml), with ``<arm>.joint_offset``
+for every arm. Read-only unless ``read_only=False``: a live change is applied or refused."""
+
+PARAMETERS.update({
+    f"{arm}.joint_offset": ParameterSpec([0.0] * 7, f"constant joint error of the {arm} arm "
+                                                    f"(cables), rad (ins m), {_PER_JOINT}")
+    for arm in ARMS
+})
 
 PARAMETER_DEFAULTS: dict[str, object] = {name: spec.default for name, spec in PARAMETERS.items()}
-
-JOINT_OFFSET = ParameterSpec([0.0] * 7, f"constant joint error of this arm (cables), rad "
-                                        f"(ins m), {_PER_JOINT}")
 _LIVE = [name for name, spec in PARAMETERS.items() if not spec.read_only]
 
 
-def _seven(name: str, values: list[float], positive: bool = False) -> list[float]:
-    """Check a per-joint parameter: 7 finite values (each > 0 if ``positive``, else >= 0)."""
+def _seven(name: str, values: list[float], low: float | None = 0.0,
+           strict: bool = False) -> list[float]:
+    """Check a per-joint parameter: 7 finite values, each >= ``low`` (> if ``strict``)."""
     values = list(values)
     if len(values) != 7:
         raise ValueError(f"parameter {name} needs 7 values (one per joint), got {len(values)}")
     array = np.asarray(values, dtype=float)
-    if not np.all(np.isfinite(array)) or np.any(array <= 0.0 if positive else array < 0.0):
-        raise ValueError(f"parameter {name}: every value must be finite and "
-                         f"{'> 0' if positive else '>= 0'}, got {values}")
+    below = low is not None and np.any(array <= low if strict else array < low)
+    if not np.all(np.isfinite(array)) or below:
+        bound = "" if low is None else f" and {'>' if strict else '>='} {low:g}"
+        raise ValueError(f"parameter {name}: every value must be finite{bound}, got {values}")
     return values
 
 
@@ -159,7 +164,9 @@ def _validated(values: dict) -> dict:
     """The node's parameter values checked together; ValueError names the bad one."""
     for name in ("noise_std", "path_tolerance", "goal_tolerance"):
         _seven(name, values[name])
-    _seven("servo_step_limit", values["servo_step_limit"], positive=True)
+    for arm in ARMS:
+        _seven(f"{arm}.joint_offset", values[f"{arm}.joint_offset"], low=None)
+    _seven("servo_step_limit", values["servo_step_limit"], strict=True)
     unknown = [arm for arm in values["arms"] if arm not in ARMS]
     if unknown or not values["arms"]:
         raise ValueError(f"parameter arms: must be some of {ARMS}, got {values['arms']}")
@@ -215,12 +222,7 @@ class MockRavenNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _declare(self) -> dict:
-        p = declare_parameters(self, PARAMETERS)
-        offsets = {f"{arm}.joint_offset": JOINT_OFFSET for arm in p["arms"] if arm in ARMS}
-        p.update(declare_parameters(self, offsets))
-        for name in offsets:
-            _seven(name, p[name])
-        return _validated(p)
+        return _validated(declare_parameters(self, PARAMETERS))
 
     def _check_parameters(self, changes) -> SetParametersResult:
         values = {name: self.get_parameter(name).value for name in PARAMETERS}

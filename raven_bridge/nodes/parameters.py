@@ -72,6 +72,8 @@ def _doubles_from_integers(specs: Mapping[str, ParameterSpec]):
 def declare_parameters(node: Any, specs: Mapping[str, ParameterSpec]) -> dict[str, Any]:
     """Declare ``specs`` on ``node`` with their descriptors; return the values in force.
 
+    Call it once per node: rclpy joins the lists that several pre-set callbacks return.
+
     Raises ValueError naming the parameter when a value at start-up has the wrong type or lies
     outside its range.
     """
@@ -82,8 +84,10 @@ def declare_parameters(node: Any, specs: Mapping[str, ParameterSpec]) -> dict[st
             values[name] = node.declare_parameter(name, spec.default,
                                                   spec.descriptor(name)).value
         except InvalidParameterTypeException as error:
-            raise ValueError(f"{name}: must be {type(spec.default).__name__} like "
-                             f"{spec.default!r} ({spec.description}); {error}") from error
+            kind = {float: "a double", int: "an integer", str: "a string", bool: "a bool"}.get(
+                type(spec.default), "a list")
+            raise ValueError(f"{name}: must be {kind} like {spec.default!r} (write 1.0, not 1, "
+                             f"for a double): {spec.description}") from error
         except InvalidParameterValueException as error:
             raise ValueError(f"{name}: {spec.description}: {error}") from error
     return values

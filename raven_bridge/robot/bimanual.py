@@ -102,3 +102,33 @@ def solve_bimanual(
     times = common_times(np.asarray(nominal_times, dtype=float), list(paths.values()),
                          first.velocity_limit, first.acceleration_limit)
     return BimanualResult(success=True, times=times, q=paths)
+
+
+@dataclass(frozen=True)
+class StepViolation:
+    """The first solved step between consecutive samples larger than the step limit."""
+
+    index: int
+    """The sample reached by the step (the step is from ``index - 1``)."""
+    joint: int
+    """Arm joint index; for the jaws the step is that of the grasp yaw."""
+    step: float
+
+
+def first_step_over(q: np.ndarray, limit: np.ndarray) -> StepViolation | None:
+    """The first step of a joint path (N, 7) over ``limit`` (7,), or None.
+
+    The jaws are judged by the grasp yaw, which the IK solves: their opening steps at a grasp
+    or a release, on purpose.
+    """
+    q = np.asarray(q, dtype=float)
+    yaw = joints.grasp_yaw(q[:, 5], q[:, 6])
+    judged = np.column_stack((q[:, :5], yaw, yaw))
+    steps = np.abs(np.diff(judged, axis=0))
+    over = steps > np.asarray(limit, dtype=float)
+    if not np.any(over):
+        return None
+    segment, joint = np.argwhere(over)[0]
+    return StepViolation(index=int(segment) + 1, joint=int(joint),
+                         step=float(steps[segment, joint]))
+

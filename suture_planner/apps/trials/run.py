@@ -280,6 +280,10 @@ class TrialSession:
                 ExecuteTrajectory.Goal(trajectory=trajectory),
                 feedback_callback=lambda msg, a=arm: on_feedback(a, msg.feedback))
         self.spin_until(lambda: all(g.done() for g in goals.values()), 30.0, f"{what} goals")
+        rejected = [arm for arm, goal in goals.items() if not goal.result().accepted]
+        if rejected:  # the driver says why on /diagnostics and in its log
+            raise TrialFailedError(f"{what}: the driver rejected the goal of the "
+                                   f"{', '.join(rejected)} arm (see its log)")
         results = {arm: goal.result().get_result_async() for arm, goal in goals.items()}
         duration = max(conversions.seconds(t.points[-1].time_from_start)
                        for t in trajectories.values())

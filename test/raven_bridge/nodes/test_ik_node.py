@@ -94,5 +94,58 @@ def test_unreachable_pose_is_named_and_the_node_keeps_serving(nodes, ros):
 
     assert ik.process.poll() is None, ik.output()
     response = ros.call(ik_client, SolveTrajectoryIK.Request(
-        trajectory=planned_trajectory(ros, plan_client, default_wound_pose()), driver_arm="left"))
+        trajectory=planned_trajectory(ros, plan_client, default_wound_pose())))
     assert response.success, response.message
+    # With the left arm driving, its roll runs past its +182 deg limit in the drive and the IK
+    # continues on the other side (a 6.26 rad turn between two samples): flagged, not slowed.
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(
+        trajectory=planned_trajectory(ros, plan_client, default_wound_pose()), driver_arm="left"))
+    assert not response.success and response.failed_arm == "left"
+    assert "left_roll steps" in response.message and "max_joint_step" in response.message
+
+
+def _with(trajectory, name: str, values) -> object:
+    setattr(trajectory, name, [float(v) for v in values])
+    return trajectory
+
+
+def test_corrupted_inputs_are_refused_naming_the_array_and_sample(nodes, ros):
+    plan_client, ik_client, ik = nodes
+    planned = planned_trajectory(ros, plan_client, default_wound_pose())
+    k = len(planned.time_from_start) // 2
+
+    def refused(name: str, change) -> str:
+        trajectory = planned_trajectory(ros, plan_client, default_wound_pose())
+        values = np.array(getattr(trajectory, name), dtype=float)
+        change(values)
+        response = ros.call(ik_client, SolveTrajectoryIK.Request(
+            trajectory=_with(trajectory, name, values)))
+        assert not response.success
+        return response.message
+
+    for norm in (5.0, 2.0, 1e-6, 1.0 + 1e-5):
+        def scale(values, norm=norm):
+            values[7 * k + 3:7 * k + 7] *= norm
+        message = refused("driver_grasp_poses", scale)
+        assert f"driver_grasp_poses[{k}]: quaternion norm" in message, message
+    message = refused("time_from_start", lambda t: t.__isub__(100.0))
+    assert "time_from_start[0]: must be >= 0 s" in message, message
+    message = refused("rotation_angle", lambda a: a.__setitem__(k, math.nan))
+    assert f"rotation_angle[{k}]: must be finite" in message, message
+    assert ik.process.poll() is None, ik.output()
+
+
+def test_a_solved_jump_is_flagged_instead_of_slowed(nodes, ros):
+    from scipy.spatial.transform import Rotation
+
+    plan_client, ik_client, _ = nodes
+    trajectory = planned_trajectory(ros, plan_client, default_wound_pose())
+    k = len(trajectory.time_from_start) // 2
+    poses = np.array(trajectory.driver_grasp_poses, dtype=float).reshape(-1, 7)
+    turned = Rotation.from_quat(poses[k, 3:]) * Rotation.from_euler("z", 1.0)
+    poses[k, 3:] = turned.as_quat()  # still a unit quaternion: a valid but jumping pose
+    trajectory.driver_grasp_poses = poses.ravel().tolist()
+    response = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=trajectory))
+    assert not response.success
+    assert response.failed_arm == "right" and response.failed_index in (k, k + 1)
+    assert "max_joint_step" in response.message and f"sample {k}" in response.message

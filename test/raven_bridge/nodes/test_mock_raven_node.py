@@ -372,3 +372,67 @@ def test_measured_cp_is_the_fk_of_measured_js(ros, start_process) -> None:
         np.testing.assert_allclose(rotation, expected[:3, :3], atol=1e-9)
     assert pose.header.frame_id == "left_base"
     assert matched >= 10, f"{matched} of {len(poses)} poses matched a measured_js stamp"
+
+
+def _parameter_service(ros, kind, name):
+    client = ros.node.create_client(kind, f"/mock_raven_node/{name}")
+    assert client.wait_for_service(timeout_sec=TIMEOUT)
+    return client
+
+
+def _set(ros, name: str, value) -> object:
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    client = _parameter_service(ros, SetParameters, "set_parameters")
+    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+    return ros.call(client, request, TIMEOUT).results[0]
+
+
+def test_parameters_are_described_and_a_change_is_applied_or_refused(quiet_driver) -> None:
+    from rcl_interfaces.srv import DescribeParameters
+
+    driver, ros = quiet_driver, quiet_driver.ros
+    client = _parameter_service(ros, DescribeParameters, "describe_parameters")
+    names = ["servo_timeout", "sim_rate", "servo_step_limit", "max_goal_points"]
+    described = ros.call(client, DescribeParameters.Request(names=names), TIMEOUT).descriptors
+    timeout, sim_rate, step, max_points = described
+    assert "s" in timeout.description.split(", ")[-1] and not timeout.read_only
+    assert timeout.floating_point_range[0].from_value > 0.0
+    assert sim_rate.read_only and "Hz" in sim_rate.description
+    assert "rad" in step.description and not step.read_only
+    assert max_points.integer_range[0].from_value == 1
+
+    assert not _set(ros, "sim_rate", 500.0).successful
+    for bad in (-1.0, 0.0):
+        assert not _set(ros, "servo_timeout", bad).successful
+    refused = _set(ros, "servo_step_limit", [0.1] * 6)
+    assert not refused.successful and "7 values" in refused.reason
+    assert not _set(ros, "servo_step_limit", [0.1] * 6 + [-0.1]).successful
+
+    start = driver.position()
+    driver.command(start + np.array([0.001, 0, 0, 0, 0, 0, 0]), age=0.3)  # stale at 0.1 s
+    assert driver.wait_rejections(1, "servo_jp")[-1][0] == "stale"
+    assert _set(ros, "servo_timeout", 1).successful  # an integer literal for a double
+    driver.command(start + np.array([0.001, 0, 0, 0, 0, 0, 0]), age=0.3)
+    driver.spin(0.15)
+    assert driver.setpoint()[0] == pytest.approx(start[0] + 0.001, abs=1e-9)
+    assert driver.rejections("servo_jp")[-1][0] == "stale"  # nothing new refused
+    # Watchdog at 1 s now: 0.5 s after the command, the arm is still streaming (no halt yet).
+    assert len(driver.rejections("servo_jp")) == 1
+
+    big = start + np.array([0.08, 0, 0, 0, 0, 0, 0])
+    driver.command(big)
+    assert driver.wait_rejections(2, "servo_jp")[-1][0] == "step"
+    assert _set(ros, "servo_step_limit", [0.1, 0.05, 0.005, 0.05, 0.05, 0.05, 0.05]).successful
+    driver.command(big)
+    driver.spin(0.3)
+    assert driver.setpoint()[0] == pytest.approx(big[0], abs=1e-9)
+
+
+def test_a_bad_safety_parameter_stops_the_driver_at_start_up(start_process) -> None:
+    for param in ("servo_timeout:=-1.0", "servo_step_limit:=[0.05, 0.05]",
+                  "servo_timeout:=1"):
+        process = _start(start_process, param)
+        assert process.process.wait(timeout=TIMEOUT) == 2, process.output()
+        assert "servo_" in process.output()
