@@ -1,17 +1,22 @@
-"""Timing of mock_raven_node's measured_js stream against the 1 kHz target.
+"""Timing and memory of mock_raven_node: the measured_js stream, a big goal, the driver's RSS.
 
 Starts the installed mock_raven_node as its own process (loopback DDS, a domain of its own),
 subscribes to ``left/measured_js`` from this process for ``--seconds`` (default 60) after a
-warm-up, and reports two views of the same messages:
+warm-up, and reports:
 
 * publisher timing, from the header stamps (taken by the node right before publishing): how
-  regularly the driver's loop runs;
-* delivery timing, from the receive times here: what a Python subscriber actually gets (it may
-  be the bottleneck itself).
+  regularly the driver's loop runs; delivery timing, from the receive times here;
+* with ``--goal-points N``: one ExecuteTrajectory goal of N points sent a third of the way in
+  (the driver rejects it above ``max_goal_points``, pass ``-p max_goal_points:=200000`` to have
+  it accepted), its response time and the largest measured_js gap (stamps) while it is handled;
+* the driver's resident memory (``/proc/<pid>/status`` VmRSS) once a second: first, last, peak
+  and the least-squares slope, before and after the goal; with ``--stream`` while this process
+  streams servo_jp at 1 kHz (holding the current position).
 
-A period longer than ``--late`` periods (default 1.5) counts as missed. Target: 1 kHz, <= 1 %
-missed. Usage:
-``python bench/driver_bench.py [--seconds 10] [--domain-id 157] [-p name:=value ...]``.
+A period longer than ``--late`` periods (default 1.5) counts as missed. Targets: 1 kHz with
+<= 1 % missed; a gap <= 5 ms while a 100,000-point goal is handled; memory within 5 MB of the
+baseline after a big goal and <= 2 MB growth over 10 minutes. Usage:
+``python bench/driver_bench.py [--seconds 10] [--goal-points 100000] [--stream] [-p name:=value]``.
 """
 
 from __future__ import annotations
@@ -23,11 +28,13 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 TARGET_RATE = 1000.0
 MAX_MISSED = 1.0  # percent
+MAX_GAP_MS = 5.0
 
 
 def _summary(name: str, times_ns: np.ndarray, late: float) -> tuple[str, float]:
@@ -43,7 +50,195 @@ def _summary(name: str, times_ns: np.ndarray, late: float) -> tuple[str, float]:
     return line, missed
 
 
-def main() -> int:
+def rss_kb(pid: int) -> int:
+    """Resident set size of a process, kB."""
+    with open(f"/proc/{pid}/status") as status:
+        return int(re.search(r"VmRSS:\s+(\d+)", status.read()).group(1))
+
+
+@dataclass
+class Recording:
+    """What the bench collects while it spins."""
+
+    capacity: int
+    stamps: np.ndarray = field(init=False)
+    received: np.ndarray = field(init=False)
+    count: int = 0
+    memory: list[tuple[float, int]] = field(default_factory=list)
+    """(monotonic s, RSS kB) samples."""
+
+    def __post_init__(self) -> None:
+        self.stamps = np.zeros(self.capacity, dtype=np.int64)
+        self.received = np.zeros(self.capacity, dtype=np.int64)
+
+    def on_message(self, msg) -> None:
+        if self.count < self.capacity:
+            stamp = msg.header.stamp
+            self.stamps[self.count] = stamp.sec * 1_000_000_000 + stamp.nanosec
+            self.received[self.count] = time.time_ns()
+            self.count += 1
+
+
+def big_goal(points: int):
+    """A goal of ``points`` points, 1 ms apart, holding the left arm at home."""
+    from builtin_interfaces.msg import Duration
+    from suture_msgs.action import ExecuteTrajectory
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from raven_bridge.robot import joints
+
+    home = [float(v) for v in joints.HOME]
+    trajectory = JointTrajectory(joint_names=list(joints.joint_names("left")))
+    trajectory.points = [
+        JointTrajectoryPoint(positions=home, time_from_start=Duration(
+            sec=(k + 1) // 1000, nanosec=((k + 1) % 1000) * 1_000_000))
+        for k in range(points)
+    ]
+    return ExecuteTrajectory.Goal(trajectory=trajectory)
+
+
+def _memory_line(name: str, samples: list[tuple[float, int]]) -> str:
+    if len(samples) < 2:
+        return f"{name:<22} (too few samples)"
+    t, kb = np.array(samples, dtype=float).T
+    slope = np.polyfit(t - t[0], kb, 1)[0]
+    return (f"{name:<22} first {kb[0] / 1024:7.1f}  last {kb[-1] / 1024:7.1f}  peak "
+            f"{kb.max() / 1024:7.1f} MB  slope {slope:+7.2f} kB/s over {t[-1] - t[0]:.0f} s")
+
+
+class Bench:
+    """The bench's own node: the subscription, the optional goal and servo stream."""
+
+    def __init__(self, args, pid: int) -> None:
+        import rclpy
+        from rclpy.action import ActionClient
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile
+        from sensor_msgs.msg import JointState
+        from suture_msgs.action import ExecuteTrajectory
+
+        rclpy.init()
+        self.node = rclpy.create_node("driver_bench")
+        self.pid, self.args = pid, args
+        self.recording = Recording(int((args.seconds + args.warmup + 60.0) * TARGET_RATE * 1.2))
+        self.node.create_subscription(JointState, "left/measured_js",
+                                      self.recording.on_message, QoSProfile(depth=1000))
+        self.action = ActionClient(self.node, ExecuteTrajectory, "left/execute_trajectory")
+        self.servo = self.node.create_publisher(JointState, "left/servo_jp", 100)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.last_position = None
+        if args.stream:
+            self.node.create_timer(1e-3, self._stream)
+
+    def _stream(self) -> None:
+        from sensor_msgs.msg import JointState
+
+        count = self.recording.count
+        if count == 0 or self.last_position is None:
+            return
+        msg = JointState(position=self.last_position)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
+        self.servo.publish(msg)
+
+    def spin_for(self, seconds: float, until=None) -> None:
+        """Spin, sampling the driver's RSS once a second, for ``seconds`` or until until()."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not (until and until()):
+            self.executor.spin_once(timeout_sec=0.02)
+            now = time.monotonic()
+            if not self.recording.memory or now - self.recording.memory[-1][0] >= 1.0:
+                self.recording.memory.append((now, rss_kb(self.pid)))
+
+    def send_big_goal(self) -> tuple[float, bool, int, int]:
+        """(response s, accepted, stamp-window start ns, end ns) of one big goal."""
+        goal = big_goal(self.args.goal_points)
+        start_ns = time.time_ns()
+        future = self.action.send_goal_async(goal)
+        self.spin_for(120.0, until=future.done)
+        end_ns = time.time_ns()
+        handle = future.result()
+        accepted = bool(handle and handle.accepted)
+        if accepted:
+            handle.cancel_goal_async()
+        return (end_ns - start_ns) * 1e-9, accepted, start_ns, end_ns
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown()
+
+
+def _measure(bench: Bench) -> dict:
+    """Warm up, then measure; send the big goal a third of the way in."""
+    args = bench.args
+    bench.spin_for(30.0, until=lambda: bench.recording.count > 0)
+    if bench.recording.count == 0:
+        raise RuntimeError("no measured_js within 30 s")
+    from raven_bridge.robot import joints
+
+    bench.last_position = [float(v) for v in joints.HOME]
+    bench.spin_for(args.warmup)
+    first = bench.recording.count
+    memory_start = len(bench.recording.memory)
+    report = {}
+    if args.goal_points:
+        bench.spin_for(args.seconds / 3)
+        bench.action.wait_for_server(timeout_sec=10.0)
+        report["before_goal"] = len(bench.recording.memory)
+        report["goal"] = bench.send_big_goal()
+        bench.spin_for(args.seconds * 2 / 3)
+    else:
+        bench.spin_for(args.seconds)
+    report["range"] = (first, bench.recording.count, memory_start)
+    return report
+
+
+def _print_goal(recording: Recording, report: dict, points: int) -> None:
+    seconds, accepted, start_ns, end_ns = report["goal"]
+    first, last, _ = report["range"]
+    stamps = recording.stamps[first:last]
+    window = stamps[(stamps >= start_ns - 100_000_000) & (stamps <= end_ns + 1_000_000_000)]
+    gap = np.diff(window).max() * 1e-6 if len(window) > 1 else float("nan")
+    print(f"goal of {points} points: {'accepted' if accepted else 'rejected'} after "
+          f"{seconds:.3f} s; largest measured_js gap while handled {gap:.3f} ms "
+          f"(target <= {MAX_GAP_MS:.0f} ms): {'PASS' if gap <= MAX_GAP_MS else 'FAIL'}")
+    memory = recording.memory
+    before, after = memory[report["before_goal"] - 1][1], memory[-1][1]
+    peak = max(kb for _, kb in memory)
+    print(f"driver RSS before the goal {before / 1024:.1f} MB, peak {peak / 1024:.1f} MB, at the "
+          f"end {after / 1024:.1f} MB ({(after - before) / 1024:+.1f} MB; target within 5 MB)")
+
+
+def _report(bench: Bench, report: dict, log_text: str) -> int:
+    args, recording = bench.args, bench.recording
+    first, last, memory_start = report["range"]
+    sent, got = recording.stamps[first:last], recording.received[first:last]
+    latency = (got - sent) * 1e-6
+    publisher, missed = _summary("publisher (stamps)", sent, args.late)
+    delivery, _ = _summary("delivery (receipts)", got, args.late)
+    print(f"mock_raven_node measured_js, {args.seconds:.0f} s, {last - first} messages, "
+          f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}"
+          f"{', streaming servo_jp at 1 kHz' if args.stream else ''}")
+    print(publisher)
+    print(delivery)
+    print(f"{'stamp -> receipt':<22} p50 {np.percentile(latency, 50):6.3f}  "
+          f"p99 {np.percentile(latency, 99):6.3f}  max {latency.max():7.3f} ms")
+    print(_memory_line("driver RSS", recording.memory[memory_start:]))
+    if "goal" in report:
+        _print_goal(recording, report, args.goal_points)
+    loop = re.findall(r"loop: .*", log_text)
+    if loop:
+        print(f"node {loop[-1]}")
+    verdict = missed <= MAX_MISSED
+    print(f"target {TARGET_RATE:.0f} Hz with <= {MAX_MISSED:.0f} % missed (publisher): "
+          f"{'PASS' if verdict else 'FAIL'}")
+    return 0 if verdict or not args.strict else 1
+
+
+def _arguments():
     from suture_planner.ros.ros_env import argument_parser
 
     parser = argument_parser("driver_bench", __doc__.split("\n\n")[0])
@@ -51,16 +246,17 @@ def main() -> int:
     parser.add_argument("--warmup", type=float, default=3.0, help="ignored start (s)")
     parser.add_argument("--domain-id", type=int, default=157, help="ROS_DOMAIN_ID for the run")
     parser.add_argument("--late", type=float, default=1.5, help="missed: period > late × 1 ms")
+    parser.add_argument("--goal-points", type=int, default=0, help="send one goal this big")
+    parser.add_argument("--stream", action="store_true", help="stream servo_jp at 1 kHz")
     parser.add_argument("--strict", action="store_true", help="exit 1 when the target is missed")
-    args, node_args = parser.parse_known_args()  # the rest goes to the node: -p name:=value
+    return parser.parse_known_args()  # the rest goes to the node: -p name:=value
 
+
+def main() -> int:
+    args, node_args = _arguments()
     os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    import rclpy
     from ament_index_python.packages import get_package_prefix
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import QoSProfile
-    from sensor_msgs.msg import JointState
 
     executable = os.path.join(
         get_package_prefix("suture_planner"), "lib", "suture_planner", "mock_raven_node"
@@ -71,63 +267,18 @@ def main() -> int:
     node_process = subprocess.Popen(
         [executable, "--ros-args", *node_args], stdout=log, stderr=subprocess.STDOUT
     )
-    capacity = int((args.seconds + args.warmup + 30.0) * TARGET_RATE * 1.2)
-    stamps = np.zeros(capacity, dtype=np.int64)
-    received = np.zeros(capacity, dtype=np.int64)
-    count = 0
-
-    def on_message(msg: JointState) -> None:
-        nonlocal count
-        if count < capacity:
-            stamps[count] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            received[count] = time.time_ns()
-            count += 1
-
-    rclpy.init()
-    node = rclpy.create_node("driver_bench")
-    node.create_subscription(JointState, "left/measured_js", on_message, QoSProfile(depth=1000))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    bench = Bench(args, node_process.pid)
     try:
-        deadline = time.monotonic() + 30.0
-        while count == 0 and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.1)
-        if count == 0:
-            print(f"no measured_js within 30 s; node log {log.name}", file=sys.stderr)
-            return 1
-        end = time.monotonic() + args.warmup
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.1)
-        first = count
-        end = time.monotonic() + args.seconds
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.1)
-        last = count
+        report = _measure(bench)
+    except RuntimeError as error:
+        print(f"{error}; node log {log.name}", file=sys.stderr)
+        return 1
     finally:
         node_process.send_signal(signal.SIGINT)
         node_process.wait(timeout=10)
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown()
-
-    sent, got = stamps[first:last], received[first:last]
-    latency = (got - sent) * 1e-6
-    publisher, missed = _summary("publisher (stamps)", sent, args.late)
-    delivery, _ = _summary("delivery (receipts)", got, args.late)
+        bench.close()
     log.seek(0)
-    loop = re.findall(r"loop: .*", log.read())
-    print(f"mock_raven_node measured_js, {args.seconds:.0f} s, {last - first} messages, "
-          f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f}")
-    print(publisher)
-    print(delivery)
-    print(f"{'stamp -> receipt':<22} p50 {np.percentile(latency, 50):6.3f}  "
-          f"p99 {np.percentile(latency, 99):6.3f}  max {latency.max():7.3f} ms")
-    if loop:
-        print(f"node {loop[-1]}")
-    verdict = missed <= MAX_MISSED
-    print(f"target {TARGET_RATE:.0f} Hz with <= {MAX_MISSED:.0f} % missed (publisher): "
-          f"{'PASS' if verdict else 'FAIL'}")
-    return 0 if verdict or not args.strict else 1
+    return _report(bench, report, log.read())
 
 
 if __name__ == "__main__":

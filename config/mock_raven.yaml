@@ -2,6 +2,8 @@
 # Use: mock_raven_node --ros-args --params-file config/mock_raven.yaml
 # The values below are the node's defaults. Per-joint arrays are in arm joint order:
 # [shoulder, elbow, ins, roll, wrist, jaw1, jaw2]; units rad and m (insertion), s, Hz.
+# start_tolerance, max_goal_points, servo_timeout and servo_step_limit apply live
+# (ros2 param set); every other parameter is read-only (a change is refused).
 mock_raven_node:
   ros__parameters:
     arms: [left, right]        # arms to simulate; each gets <arm>/... topics and action
@@ -32,6 +34,10 @@ mock_raven_node:
     goal_tolerance: [0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02]  # |measured - final| at end
     goal_time_tolerance: 0.5   # time after the end to settle within goal_tolerance, s
     start_tolerance: 0.01      # a point at time_from_start 0 must be this close to the setpoint
+    max_goal_points: 20000     # a goal with more points is rejected in the goal callback
 
-    # Streaming (<arm>/servo_jp): targets approached at the joint velocity limits
-    servo_timeout: 0.1         # no servo_jp for this long -> hold position, warn
+    # Streaming (<arm>/servo_jp): targets approached at the joint velocity limits. A command is
+    # refused (reason on /diagnostics) if stale, in the future, sent before the last e-stop or
+    # reset, incomplete, not finite, outside the limits, or a step over servo_step_limit.
+    servo_timeout: 0.1         # older commands refused; none for this long -> hold, s
+    servo_step_limit: [0.05, 0.05, 0.005, 0.05, 0.05, 0.05, 0.05]  # per command, rad (ins m)

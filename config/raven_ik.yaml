@@ -17,3 +17,7 @@ raven_ik_node:
     # Jaw opening jaw1 + jaw2 [rad] while holding the needle and while not.
     grasp_opening: 0.17453292519943295
     release_opening: 0.6981317007977318
+    # Largest solved joint step between two samples [rad, insertion m], arm joint order
+    # [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (jaws: the grasp yaw); a larger one is
+    # refused (the default is the driver's servo_step_limit).
+    max_joint_step: [0.05, 0.05, 0.005, 0.05, 0.05, 0.05, 0.05]
