@@ -6,7 +6,8 @@ warm-up, and reports:
 
 * publisher timing, from the header stamps (taken by the node right before publishing): how
   regularly the driver's loop runs; delivery timing, from the receive times here;
-* with ``--goal-points N``: one ExecuteTrajectory goal of N points sent a third of the way in
+* with ``--goal-points N``: an ExecuteTrajectory goal of N points sent a third of the way in
+  (``--goal-count`` times, 2 s apart)
   (the driver rejects it above ``max_goal_points``, pass ``-p max_goal_points:=200000`` to have
   it accepted), its response time and the largest measured_js gap (stamps) while it is handled;
 * the driver's resident memory (``/proc/<pid>/status`` VmRSS) once a second: first, last, peak
@@ -189,6 +190,9 @@ def _measure(bench: Bench) -> dict:
         bench.action.wait_for_server(timeout_sec=10.0)
         report["before_goal"] = len(bench.recording.memory)
         report["goal"] = bench.send_big_goal()
+        for _ in range(args.goal_count - 1):  # the same again: is memory kept per goal?
+            bench.spin_for(2.0)
+            bench.send_big_goal()
         bench.spin_for(args.seconds * 2 / 3)
     else:
         bench.spin_for(args.seconds)
@@ -247,6 +251,7 @@ def _arguments():
     parser.add_argument("--domain-id", type=int, default=157, help="ROS_DOMAIN_ID for the run")
     parser.add_argument("--late", type=float, default=1.5, help="missed: period > late × 1 ms")
     parser.add_argument("--goal-points", type=int, default=0, help="send one goal this big")
+    parser.add_argument("--goal-count", type=int, default=1, help="send the big goal this often")
     parser.add_argument("--stream", action="store_true", help="stream servo_jp at 1 kHz")
     parser.add_argument("--strict", action="store_true", help="exit 1 when the target is missed")
     return parser.parse_known_args()  # the rest goes to the node: -p name:=value

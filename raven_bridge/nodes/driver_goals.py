@@ -10,6 +10,9 @@ with a :class:`TrajectoryRejectedError` saying why. What the loop then receives 
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
 import time
 from dataclasses import dataclass
 
@@ -29,6 +32,8 @@ OLD_STAMP_TOLERANCE = 0.05
 """A goal whose header stamp is older than this (s) is OLD_HEADER_TIMESTAMP."""
 MAX_START_DELAY = 10.0
 """A goal may not be scheduled further ahead than this (s)."""
+BIG_GOAL_POINTS = 5000
+"""After a goal this big (accepted or not) the driver hands freed memory back to the system."""
 
 
 @dataclass(frozen=True)
@@ -98,3 +103,18 @@ def moved_since_check(goal: PreparedGoal, setpoint: np.ndarray, tolerance: float
         return ""
     return (f"the arm moved {gap.max():.6g} since the goal was checked (start_tolerance "
             f"{tolerance:g}); send it again")
+
+
+def release_memory() -> None:
+    """Hand the memory a big goal's message used back to the system (glibc: malloc_trim).
+
+    rclpy turns a goal into one Python object per point (about 0.6 kB each); once they are
+    freed, the C allocator keeps the pages unless asked to return them.
+    """
+    gc.collect()
+    name = ctypes.util.find_library("c")
+    if name:
+        libc = ctypes.CDLL(name)
+        if hasattr(libc, "malloc_trim"):
+            libc.malloc_trim(0)
+

@@ -19,11 +19,11 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 
 from raven_bridge.robot.kinematics import RavenArm
+from raven_bridge.robot.quaternion import quaternion_xyzw
 from raven_bridge.robot.servo_safety import ServoLimits
 from raven_bridge.robot.simulation import ArmSimulation
 from raven_bridge.robot.trajectory_checks import ErrorCode, JointLimits
@@ -164,9 +164,8 @@ class ControlLoop:
             tool = arm.kinematics.fk(measured)
             pose = arm.pose.pose
             pose.position.x, pose.position.y, pose.position.z = tool[:3, 3].tolist()
-            q = pin.Quaternion(tool[:3, :3])
-            pose.orientation.x, pose.orientation.y = q.x, q.y
-            pose.orientation.z, pose.orientation.w = q.z, q.w
+            o = pose.orientation
+            o.x, o.y, o.z, o.w = quaternion_xyzw(tool)
             stamp(arm.pose.header.stamp, now)
             arm.publishers["measured_cp"].publish(arm.pose)
             n = len(measured)

@@ -71,3 +71,10 @@ class DriverStatus:
         array = DiagnosticArray(status=[status])
         _stamp(array.header, time.time_ns())
         self._diagnostics.publish(array)
+
+    def refuse(self, arm: str, source: str, rule: str, reason: str) -> None:
+        """A refusal: every one on /diagnostics, and in the log (rate-limited there)."""
+        self.report(arm, source, rule, reason)
+        self._node.get_logger().warning(f"{arm}/{source} refused ({rule}): {reason}",
+                                        throttle_duration_sec=1.0)
+

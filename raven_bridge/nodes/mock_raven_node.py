@@ -47,19 +47,17 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from suture_msgs.action import ExecuteTrajectory
 from suture_msgs.msg import OperatingState
 
-from raven_bridge.nodes.driver_goals import PreparedGoal, moved_since_check, prepare_goal
-from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state, stamp
+from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
+from raven_bridge.nodes.driver_goals import release_memory
+from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
 from raven_bridge.nodes.driver_status import DriverStatus
 from raven_bridge.nodes.parameters import ParameterSpec, declare_parameters
 from raven_bridge.robot.joints import ARMS
@@ -72,7 +70,7 @@ from raven_bridge.robot.servo_safety import (
     check_servo_command,
 )
 from raven_bridge.robot.simulation import ArmSimulation, SimConfig
-from raven_bridge.robot.trajectory_checks import ErrorCode, JointLimits, TrajectoryRejectedError
+from raven_bridge.robot.trajectory_checks import JointLimits
 from suture_planner.ros.ros_env import (
     argument_parser,
     ensure_localhost_discovery,
@@ -82,11 +80,12 @@ from suture_planner.ros.ros_env import (
 JOINT_TOPICS = {"measured_js": JointState, "setpoint_js": JointState, "measured_cp": PoseStamped}
 """Per-arm state topics, relative: ``<arm>/<topic>``."""
 SERVO_TOPIC = "servo_jp"
-ACTION = "execute_trajectory"
 ESTOP_SERVICE, ESTOP_RESET_SERVICE = "estop", "estop_reset"
 JOINT_STATES_TOPIC = "/joint_states"
 STATUS_RATE = 50.0
 """How often (Hz) the operating state is compared with the last one published."""
+RELEASE_DELAY_TICKS = 25
+"""Status ticks (0.5 s) from a big goal's arrival to releasing the memory its message used."""
 
 STATE_QOS_DEPTH = 5000
 """History of the state publishers: 5 s of measured_js, so that a reliable subscriber (a bag
@@ -192,14 +191,10 @@ class MockRavenNode(Node):
         p = self._declare()
         self._lock = threading.Lock()
         self._group = ReentrantCallbackGroup()
-        self._start_tolerance = p["start_tolerance"]
-        self._max_goal_points = p["max_goal_points"]
-        self._feedback_period = 1.0 / p["feedback_rate"]
-        self._estopped_at = 0.0
-        """System time (s) of the last e-stop or reset: nothing sent before moves an arm."""
+        self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
+        """Live settings; ``estopped_at`` also bounds the stamps of servo_jp commands."""
         self._estopped = False
         self._fault_reported = False
-        self._prepared: dict[int, tuple[object, PreparedGoal]] = {}
         self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
         self.status = DriverStatus(self, list(self.arms))
         self.loop = ControlLoop(
@@ -208,6 +203,10 @@ class MockRavenNode(Node):
             max(round(p["sim_rate"] / p["state_rate"]), 1),
             self.create_publisher(JointState, JOINT_STATES_TOPIC, STATE_QOS_DEPTH),
         )
+        self.actions = TrajectoryActions(self, self.loop, self._lock, self.status, self.settings,
+                                         1.0 / p["feedback_rate"], RELEASE_DELAY_TICKS)
+        for arm in self.arms.values():
+            self.actions.serve(arm, self._group)
         self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, ESTOP_RESET_SERVICE, self._on_estop_reset)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -238,8 +237,8 @@ class MockRavenNode(Node):
         values = {name: self.get_parameter(name).value for name in _LIVE}
         limits = ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
         with self._lock:
-            self._start_tolerance = values["start_tolerance"]
-            self._max_goal_points = values["max_goal_points"]
+            self.settings.start_tolerance = values["start_tolerance"]
+            self.settings.max_goal_points = values["max_goal_points"]
             for arm in self.arms.values():
                 arm.servo_limits = limits
                 arm.sim.set_servo_timeout(limits.timeout)
@@ -264,13 +263,6 @@ class MockRavenNode(Node):
                           for topic, kind in JOINT_TOPICS.items()}
         self.create_subscription(JointState, f"{name}/{SERVO_TOPIC}",
                                  lambda msg, a=arm: self._on_servo(a, msg), 100)
-        ActionServer(
-            self, ExecuteTrajectory, f"{name}/{ACTION}",
-            execute_callback=lambda goal, a=arm: self._execute(a, goal),
-            goal_callback=lambda request, a=arm: self._on_goal(a, request),
-            cancel_callback=lambda _goal: CancelResponse.ACCEPT,
-            callback_group=self._group,
-        )
         return arm
 
     def start(self) -> None:
@@ -300,18 +292,16 @@ class MockRavenNode(Node):
                       "position")
             self.get_logger().warning(f"{name}/{SERVO_TOPIC}: {reason}")
             self.status.report(name, SERVO_TOPIC, "watchdog", reason)
+        if self.settings.release_memory_in:
+            self.settings.release_memory_in -= 1
+            if not self.settings.release_memory_in:
+                release_memory()
         if self.loop.failure and not self._fault_reported:
             self._fault_reported = True
             self.get_logger().error(f"control loop failed, arms held:\n{self.loop.failure}")
             for name in self.arms:
                 self.status.report(name, "control_loop", "fault", self.loop.failure,
                                    DiagnosticStatus.ERROR)
-
-    def _refuse(self, arm: DriverArm, source: str, rule: str, reason: str) -> None:
-        """Every refusal: on /diagnostics, and in the log (rate-limited there)."""
-        self.status.report(arm.name, source, rule, reason)
-        self.get_logger().warning(f"{arm.name}/{source} refused ({rule}): {reason}",
-                                  throttle_duration_sec=1.0)
 
     # ------------------------------------------------------------------ servo, e-stop
     def _on_servo(self, arm: DriverArm, msg: JointState) -> None:
@@ -326,14 +316,15 @@ class MockRavenNode(Node):
                         "estop" if arm.sim.estopped else "busy",
                         "arm is e-stopped" if arm.sim.estopped else "arm executes a trajectory")
                 target = check_servo_command(command, arm.limits, arm.servo_limits,
-                                             arm.sim.setpoint, time.time(), self._estopped_at)
+                                             arm.sim.setpoint, time.time(),
+                                             self.settings.estopped_at)
                 arm.sim.servo(target)
         except ServoRejectedError as error:
-            self._refuse(arm, SERVO_TOPIC, error.rule, str(error))
+            self.status.refuse(arm.name, SERVO_TOPIC, error.rule, str(error))
 
     def _on_estop(self, _request: Trigger.Request, response: Trigger.Response):
         with self._lock:
-            self._estopped, self._estopped_at = True, time.time()
+            self._estopped, self.settings.estopped_at = True, time.time()
             for arm in self.arms.values():
                 arm.sim.estop()
         self._update_status()
@@ -344,7 +335,7 @@ class MockRavenNode(Node):
 
     def _on_estop_reset(self, _request: Trigger.Request, response: Trigger.Response):
         with self._lock:
-            self._estopped, self._estopped_at = False, time.time()
+            self._estopped, self.settings.estopped_at = False, time.time()
             for arm in self.arms.values():
                 arm.sim.reset_estop()
         self._update_status()
@@ -352,101 +343,6 @@ class MockRavenNode(Node):
         response.success = True
         response.message = "e-stop reset; arms hold until a new command within one step"
         return response
-
-    # ------------------------------------------------------------------ goals
-    def _on_goal(self, arm: DriverArm, request) -> GoalResponse:
-        """Check and convert a goal here, outside the loop; reject it with its reason."""
-        try:
-            with self._lock:
-                self._check_arm_free(arm)
-                setpoint = arm.sim.setpoint.copy()
-                tolerance, max_points = self._start_tolerance, self._max_goal_points
-            prepared = prepare_goal(request.trajectory, arm.limits, setpoint, tolerance,
-                                    max_points)
-            with self._lock:
-                self._check_arm_free(arm)
-                arm.goal_reserved = True
-        except TrajectoryRejectedError as error:
-            self._refuse(arm, ACTION, error.code.name, str(error))
-            return GoalResponse.REJECT
-        except Exception as error:  # a malformed goal must not kill the driver
-            self._refuse(arm, ACTION, "INVALID_GOAL", f"malformed goal: {error}")
-            return GoalResponse.REJECT
-        # rclpy keeps the request with the goal handle long after the goal ends: keep only
-        # the arrays.
-        request.trajectory.points = []
-        self._prepared[id(request)] = (request, prepared)
-        return GoalResponse.ACCEPT
-
-    def _check_arm_free(self, arm: DriverArm) -> None:
-        """Raise unless the arm may take a goal now (call under the lock)."""
-        if self.loop.failure:
-            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
-                                          "driver fault: the control loop stopped")
-        if arm.sim.estopped:
-            raise TrajectoryRejectedError(ErrorCode.ESTOPPED,
-                                          "e-stop is active; call estop_reset first")
-        if arm.goal_reserved:
-            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
-                                          f"arm {arm.name} is already executing a goal")
-
-    def _execute(self, arm: DriverArm, goal: ServerGoalHandle) -> ExecuteTrajectory.Result:
-        """Run one accepted goal; every failure ends it with a reason."""
-        _, prepared = self._prepared.pop(id(goal.request))
-        try:
-            code, message = self._start(arm, prepared)
-            if code is ErrorCode.SUCCESSFUL:
-                code, message = self._follow(arm, goal)
-        finally:
-            with self._lock:
-                arm.goal_reserved = False
-        result = ExecuteTrajectory.Result(error_code=int(code), error_string=message)
-        if code is ErrorCode.SUCCESSFUL:
-            goal.succeed()
-        elif code is ErrorCode.CANCELED:
-            goal.canceled()
-        else:
-            goal.abort()
-            self.status.report(arm.name, ACTION, code.name, f"goal aborted: {message}")
-            self.get_logger().warning(f"{arm.name}: goal aborted ({code.name}): {message}")
-        return result
-
-    def _start(self, arm: DriverArm, prepared: PreparedGoal) -> tuple[ErrorCode, str]:
-        """Hand the prepared path to the simulation, unless an e-stop or a move came between."""
-        with self._lock:
-            if arm.sim.estopped or prepared.accepted_at < self._estopped_at:
-                return ErrorCode.ESTOPPED, "an e-stop came after the goal was accepted"
-            moved = moved_since_check(prepared, arm.sim.setpoint, self._start_tolerance)
-            if moved:
-                return ErrorCode.INVALID_GOAL, moved
-            arm.sim.start_path(prepared.path, prepared.delay(time.time()))
-        return ErrorCode.SUCCESSFUL, ""
-
-    def _follow(self, arm: DriverArm, goal: ServerGoalHandle) -> tuple[ErrorCode, str]:
-        """Publish feedback until the trajectory ends; turn a cancel request into a hold."""
-        feedback = ExecuteTrajectory.Feedback(joint_names=list(arm.limits.names))
-        while True:
-            time.sleep(self._feedback_period)
-            with self._lock:
-                sim = arm.sim
-                if sim.outcome is None and goal.is_cancel_requested:
-                    sim.stop(ErrorCode.CANCELED, "canceled by the client; holding position")
-                if sim.outcome is not None:
-                    return sim.outcome.code, sim.outcome.message
-                desired, desired_velocity = sim.setpoint.copy(), sim.setpoint_velocity.copy()
-                actual, actual_velocity = sim.measured.copy(), sim.measured_velocity.copy()
-                elapsed = max(sim.trajectory_time, 0.0)
-            stamp(feedback.header.stamp, time.time_ns())
-            sec, nanosec = divmod(round(elapsed * 1e9), 1_000_000_000)
-            for point, positions, velocities in (
-                (feedback.desired, desired, desired_velocity),
-                (feedback.actual, actual, actual_velocity),
-                (feedback.error, desired - actual, desired_velocity - actual_velocity),
-            ):
-                point.positions, point.velocities = positions.tolist(), velocities.tolist()
-                point.time_from_start.sec, point.time_from_start.nanosec = sec, nanosec
-            goal.publish_feedback(feedback)
-
 
 def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
     """Spin in short turns until Ctrl-C or SIGTERM; then the loop stops before the context."""

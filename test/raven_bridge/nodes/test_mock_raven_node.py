@@ -148,10 +148,17 @@ class Driver:
     def setpoint(self) -> np.ndarray:
         return np.array(self.setpoints[-1].position)
 
-    def positions_during(self, seconds: float) -> np.ndarray:
-        start = len(self.measured)
-        self.spin(seconds)
-        return np.array([m.position for m in self.measured[start:]])
+    def positions_during(self, seconds: float, after: float = 0.0) -> np.ndarray:
+        """Measured positions stamped from ``after`` s from now for ``seconds`` (by stamp, so
+        that messages delivered late on a loaded machine are placed right)."""
+        begin = time.time_ns() + round(after * 1e9)
+        end = begin + round(seconds * 1e9)
+
+        def stamp(m) -> int:
+            return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+        assert self.ros.spin_until(lambda: stamp(self.measured[-1]) > end, TIMEOUT)
+        return np.array([m.position for m in self.measured if begin <= stamp(m) <= end])
 
 
 @pytest.fixture
@@ -229,8 +236,7 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     driver.trigger(driver.estop)
     result = driver.result(handle)
     assert result.error_code == Action.Goal.ESTOPPED, result.error_string
-    driver.spin(0.05)  # the measurement latency
-    still = driver.positions_during(0.3)
+    still = driver.positions_during(0.3, after=0.05)  # after the measurement latency
     assert len(still) > 50
     np.testing.assert_array_equal(still, np.repeat(still[:1], len(still), axis=0))
     assert np.all(np.abs(still[0] - HOME) > 1e-3)  # it had moved, and stopped part-way
@@ -252,8 +258,7 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     driver.ros.executor.spin_until_future_complete(cancel, timeout_sec=TIMEOUT)
     result = driver.result(first)
     assert result.error_code == Action.Goal.CANCELED
-    driver.spin(0.05)
-    still = driver.positions_during(0.2)
+    still = driver.positions_during(0.2, after=0.05)
     np.testing.assert_array_equal(still, np.repeat(still[:1], len(still), axis=0))
 
 
