@@ -37,6 +37,7 @@ Stamps are system time (``time.time_ns``).
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -355,8 +356,26 @@ def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
         pass
 
 
+def _use_c_allocator() -> None:
+    """Run this process with Python's C-allocator mode (``PYTHONMALLOC=malloc``).
+
+    rclpy turns a goal into one small Python object per point; with the default small-object
+    allocator the pages of a 100,000-point goal (~60 MB) stay with the process after the goal
+    is gone, whereas with malloc they go back to the system (:func:`release_memory`). The mode
+    can only be chosen at start-up, so the process re-executes itself once, with the same
+    arguments, unless PYTHONMALLOC is already set (set it to ``pymalloc`` to opt out).
+    """
+    if os.environ.get("PYTHONMALLOC") or not sys.argv or not sys.argv[0]:
+        return
+    os.environ["PYTHONMALLOC"] = "malloc"
+    os.execv(sys.executable, [sys.executable, "-m", __name__ if __name__ != "__main__" else
+                              "raven_bridge.nodes.mock_raven_node", *sys.argv[1:]])
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``mock_raven_node``: exit 0 on SIGINT / SIGTERM, 2 on a bad parameter."""
+    if argv is None:
+        _use_c_allocator()
     parser = argument_parser(
         "mock_raven_node",
         "Mock Raven II driver: simulated arms at 1 kHz behind ExecuteTrajectory actions, "
