@@ -150,20 +150,18 @@ def _peak_speed(
     return np.where(inside, np.maximum(peak, vertex), peak)
 
 
-def check_trajectory(
+def _read_points(
     joint_names: Sequence[str],
     times: Sequence[float],
     positions: Sequence[Sequence[float]],
     velocities: Sequence[Sequence[float]],
     limits: JointLimits,
-    start: np.ndarray,
-    start_tolerance: float = 1e-3,
-) -> CheckedTrajectory:
-    """Validate a trajectory for one arm starting from setpoint ``start``; see the module doc."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Times (N,), positions and velocities (N, J) in arm joint order; checks names, counts,
+    times (finite, >= 0, increasing) and finite values."""
     order = joint_order(joint_names, limits)
-    names = limits.names
-    n_joints = len(names)
-    if not times:
+    n_joints = len(limits.names)
+    if not len(times):
         raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL, "trajectory has no points")
     if len(positions) != len(times) or len(velocities) not in (0, len(times)):
         raise TrajectoryRejectedError(
@@ -174,7 +172,6 @@ def check_trajectory(
     v = _matrix(velocities, "velocities", n_joints, optional=True)
     if v is not None:
         v = v[:, order]
-
     if not np.all(np.isfinite(t)) or np.any(t < 0.0):
         point = int(np.argmax(~np.isfinite(t) | (t < 0.0)))
         raise TrajectoryRejectedError(
@@ -188,10 +185,15 @@ def check_trajectory(
             f"point {point}: time_from_start {t[point]:.6g} s is not after point {point - 1} "
             f"({t[point - 1]:.6g} s); times must increase",
         )
-    _check_finite(q, "position", names)
+    _check_finite(q, "position", limits.names)
     if v is not None:
-        _check_finite(v, "velocity", names)
+        _check_finite(v, "velocity", limits.names)
+    return t, q, v
 
+
+def _check_limits(q: np.ndarray, v: np.ndarray | None, limits: JointLimits) -> None:
+    """Positions within [lower, upper] and given velocities within the speed limit."""
+    names = limits.names
     outside = (q < limits.lower) | (q > limits.upper)
     if np.any(outside):
         point, joint = np.argwhere(outside)[0]
@@ -208,6 +210,11 @@ def check_trajectory(
             f"{limits.unit(joint)}/s exceeds the limit {limits.velocity[joint]:.6g}",
         )
 
+
+def _from_start(t: np.ndarray, q: np.ndarray, v: np.ndarray | None, limits: JointLimits,
+                start: np.ndarray, start_tolerance: float):
+    """The trajectory beginning at ``start`` at t = 0: its point 0 is the start, or it is
+    prepended."""
     start = np.asarray(start, dtype=float)
     if t[0] == 0.0:
         gap = np.abs(q[0] - start)
@@ -216,15 +223,31 @@ def check_trajectory(
             raise TrajectoryRejectedError(
                 ErrorCode.INVALID_GOAL,
                 f"point 0 at time_from_start 0 is {gap[joint]:.6g} {limits.unit(joint)} away "
-                f"from the current {names[joint]} setpoint; give it a time > 0 to move there",
+                f"from the current {limits.names[joint]} setpoint; give it a time > 0 to move "
+                "there",
             )
         q[0] = start
-    else:
-        t = np.concatenate(([0.0], t))
-        q = np.vstack((start, q))
-        if v is not None:
-            v = np.vstack((np.zeros(n_joints), v))
+        return t, q, v
+    t = np.concatenate(([0.0], t))
+    q = np.vstack((start, q))
+    if v is not None:
+        v = np.vstack((np.zeros(len(limits.names)), v))
+    return t, q, v
 
+
+def check_trajectory(
+    joint_names: Sequence[str],
+    times: Sequence[float],
+    positions: Sequence[Sequence[float]],
+    velocities: Sequence[Sequence[float]],
+    limits: JointLimits,
+    start: np.ndarray,
+    start_tolerance: float = 1e-3,
+) -> CheckedTrajectory:
+    """Validate a trajectory for one arm starting from setpoint ``start``; see the module doc."""
+    t, q, v = _read_points(joint_names, times, positions, velocities, limits)
+    _check_limits(q, v, limits)
+    t, q, v = _from_start(t, q, v, limits, start, start_tolerance)
     speed = _peak_speed(t, q, v)
     over = speed > limits.velocity * (1.0 + 1e-9)
     if np.any(over):
@@ -234,8 +257,8 @@ def check_trajectory(
         origin = "the start" if first < 0 else f"point {first}"
         raise TrajectoryRejectedError(
             ErrorCode.INVALID_GOAL,
-            f"{names[joint]} would move at {speed[segment, joint]:.6g} {limits.unit(joint)}/s "
-            f"between {origin} and point {first + 1}, over the limit "
+            f"{limits.names[joint]} would move at {speed[segment, joint]:.6g} "
+            f"{limits.unit(joint)}/s between {origin} and point {first + 1}, over the limit "
             f"{limits.velocity[joint]:.6g}",
         )
     return CheckedTrajectory(times=t, positions=q, velocities=v)

@@ -441,3 +441,12 @@ def test_a_bad_safety_parameter_stops_the_driver_at_start_up(start_process) -> N
         process = _start(start_process, param)
         assert process.process.wait(timeout=TIMEOUT) == 2, process.output()
         assert "servo_" in process.output()
+
+
+def test_sigterm_ends_the_driver_cleanly(ros, start_process) -> None:
+    import signal
+
+    driver = Driver(ros, _start(start_process))
+    driver.process.process.send_signal(signal.SIGTERM)
+    assert driver.process.process.wait(timeout=TIMEOUT) == 0, driver.process.output()
+    assert "loop:" in driver.process.output()  # the loop stopped and reported, then shutdown
