@@ -365,11 +365,10 @@ def _use_c_allocator() -> None:
     can only be chosen at start-up, so the process re-executes itself once, with the same
     arguments, unless PYTHONMALLOC is already set (set it to ``pymalloc`` to opt out).
     """
-    if os.environ.get("PYTHONMALLOC") or not sys.argv or not sys.argv[0]:
+    if os.environ.get("PYTHONMALLOC") or not sys.argv or not os.path.isfile(sys.argv[0]):
         return
     os.environ["PYTHONMALLOC"] = "malloc"
-    os.execv(sys.executable, [sys.executable, "-m", __name__ if __name__ != "__main__" else
-                              "raven_bridge.nodes.mock_raven_node", *sys.argv[1:]])
+    os.execv(sys.executable, [sys.executable, *sys.argv])  # the same command line
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -145,7 +145,16 @@ class Driver:
     def position(self) -> np.ndarray:
         return np.array(self.measured[-1].position)
 
-    def setpoint(self) -> np.ndarray:
+    def setpoint(self, after: float = 0.0) -> np.ndarray:
+        """The latest setpoint_js stamped at least ``after`` s from now (waits for it, so that
+        a late delivery on a loaded machine is not taken for the current setpoint)."""
+        since = time.time_ns() + round(after * 1e9)
+
+        def fresh() -> bool:
+            stamp = self.setpoints[-1].header.stamp if self.setpoints else None
+            return stamp is not None and stamp.sec * 1_000_000_000 + stamp.nanosec >= since
+
+        assert self.ros.spin_until(fresh, TIMEOUT), "no fresh setpoint_js"
         return np.array(self.setpoints[-1].position)
 
     def positions_during(self, seconds: float, after: float = 0.0) -> np.ndarray:
