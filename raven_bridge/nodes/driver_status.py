@@ -2,7 +2,7 @@
 
 * ``<arm>/operating_state`` (suture_msgs/OperatingState, latched): CRTK's state, is_homed and
   is_busy, published whenever one of them changes;
-* ``estop_engaged`` (std_msgs/Bool, latched): true while the e-stop holds the arms;
+* ``/estop_engaged`` (std_msgs/Bool, latched): true while the e-stop holds the arms;
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): one WARN status per refused command or
   goal, with the arm, the source (servo_jp, execute_trajectory), the rule and the reason, and
   an ERROR status when the control loop fails.
@@ -13,17 +13,18 @@ from __future__ import annotations
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 from suture_msgs.msg import OperatingState
 
-OPERATING_STATE_TOPIC = "operating_state"
-"""Per arm, relative: ``<arm>/operating_state``."""
-ESTOP_STATE_TOPIC = "estop_engaged"
-DIAGNOSTICS_TOPIC = "/diagnostics"
+from suture_planner.ros.contract import (
+    DIAGNOSTICS_TOPIC,
+    ESTOP_STATE_TOPIC,
+    LATCHED_QOS,
+    OPERATING_STATE_TOPIC,
+    arm_topic,
+)
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = LATCHED_QOS
 """Late subscribers get the last state (subscribe with the same QoS)."""
 
 
@@ -37,7 +38,8 @@ class DriverStatus:
     def __init__(self, node, arms: list[str]) -> None:
         self._node = node
         self._state_publishers = {
-            arm: node.create_publisher(OperatingState, f"{arm}/{OPERATING_STATE_TOPIC}", LATCHED)
+            arm: node.create_publisher(OperatingState, arm_topic(arm, OPERATING_STATE_TOPIC),
+                                     LATCHED)
             for arm in arms
         }
         self._estop_publisher = node.create_publisher(Bool, ESTOP_STATE_TOPIC, LATCHED)

@@ -9,15 +9,14 @@ jaw openings (see config/raven_ik.yaml).
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 import numpy as np
 from geometry_msgs.msg import Pose
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from suture_msgs.srv import SolveTrajectoryIK
 
-from raven_bridge.nodes.parameters import ParameterSpec, declare_parameters
 from raven_bridge.robot.bimanual import (
     BimanualOptions,
     InstrumentTargets,
@@ -26,42 +25,24 @@ from raven_bridge.robot.bimanual import (
 )
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
-from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.trajectory import Phase
-from suture_planner.ros.conversions import joint_trajectory_msg, pose_to_matrix, trajectory_from_msg
-from suture_planner.ros.ros_env import answer_safely, run_node
+from suture_planner.ros import contract
+from suture_planner.ros.conversions import (
+    NeedleTrajectoryArrays,
+    joint_trajectory_msg,
+    pose_to_matrix,
+    trajectory_from_msg,
+)
+from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
 
 SERVICE = "solve_trajectory_ik"
 IDENTITY_POSE = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
 QUATERNION_TOLERANCE = 1e-6
 """A pose's quaternion must have a norm within this of 1 (no silent normalisation)."""
 POSE_ARRAYS = ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")
-_POSE = "[x, y, z, qx, qy, qz, qw] (m, unit quaternion)"
-
-PARAMETERS = {
-    "driver_arm": ParameterSpec("right", "arm driving the needle until the hand-off: left or "
-                                         "right; a request may override it", read_only=False),
-    "robot_frame": ParameterSpec("raven_base", "frame of the needle trajectory (no tf lookup)",
-                                 read_only=False),
-    "left.base_pose": ParameterSpec([0.0], f"left arm base in robot_frame, {_POSE}; [0.0] = "
-                                           "URDF default", read_only=False),
-    "right.base_pose": ParameterSpec([0.0], f"right arm base in robot_frame, {_POSE}; [0.0] = "
-                                            "URDF default", read_only=False),
-    "grasp_offset": ParameterSpec(IDENTITY_POSE, f"trajectory grasp frame in the jaws' "
-                                                 f"needle_grasp frame, {_POSE}", read_only=False),
-    "grasp_opening": ParameterSpec(float(np.radians(10.0)), "jaw opening jaw1 + jaw2 while "
-                                   "holding the needle, rad", 0.0, float(np.radians(120.0)),
-                                   read_only=False),
-    "release_opening": ParameterSpec(float(np.radians(40.0)), "jaw opening while not holding "
-                                     "the needle, rad", 0.0, float(np.radians(120.0)),
-                                     read_only=False),
-    "max_joint_step": ParameterSpec(
-        list(DEFAULT_STEP_LIMIT), "largest solved joint step between samples, rad (insertion "
-        "m), > 0, per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (jaws: the grasp "
-        "yaw); default the driver's servo step limit", read_only=False),
-}
-PARAMETER_DEFAULTS = {name: spec.default for name, spec in PARAMETERS.items()}
+PARAMETER_DEFAULTS = contract.defaults(contract.IK_PARAMETERS)
 
 
 def pose_parameter(name: str, values: list[float]) -> np.ndarray:
@@ -84,6 +65,8 @@ class IKConfig:
             raise InvalidInputError("driver_arm", f"must be one of {ARMS}, got "
                                                   f"{values['driver_arm']!r}")
         self.driver_arm: str = values["driver_arm"]
+        if not values["robot_frame"]:
+            raise InvalidInputError("robot_frame", "must name a frame, got ''")
         self.robot_frame: str = values["robot_frame"]
         self.arms = {}
         for arm in ARMS:
@@ -98,10 +81,26 @@ class IKConfig:
             raise InvalidInputError("max_joint_step", f"needs 7 values > 0 (rad, insertion m), "
                                                       f"got {step.tolist()}")
         self.max_joint_step = step
+        # Frames a trajectory may come in: those of the URDF fixed in raven_base (no tf here).
+        self.frames = {contract.ROBOT_FRAME: np.eye(4), self.robot_frame: np.eye(4),
+                       **{contract.ARM_BASE_FRAMES[arm]: self.arms[arm].base_transform
+                          for arm in ARMS}}
         self.options = BimanualOptions(
             grasp_opening=values["grasp_opening"], release_opening=values["release_opening"],
             grasp_offset=pose_parameter("grasp_offset", list(values["grasp_offset"])),
         )
+
+
+def in_robot_frame(trajectory: NeedleTrajectoryArrays, transform: np.ndarray
+                   ) -> NeedleTrajectoryArrays:
+    """A trajectory given in a frame whose pose in the robot frame is ``transform`` (4x4, m),
+    re-expressed in the robot frame."""
+    if np.array_equal(transform, np.eye(4)):
+        return trajectory
+    return dataclasses.replace(
+        trajectory, wound_pose=transform @ trajectory.wound_pose,
+        **{name: transform @ getattr(trajectory, name)
+           for name in ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")})
 
 
 def input_problems(msg) -> list[str]:
@@ -132,21 +131,24 @@ def input_problems(msg) -> list[str]:
 
 
 def _read_request(request: SolveTrajectoryIK.Request, config: IKConfig, driver: str):
-    """The request's trajectory arrays, or None with every problem found."""
+    """The request's trajectory in the robot frame, or None with every problem found."""
     problems = []
     if driver not in ARMS:
         problems.append(f"driver_arm: must be one of {ARMS} or empty, got {driver!r}")
-    frame_id = request.trajectory.header.frame_id
-    if frame_id not in ("", config.robot_frame):
-        problems.append(f"trajectory.header.frame_id: must be {config.robot_frame!r} (no tf "
-                        f"lookup here), got {frame_id!r}")
+    frame_id = request.trajectory.header.frame_id or config.robot_frame
+    if frame_id not in config.frames:
+        problems.append(f"trajectory.header.frame_id: must be one of {sorted(config.frames)}, the "
+                        f"frames fixed in {contract.ROBOT_FRAME} (empty = {config.robot_frame}; "
+                        f"no tf lookup here), got {frame_id!r}")
     trajectory = None
     try:
         trajectory = trajectory_from_msg(request.trajectory)
     except InvalidInputError as error:
         problems.append(str(error))
     problems += input_problems(request.trajectory)
-    return (None if problems else trajectory), problems
+    if problems:
+        return None, problems
+    return in_robot_frame(trajectory, config.frames[frame_id]), problems
 
 
 def _step_problem(result, config: IKConfig, trajectory) -> tuple[str, int, str]:
@@ -211,20 +213,13 @@ class RavenIKNode(Node):
 
     def __init__(self) -> None:
         super().__init__("raven_ik_node")
-        self.config = IKConfig(declare_parameters(self, PARAMETERS))
-        self.add_on_set_parameters_callback(self._on_set)
+        self.config = declare_validated_parameters(self, contract.IK_PARAMETERS, IKConfig,
+                                                   self._use_config)
         self.create_service(SolveTrajectoryIK, SERVICE, self._serve)
         self.get_logger().info(f"serving /{SERVICE}; driver arm {self.config.driver_arm}")
 
-    def _on_set(self, changes) -> SetParametersResult:
-        """Build the whole new configuration; take it only if it is valid."""
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
-        values.update({change.name: change.value for change in changes})
-        try:
-            self.config = IKConfig(values)
-        except (ValueError, TypeError) as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
+    def _use_config(self, config: IKConfig) -> None:
+        self.config = config
 
     def _serve(self, request, _response) -> SolveTrajectoryIK.Response:
         response = answer_safely(

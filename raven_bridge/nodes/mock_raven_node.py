@@ -25,7 +25,7 @@ Per arm ``<arm>`` ("left", "right"; parameter ``arms``), names relative to the n
   within ``servo_step_limit`` of the setpoint, freshly stamped, complete and finite
   (:mod:`raven_bridge.robot.servo_safety`), approached at the speed limits; the arm holds when
   none arrives for ``servo_timeout``;
-* ``<arm>/operating_state`` (suture_msgs/OperatingState, latched), ``estop_engaged``
+* ``<arm>/operating_state`` (suture_msgs/OperatingState, latched), ``/estop_engaged``
   (std_msgs/Bool, latched) and every rejection on ``/diagnostics``;
 * ``/joint_states`` (all arms) at ``state_rate`` for robot_state_publisher;
 * services ``estop`` and ``estop_reset`` (std_srvs/Trigger): halt and hold both arms, abort
@@ -47,7 +47,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -60,11 +59,9 @@ from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
 from raven_bridge.nodes.driver_goals import release_memory
 from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
 from raven_bridge.nodes.driver_status import DriverStatus
-from raven_bridge.nodes.parameters import ParameterSpec, declare_parameters
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.servo_safety import (
-    DEFAULT_STEP_LIMIT,
     ServoCommand,
     ServoLimits,
     ServoRejectedError,
@@ -72,77 +69,30 @@ from raven_bridge.robot.servo_safety import (
 )
 from raven_bridge.robot.simulation import ArmSimulation, SimConfig
 from raven_bridge.robot.trajectory_checks import JointLimits
+from suture_planner.ros import contract
 from suture_planner.ros.ros_env import (
     argument_parser,
+    declare_validated_parameters,
     ensure_localhost_discovery,
     parse_node_arguments,
 )
 
-JOINT_TOPICS = {"measured_js": JointState, "setpoint_js": JointState, "measured_cp": PoseStamped}
-"""Per-arm state topics, relative: ``<arm>/<topic>``."""
-SERVO_TOPIC = "servo_jp"
-ESTOP_SERVICE, ESTOP_RESET_SERVICE = "estop", "estop_reset"
-JOINT_STATES_TOPIC = "/joint_states"
+JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, PoseStamped),
+                        strict=True))
+"""Per-arm state topics: ``/<arm>/<topic>``."""
+SERVO_TOPIC = contract.SERVO_TOPIC
+ESTOP_SERVICE, ESTOP_RESET_SERVICE = contract.ESTOP_SERVICE, contract.ESTOP_RESET_SERVICE
+JOINT_STATES_TOPIC = contract.JOINT_STATES_TOPIC
+STATE_QOS_DEPTH = contract.STATE_QOS_DEPTH
 STATUS_RATE = 50.0
 """How often (Hz) the operating state is compared with the last one published."""
 RELEASE_DELAY_TICKS = 25
 """Status ticks (0.5 s) from a big goal's arrival to releasing the memory its message used."""
 
-STATE_QOS_DEPTH = 5000
-"""History of the state publishers: 5 s of measured_js, so that a reliable subscriber (a bag
-recorder) that falls behind for a while catches up instead of losing samples."""
-
-_PER_JOINT = "per joint in arm order [shoulder, elbow, ins, roll, wrist, jaw1, jaw2]"
-
-PARAMETERS: dict[str, ParameterSpec] = {
-    "arms": ParameterSpec(list(ARMS), "arms to simulate, each with its <arm>/... endpoints"),
-    "seed": ParameterSpec(0, "noise seed; same seed and commands give the same samples",
-                          0, 2**31 - 1),
-    "sim_rate": ParameterSpec(1000.0, "simulation loop rate, Hz", 1.0, 10000.0),
-    "publish_rate": ParameterSpec(1000.0, "<arm>/measured_js rate, Hz (a divisor of sim_rate)",
-                                  1.0, 10000.0),
-    "state_rate": ParameterSpec(100.0, "setpoint_js, measured_cp, /joint_states rate, Hz",
-                                1.0, 10000.0),
-    "feedback_rate": ParameterSpec(50.0, "ExecuteTrajectory feedback rate, Hz", 1.0, 1000.0),
-    "dynamics": ParameterSpec("first_order", "tracking model: first_order or second_order"),
-    "time_constant": ParameterSpec(0.01, "first_order lag time constant, s (0 = ideal)",
-                                   0.0, 10.0),
-    "bandwidth": ParameterSpec(20.0, "second_order natural frequency, Hz", 0.01, 1000.0),
-    "damping_ratio": ParameterSpec(1.0, "second_order damping ratio, no unit", 0.01, 100.0),
-    "latency": ParameterSpec(0.002, "measurement delay, s (whole simulation steps)", 0.0, 1.0),
-    "noise_std": ParameterSpec([2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
-                               f"measurement noise standard deviation, rad (ins m), {_PER_JOINT}"),
-    "path_tolerance": ParameterSpec(
-        [0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2],
-        f"largest |measured - desired| while moving, rad (ins m), 0 = unchecked, {_PER_JOINT}"),
-    "goal_tolerance": ParameterSpec(
-        [0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02],
-        f"largest |measured - final| to succeed, rad (ins m), 0 = unchecked, {_PER_JOINT}"),
-    "goal_time_tolerance": ParameterSpec(0.5, "time after the end to settle, s", 0.0, 60.0),
-    "start_tolerance": ParameterSpec(
-        0.01, "a goal point at time 0 must be this close to the setpoint, rad (ins m)",
-        1e-9, 1.0, read_only=False),
-    "servo_timeout": ParameterSpec(
-        0.1, "servo_jp: older commands are refused, none for this long holds the arm, s",
-        0.001, 10.0, read_only=False),
-    "servo_step_limit": ParameterSpec(
-        list(DEFAULT_STEP_LIMIT),
-        f"servo_jp: largest step of one command from the setpoint, rad (ins m), > 0, "
-        f"{_PER_JOINT}", read_only=False),
-    "max_goal_points": ParameterSpec(
-        20000, "ExecuteTrajectory: most points in one goal, larger goals are rejected",
-        1, 10_000_000, read_only=False),
-}
-"""The node's parameters (documented in config/mock_raven.yaml), with ``<arm>.joint_offset``
-for every arm. Read-only unless ``read_only=False``: a live change is applied or refused."""
-
-PARAMETERS.update({
-    f"{arm}.joint_offset": ParameterSpec([0.0] * 7, f"constant joint error of the {arm} arm "
-                                                    f"(cables), rad (ins m), {_PER_JOINT}")
-    for arm in ARMS
-})
-
-PARAMETER_DEFAULTS: dict[str, object] = {name: spec.default for name, spec in PARAMETERS.items()}
+PARAMETERS = contract.MOCK_RAVEN_PARAMETERS
+"""The node's parameters (documented in config/mock_raven.yaml); read-only unless they are
+safety settings, which apply live (a change is applied or refused, never ignored)."""
+PARAMETER_DEFAULTS: dict[str, object] = contract.defaults(PARAMETERS)
 _LIVE = [name for name, spec in PARAMETERS.items() if not spec.read_only]
 
 
@@ -189,7 +139,7 @@ class MockRavenNode(Node):
 
     def __init__(self) -> None:
         super().__init__("mock_raven_node")
-        p = self._declare()
+        p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
         self._lock = threading.Lock()
         self._group = ReentrantCallbackGroup()
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
@@ -210,8 +160,6 @@ class MockRavenNode(Node):
             self.actions.serve(arm, self._group)
         self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, ESTOP_RESET_SERVICE, self._on_estop_reset)
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(1.0 / STATUS_RATE, self._update_status)
         self._update_status()
         self.get_logger().info(
@@ -221,21 +169,8 @@ class MockRavenNode(Node):
         )
 
     # ------------------------------------------------------------------ parameters
-    def _declare(self) -> dict:
-        return _validated(declare_parameters(self, PARAMETERS))
-
-    def _check_parameters(self, changes) -> SetParametersResult:
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
-        values.update({c.name: c.value for c in changes if c.name in values})
-        try:
-            _validated(values)
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, changes) -> None:
-        """Apply the live parameters (already checked) to every arm."""
-        values = {name: self.get_parameter(name).value for name in _LIVE}
+    def _apply(self, values: dict) -> None:
+        """Apply the live parameters of a checked configuration to every arm."""
         limits = ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
         with self._lock:
             self.settings.start_tolerance = values["start_tolerance"]
@@ -243,7 +178,6 @@ class MockRavenNode(Node):
             for arm in self.arms.values():
                 arm.servo_limits = limits
                 arm.sim.set_servo_timeout(limits.timeout)
-        self.get_logger().info(f"parameters applied: {', '.join(c.name for c in changes)}")
 
     # ------------------------------------------------------------------ setup
     def _make_arm(self, name: str, p: dict) -> DriverArm:

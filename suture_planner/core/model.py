@@ -1,7 +1,7 @@
 """Needle–tissue kinematics in the suture plane: inputs, six suture parameters, constraints.
 
-The model follows ``shared/reference/suture_model.md`` (a reconstruction of Aghajani Pedram et
-al., ICRA 2017). Units: mm and rad. Axes: x across the wound, positive on the entry side; y up.
+The model is the one docs/model.md states (our reconstruction of Aghajani Pedram et al.,
+ICRA 2017). Units: mm and rad. Axes: x across the wound, positive on the entry side; y up.
 
 Everything here is vectorised: :func:`evaluate` takes arrays of candidates
 ``(s0, l0, d_c, a_n)`` (broadcastable) and returns arrays.
@@ -27,6 +27,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from suture_planner.core import validation
 from suture_planner.core.errors import InvalidInputError
 
 #: Needle shapes of the continuous search (fraction of a full circle).
@@ -67,26 +68,15 @@ _HALF_PI = 0.5 * math.pi
 
 def _finite(name: str, value: object) -> float:
     """Return ``value`` as a finite float or raise :class:`InvalidInputError` naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InvalidInputError(name, f"must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise InvalidInputError(name, f"must be finite, got {number!r}")
-    return number
+    return validation.finite(name, value)
 
 
-def _positive(name: str, value: object) -> float:
-    number = _finite(name, value)
-    if number <= 0.0:
-        raise InvalidInputError(name, f"must be > 0, got {number!r}")
-    return number
+def _positive(name: str, value: object, unit: str = "mm") -> float:
+    return validation.positive(name, value, unit)
 
 
-def _non_negative(name: str, value: object) -> float:
-    number = _finite(name, value)
-    if number < 0.0:
-        raise InvalidInputError(name, f"must be >= 0, got {number!r}")
-    return number
+def _non_negative(name: str, value: object, unit: str = "mm") -> float:
+    return validation.non_negative(name, value, unit)
 
 
 @dataclass(frozen=True)
@@ -142,6 +132,57 @@ class TissueGeometry:
             return 0.5 * self.entry_exit_distance
         return self.desired_depth
 
+    def surfaces(self) -> tuple[SurfaceLine, SurfaceLine]:
+        """The entry-side and exit-side tissue surfaces, each from its desired point to its
+        wound edge: the one description of the tissue that the model's users draw and
+        measure against."""
+        half = 0.5 * self.entry_exit_distance
+        c, s = math.cos(self.phi), math.sin(self.phi)
+        t = self.surface_length
+        return (SurfaceLine(np.array([half, 0.0]), np.array([s, c]), np.array([-c, s]), t),
+                SurfaceLine(np.array([-half, 0.0]), np.array([-s, c]), np.array([c, s]), t))
+
+    def desired_points(self) -> np.ndarray:
+        """Desired entry ``Id`` and exit ``Od`` points, shape (2, 2)."""
+        half = 0.5 * self.entry_exit_distance
+        return np.array([[half, 0.0], [-half, 0.0]])
+
+    def edges(self) -> np.ndarray:
+        """Entry-side and exit-side wound edges ``(+-w_w/2, h_e)``, shape (2, 2)."""
+        half_width = 0.5 * self.wound_width
+        return np.array([[half_width, self.edge_height], [-half_width, self.edge_height]])
+
+
+@dataclass(frozen=True)
+class SurfaceLine:
+    """One tissue surface in the suture plane (mm): from its desired point ``desired``, along
+    the unit vector ``toward_wound``, to its wound edge ``length`` away; ``normal`` is the unit
+    normal pointing out of the tissue (air side)."""
+
+    desired: np.ndarray
+    normal: np.ndarray
+    toward_wound: np.ndarray
+    length: float
+
+    @property
+    def edge(self) -> np.ndarray:
+        """The wound edge at the surface's upper end."""
+        return self.desired + self.length * self.toward_wound
+
+    def side(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance of points (..., 2) to the line, + on the air side."""
+        return (np.asarray(points) - self.desired) @ self.normal
+
+    def offset(self, points: np.ndarray) -> np.ndarray:
+        """Signed offset of points along the surface from the desired point, + toward the
+        wound."""
+        return (np.asarray(points) - self.desired) @ self.toward_wound
+
+    def polyline(self, overhang: float) -> np.ndarray:
+        """Points (3, 2) of the surface drawn from ``overhang`` mm beyond the desired point
+        (away from the wound) up to the wound edge."""
+        return np.stack([self.desired - overhang * self.toward_wound, self.desired, self.edge])
+
 
 @dataclass(frozen=True)
 class SutureWeights:
@@ -156,7 +197,7 @@ class SutureWeights:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name), ""))
         if not any(getattr(self, name) > 0.0 for name in self.__dataclass_fields__):
             raise InvalidInputError("weights", "at least one weight must be > 0, all are 0")
 
@@ -295,37 +336,20 @@ def evaluate(
     """
     s0, l0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
     shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
-    half = 0.5 * tissue.entry_exit_distance
-    phi = tissue.phi
-    sin_phi, cos_phi = math.sin(phi), math.cos(phi)
     r = 0.5 * d_c
-
-    # Signed distance from C to each surface line (+ on the air side); alpha = asin(delta/r).
-    l0_cos = l0 * cos_phi
-    delta_in = l0_cos - (half - s0) * sin_phi
-    delta_out = l0_cos - (half + s0) * sin_phi
-    reach_in = r - np.abs(delta_in)
-    reach_out = r - np.abs(delta_out)
-    with np.errstate(invalid="ignore"):
-        alpha_in = np.arcsin(delta_in / r)
-        alpha_out = np.arcsin(delta_out / r)
-        half_chord_in = np.sqrt(r * r - delta_in * delta_in)  # r cos(alpha_in)
-        half_chord_out = np.sqrt(r * r - delta_out * delta_out)
-    foot = l0 * sin_phi
-    entry_offset = (half - s0) * cos_phi + foot - half_chord_in
-    exit_offset = (half + s0) * cos_phi + foot - half_chord_out
-
-    theta = tissue.tissue_angle - alpha_in - alpha_out  # central angle of the arc in tissue
+    side_in = _side(tissue, l0, 0.5 * tissue.entry_exit_distance - s0, r)
+    side_out = _side(tissue, l0, 0.5 * tissue.entry_exit_distance + s0, r)
+    theta = tissue.tissue_angle - side_in.alpha - side_out.alpha  # central angle in tissue
     arc = 2.0 * math.pi * a_n  # needle arc angle
     grasp_length = 0.5 * r * (arc - theta)
 
     # Height of the tail at bite, l0 - r cos(omega_in + arc) with omega_in = pi/2 - phi -
     # alpha_in the angle of Ia from straight down; expanded so no further trigonometry of the
     # full grid is needed. The tip at extraction is the mirror image.
-    lead = _HALF_PI - phi + arc
+    lead = _HALF_PI - tissue.phi + arc
     cos_lead, sin_lead = np.cos(lead), np.sin(lead)
-    tail_at_bite = l0 - cos_lead * half_chord_in - sin_lead * delta_in
-    tip_at_extraction = l0 - cos_lead * half_chord_out - sin_lead * delta_out
+    tail_at_bite = l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta
+    tip_at_extraction = l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta
     clearance = tissue.edge_height + constraints.tissue_clearance
     t = tissue.surface_length
 
@@ -334,10 +358,10 @@ def evaluate(
 
     margins = {
         name: full(value) for name, value in (
-            ("entry_reach", reach_in),
-            ("exit_reach", reach_out),
-            ("entry_on_tissue", t - entry_offset),
-            ("exit_on_tissue", t - exit_offset),
+            ("entry_reach", side_in.reach),
+            ("exit_reach", side_out.reach),
+            ("entry_on_tissue", t - side_in.offset),
+            ("exit_on_tissue", t - side_out.offset),
             ("passes_under_wound", theta),
             ("grasp_switching", grasp_length - constraints.min_grasp_length),
             ("bite_clearance", tail_at_bite - clearance),
@@ -345,15 +369,38 @@ def evaluate(
         )
     }
     return Evaluation(
-        beta_in=full(_HALF_PI + alpha_in),
-        entry_offset=full(entry_offset),
+        beta_in=full(_HALF_PI + side_in.alpha),
+        entry_offset=full(side_in.offset),
         d_h=full(tissue.edge_height - (l0 - r)),
         s_n=full(np.abs(s0)),
-        beta_out=full(_HALF_PI + alpha_out),
-        exit_offset=full(exit_offset),
+        beta_out=full(_HALF_PI + side_out.alpha),
+        exit_offset=full(side_out.offset),
         grasp_length=full(grasp_length),
         margins=margins,
     )
+
+
+@dataclass(frozen=True)
+class _Side:
+    """Where the needle circle meets one tissue surface line (arrays, broadcast shapes)."""
+
+    delta: np.ndarray  # signed distance from C to the line, + on the air side
+    reach: np.ndarray  # r - |delta|: >= 0 when the circle meets the line
+    alpha: np.ndarray  # asin(delta / r); NaN where the circle misses the line
+    half_chord: np.ndarray  # r cos(alpha)
+    offset: np.ndarray  # signed offset of the crossing from the desired point, + to the wound
+
+
+def _side(tissue: TissueGeometry, l0: np.ndarray, run: np.ndarray, r: np.ndarray) -> _Side:
+    """The circle of radius ``r`` about ``C`` against the surface whose desired point lies
+    ``run`` along x from C's foot (``l_io/2 - s0`` on the entry side, ``l_io/2 + s0`` exit)."""
+    sin_phi, cos_phi = math.sin(tissue.phi), math.cos(tissue.phi)
+    delta = l0 * cos_phi - run * sin_phi
+    with np.errstate(invalid="ignore"):
+        alpha = np.arcsin(delta / r)
+        half_chord = np.sqrt(r * r - delta * delta)
+    offset = run * cos_phi + l0 * sin_phi - half_chord
+    return _Side(delta, r - np.abs(delta), alpha, half_chord, offset)
 
 
 def deviations_and_feasibility(

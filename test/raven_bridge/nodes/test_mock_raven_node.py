@@ -446,7 +446,7 @@ def test_parameters_are_described_and_a_change_is_applied_or_refused(quiet_drive
 
 def test_a_bad_safety_parameter_stops_the_driver_at_start_up(start_process) -> None:
     for param in ("servo_timeout:=-1.0", "servo_step_limit:=[0.05, 0.05]",
-                  "servo_timeout:=1"):
+                  "servo_step_limit:=[0.05, 0.05, 0.005, 0.05, 0.05, 0.05, 0.0]"):
         process = _start(start_process, param)
         assert process.process.wait(timeout=TIMEOUT) == 2, process.output()
         assert "servo_" in process.output()

@@ -1,46 +1,23 @@
-"""The Raven nodes' YAML files and declared parameters agree: names, types and defaults."""
+"""The Raven nodes' safety parameters apply live, are bounded above zero, and the rest of the
+driver's parameters are read-only (config files against the contract: test_contract.py)."""
 
 from __future__ import annotations
 
-from pathlib import Path
+from suture_planner.ros import contract
 
-import pytest
-import yaml
-
-from raven_bridge.nodes import ik_node, mock_raven_node
-
-CONFIG = Path(__file__).resolve().parents[3] / "config"
-
-
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
-
-
-@pytest.mark.parametrize("file, node, specs", [
-    ("mock_raven.yaml", "mock_raven_node", mock_raven_node.PARAMETERS),
-    ("raven_ik.yaml", "raven_ik_node", ik_node.PARAMETERS),
-])
-def test_yaml_holds_every_declared_parameter_at_its_default(file, node, specs) -> None:
-    values = _flatten(yaml.safe_load((CONFIG / file).read_text())[node]["ros__parameters"])
-    assert set(values) == set(specs)
-    for name, spec in specs.items():
-        assert type(values[name]) is type(spec.default), name
-        assert values[name] == pytest.approx(spec.default), name
-        descriptor = spec.descriptor(name)
-        assert descriptor.description and descriptor.read_only == spec.read_only
-        if isinstance(spec.default, float) and spec.low is not None:
-            assert spec.low <= spec.default <= spec.high, name
+SAFETY = ("servo_timeout", "servo_step_limit", "start_tolerance", "max_goal_points")
 
 
 def test_every_safety_parameter_is_live_and_bounded_above_zero() -> None:
-    specs = mock_raven_node.PARAMETERS
-    for name in ("servo_timeout", "servo_step_limit", "start_tolerance", "max_goal_points"):
+    specs = contract.MOCK_RAVEN_PARAMETERS
+    for name in SAFETY:
         assert not specs[name].read_only, name
-    assert specs["servo_timeout"].low > 0 and specs["max_goal_points"].low >= 1
-    assert not ik_node.PARAMETERS["max_joint_step"].read_only
+    assert specs["servo_timeout"].range[0] > 0 and specs["max_goal_points"].range[0] >= 1
+    assert specs["start_tolerance"].range[0] > 0
+    assert all(v > 0 for v in specs["servo_step_limit"].default)
+    assert not contract.IK_PARAMETERS["max_joint_step"].read_only
+
+
+def test_the_driver_applies_nothing_else_live() -> None:
+    live = {name for name, spec in contract.MOCK_RAVEN_PARAMETERS.items() if not spec.read_only}
+    assert live == set(SAFETY)
