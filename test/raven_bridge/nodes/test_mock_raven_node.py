@@ -248,7 +248,7 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     still = driver.positions_during(0.3, after=0.05)  # after the measurement latency
     assert len(still) > 50
     np.testing.assert_array_equal(still, np.repeat(still[:1], len(still), axis=0))
-    assert np.all(np.abs(still[0] - HOME) > 1e-3)  # it had moved, and stopped part-way
+    assert np.all(np.abs(still[0] - HOME) > 0.05 * STEP)  # it had moved, and stopped part-way
     reported = len(driver.wait_rejections(1, "execute_trajectory"))  # the aborted goal
     assert not driver.send_goal(_trajectory([(0.5, HOME)])).accepted
     rule, reason = driver.wait_rejections(reported + 1, "execute_trajectory")[-1]
