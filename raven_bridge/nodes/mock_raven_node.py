@@ -84,9 +84,9 @@ SERVO_TOPIC = contract.SERVO_TOPIC
 ESTOP_SERVICE, ESTOP_RESET_SERVICE = contract.ESTOP_SERVICE, contract.ESTOP_RESET_SERVICE
 JOINT_STATES_TOPIC = contract.JOINT_STATES_TOPIC
 STATE_QOS_DEPTH = contract.STATE_QOS_DEPTH
-STATUS_RATE = 50.0
+STATUS_RATE = 10.0
 """How often (Hz) the operating state is compared with the last one published."""
-RELEASE_DELAY_TICKS = 25
+RELEASE_DELAY_TICKS = 5
 """Status ticks (0.5 s) from a big goal's arrival to releasing the memory its message used."""
 
 PARAMETERS = contract.MOCK_RAVEN_PARAMETERS
