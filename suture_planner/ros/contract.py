@@ -100,9 +100,9 @@ PLANNER_PARAMETERS: dict[str, ParameterSpec] = {
     "default_frame": _spec(ROBOT_FRAME, "frame of a request whose wound_frame.header.frame_id "
                                         "is empty, and so of its plan"),
     "search.diameter_min": _spec(0.010, "smallest needle diameter d_c of the continuous "
-                                        "search [m]", 0.0, 0.5),
+                                        "search [m]", 0.0, 0.2),
     "search.diameter_max": _spec(0.077, "largest needle diameter d_c of the continuous "
-                                        "search [m]", 0.0, 0.5),
+                                        "search [m]", 0.0, 0.2),
     **{f"default_weights.{term}": _spec(1.0, _WEIGHT.format(term.replace("_", " ")), 0.0, 1e6)
        for term in ("entry_angle", "entry_error", "depth", "symmetry", "exit_angle",
                     "exit_error")},
@@ -193,6 +193,15 @@ MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
                                 "this long holds the arm [s]", 0.001, 10.0),
     "servo_step_limit": _spec(list(_STEP_LIMIT), "servo_jp: largest step of one command from "
                               "the setpoint, each > 0," + _PER_JOINT),
+}
+
+#: suture_recorder's settings (its --discovery-period and --flush-interval flags), shown as
+#: read-only parameters with the values in use.
+RECORDER_PARAMETERS: dict[str, ParameterSpec] = {
+    "discovery_period": _spec(0.5, "how often the recorder looks for new topics and publishers "
+                                   "[s]", read_only=True),
+    "flush_interval": _spec(1.0, "how often written data is handed to the OS, what a hard kill "
+                                 "can lose at most [s]", read_only=True),
 }
 
 #: Node name -> its parameters, as config/<file>.yaml holds them.
