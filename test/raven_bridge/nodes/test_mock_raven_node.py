@@ -143,6 +143,14 @@ class Driver:
         self.ros.spin_until(lambda: time.monotonic() > deadline, seconds + 1.0)
 
     def position(self) -> np.ndarray:
+        """The latest measured_js stamped from now on (a late delivery is not taken for it)."""
+        since = time.time_ns()
+
+        def fresh() -> bool:
+            stamp = self.measured[-1].header.stamp
+            return stamp.sec * 1_000_000_000 + stamp.nanosec >= since
+
+        assert self.ros.spin_until(fresh, TIMEOUT), "no fresh measured_js"
         return np.array(self.measured[-1].position)
 
     def setpoint(self, after: float = 0.0) -> np.ndarray:
