@@ -438,13 +438,14 @@ def start_servers(options: TrialOptions, log_dir: Path, running: set[str]) -> li
 
 
 def run_with_retry(session: TrialSession, options: TrialOptions, outcome: TrialOutcome,
-                   log_dir: Path, progress: Progress) -> None:
+                   log_dir: Path, progress: Progress,
+                   run_one: Callable[..., None] = run_trial) -> None:
     """Run a trial; after a transient failure once more, the failed attempt's bag set aside
     (``OUT/retried/trial_NN_attempt1``). The outcome says how it ended and why."""
     for attempt in (1, 2):
         try:
-            run_trial(session, options, outcome.trial, outcome.bag, log_dir, progress,
-                      retry_of=outcome.reasons[-1] if outcome.reasons else "")
+            run_one(session, options, outcome.trial, outcome.bag, log_dir, progress,
+                    retry_of=outcome.reasons[-1] if outcome.reasons else "")
             outcome.status = Status.COMPLETED
             return
         except TrialFailedError as error:
@@ -462,9 +463,11 @@ def run_with_retry(session: TrialSession, options: TrialOptions, outcome: TrialO
 
 
 def run_trials(options: TrialOptions, out: Path, progress: Progress,
-               report: RunReport | None = None, use_running: bool = False) -> list[Path]:
+               report: RunReport | None = None, use_running: bool = False,
+               run_one: Callable[..., None] = run_trial) -> list[Path]:
     """All trials; returns the completed trials' bags, and fills ``report`` with every trial's
-    outcome. Raises TrialInterruptedError on a signal, DomainBusyError before starting nodes."""
+    outcome. Raises TrialInterruptedError on a signal, DomainBusyError before starting nodes.
+    ``run_one`` runs one trial (``run_trial``: the paper's stitch; wound_trial.py: a wound)."""
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "logs"
     report = RunReport() if report is None else report
@@ -480,7 +483,7 @@ def run_trials(options: TrialOptions, out: Path, progress: Progress,
                 report.outcomes.append(outcome)
                 progress.start_trial(trial, options.trials)
                 try:
-                    run_with_retry(session, options, outcome, log_dir, progress)
+                    run_with_retry(session, options, outcome, log_dir, progress, run_one)
                 except TrialInterruptedError as error:
                     outcome.status = Status.INTERRUPTED
                     raise TrialInterruptedError(
@@ -526,6 +529,8 @@ def _parser():
     parser.add_argument("--angular-speed-deg", type=float, default=30.0,
                         help="nominal needle rotation speed, deg/s (30)")
     parser.add_argument("--no-analysis", action="store_true", help="record only")
+    parser.add_argument("--wound", type=Path, metavar="FILE.yaml",
+                        help="execute every stitch of this wound in order (docs/wound.md)")
     parser.add_argument("--use-running-nodes", action="store_true",
                         help="use planner_node, raven_ik_node and mock_raven_node already running "
                         "on the domain instead of refusing to start beside them (a running "
@@ -545,6 +550,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
         angular_speed=math.radians(args.angular_speed_deg))
     progress, report = Progress(), RunReport()
+    if args.wound:
+        from suture_planner.apps.trials.wound_trial import main_for_wound
+        return main_for_wound(args, options, progress)
     status = None
     try:
         run_trials(options, args.out, progress, report, args.use_running_nodes)
