@@ -17,7 +17,12 @@ from geometry_msgs.msg import Pose
 from rclpy.node import Node
 from suture_msgs.srv import SolveTrajectoryIK
 
-from raven_bridge.robot.bimanual import BimanualOptions, InstrumentTargets, solve_bimanual
+from raven_bridge.robot.bimanual import (
+    BimanualOptions,
+    InstrumentTargets,
+    first_step_over,
+    solve_bimanual,
+)
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.core.errors import InvalidInputError
@@ -34,15 +39,10 @@ from suture_planner.ros.ros_env import answer_safely, declare_validated_paramete
 SERVICE = "solve_trajectory_ik"
 IDENTITY_POSE = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
 
-PARAMETER_DEFAULTS = {
-    "driver_arm": "right",
-    "robot_frame": "raven_base",
-    "left.base_pose": [0.0],   # [x, y, z, qx, qy, qz, qw] in robot_frame; [0.0] = URDF default
-    "right.base_pose": [0.0],
-    "grasp_offset": IDENTITY_POSE,
-    "grasp_opening": float(np.radians(10.0)),
-    "release_opening": float(np.radians(40.0)),
-}
+QUATERNION_TOLERANCE = 1e-6
+"""A pose's quaternion must have a norm within this of 1 (no silent normalisation)."""
+POSE_ARRAYS = ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")
+PARAMETER_DEFAULTS = contract.defaults(contract.IK_PARAMETERS)
 
 
 def pose_parameter(name: str, values: list[float]) -> np.ndarray:
@@ -76,6 +76,11 @@ class IKConfig:
         for name in ("grasp_opening", "release_opening"):
             if not 0.0 <= values[name] <= np.radians(120.0):
                 raise InvalidInputError(name, f"must be in [0, 120 deg] rad, got {values[name]}")
+        step = np.asarray(values["max_joint_step"], dtype=float)
+        if step.shape != (7,) or not np.all(step > 0.0):
+            raise InvalidInputError("max_joint_step", f"needs 7 values > 0 (rad, insertion m), "
+                                                      f"got {step.tolist()}")
+        self.max_joint_step = step
         # Frames a trajectory may come in: those of the URDF fixed in raven_base (no tf here).
         self.frames = {contract.ROBOT_FRAME: np.eye(4), self.robot_frame: np.eye(4),
                        **{contract.ARM_BASE_FRAMES[arm]: self.arms[arm].base_transform
@@ -98,11 +103,35 @@ def in_robot_frame(trajectory: NeedleTrajectoryArrays, transform: np.ndarray
            for name in ("needle_poses", "driver_grasp_poses", "receiver_grasp_poses")})
 
 
-def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
-                  ) -> SolveTrajectoryIK.Response:
-    """Answer one request; bad requests and unreachable poses become success=False."""
-    response = SolveTrajectoryIK.Response(failed_index=-1)
-    driver = request.driver_arm or config.driver_arm
+def input_problems(msg) -> list[str]:
+    """What IK refuses beyond trajectory_from_msg: quaternions that are not unit, negative
+    times, non-finite rotation angles; each names the array and the first bad sample."""
+    problems = []
+    for name in POSE_ARRAYS:
+        values = np.asarray(getattr(msg, name), dtype=float)
+        if values.size % 7:
+            continue  # trajectory_from_msg names the length
+        norms = np.linalg.norm(values.reshape(-1, 7)[:, 3:], axis=1)
+        bad = np.flatnonzero(~(np.abs(norms - 1.0) <= QUATERNION_TOLERANCE))
+        if bad.size:
+            k = int(bad[0])
+            problems.append(f"trajectory.{name}[{k}]: quaternion norm {norms[k]:.9g} differs "
+                            f"from 1 by more than {QUATERNION_TOLERANCE:g}; send unit "
+                            "quaternions")
+    times = np.asarray(msg.time_from_start, dtype=float)
+    if np.any(times < 0.0):
+        k = int(np.argmax(times < 0.0))
+        problems.append(f"trajectory.time_from_start[{k}]: must be >= 0 s, got {times[k]:g} s")
+    angles = np.asarray(msg.rotation_angle, dtype=float)
+    if not np.all(np.isfinite(angles)):
+        k = int(np.argmax(~np.isfinite(angles)))
+        problems.append(f"trajectory.rotation_angle[{k}]: must be finite (rad), got "
+                        f"{angles[k]}")
+    return problems
+
+
+def _read_request(request: SolveTrajectoryIK.Request, config: IKConfig, driver: str):
+    """The request's trajectory in the robot frame, or None with every problem found."""
     problems = []
     if driver not in ARMS:
         problems.append(f"driver_arm: must be one of {ARMS} or empty, got {driver!r}")
@@ -111,15 +140,42 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
         problems.append(f"trajectory.header.frame_id: must be one of {sorted(config.frames)}, the "
                         f"frames fixed in {contract.ROBOT_FRAME} (empty = {config.robot_frame}; "
                         f"no tf lookup here), got {frame_id!r}")
+    trajectory = None
     try:
         trajectory = trajectory_from_msg(request.trajectory)
     except InvalidInputError as error:
         problems.append(str(error))
+    problems += input_problems(request.trajectory)
+    if problems:
+        return None, problems
+    return in_robot_frame(trajectory, config.frames[frame_id]), problems
+
+
+def _step_problem(result, config: IKConfig, trajectory) -> tuple[str, int, str]:
+    """(arm, sample, reason) of the first solved step over max_joint_step, or ("", -1, "")."""
+    for arm_name, q in result.q.items():
+        violation = first_step_over(q, config.max_joint_step)
+        if violation is None:
+            continue
+        arm, j, k = config.arms[arm_name], violation.joint, violation.index
+        joint = arm.joint_names[j] if j < 5 else f"{arm_name} grasp yaw"
+        unit = "m" if j == 2 else "rad"
+        return arm_name, k, (
+            f"{arm_name} arm: {joint} steps {violation.step:.4g} {unit} from sample {k - 1} to "
+            f"{k} (phase {Phase(int(trajectory.phase[k])).name}), over max_joint_step "
+            f"{config.max_joint_step[j]:g} {unit}: check the poses near sample {k}")
+    return "", -1, ""
+
+
+def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
+                  ) -> SolveTrajectoryIK.Response:
+    """Answer one request; bad requests, unreachable poses and jumps become success=False."""
+    response = SolveTrajectoryIK.Response(failed_index=-1)
+    driver = request.driver_arm or config.driver_arm
+    trajectory, problems = _read_request(request, config, driver)
     if problems:
         response.message = "; ".join(problems)
         return response
-    trajectory = in_robot_frame(trajectory, config.frames[frame_id])
-    n = len(trajectory)
     receiver = next(a for a in ARMS if a != driver)
     targets = {
         driver: InstrumentTargets(trajectory.driver_grasp_poses, trajectory.driver_grasping),
@@ -137,24 +193,27 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
             f"{Phase(int(trajectory.phase[index])).name}, t = {nominal[index]:.2f} s): "
             f"{result.reason}")
         return response
+    response.failed_arm, response.failed_index, response.message = _step_problem(
+        result, config, trajectory)
+    if response.message:
+        return response
     header = request.trajectory.header
     header.frame_id = config.robot_frame
-    response.left = joint_trajectory_msg(header, config.arms["left"].joint_names, result.times,
-                                     result.q["left"])
-    response.right = joint_trajectory_msg(header, config.arms["right"].joint_names, result.times,
-                                      result.q["right"])
+    for arm_name in ARMS:
+        setattr(response, arm_name, joint_trajectory_msg(
+            header, config.arms[arm_name].joint_names, result.times, result.q[arm_name]))
     response.success = True
-    response.message = (f"{n} samples for both arms over {result.times[-1]:.2f} s "
+    response.message = (f"{len(trajectory)} samples for both arms over {result.times[-1]:.2f} s "
                         f"(nominal {nominal[-1]:.2f} s); driver: {driver}")
     return response
 
 
 class RavenIKNode(Node):
-    """The /solve_trajectory_ik service."""
+    """The /solve_trajectory_ik service; every parameter change is applied or refused."""
 
     def __init__(self) -> None:
         super().__init__("raven_ik_node")
-        self.config = declare_validated_parameters(self, PARAMETER_DEFAULTS, IKConfig,
+        self.config = declare_validated_parameters(self, contract.IK_PARAMETERS, IKConfig,
                                                    self._use_config)
         self.create_service(SolveTrajectoryIK, SERVICE, self._serve)
         self.get_logger().info(f"serving /{SERVICE}; driver arm {self.config.driver_arm}")
