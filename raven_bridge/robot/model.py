@@ -29,7 +29,7 @@ CHAIN_JOINTS = ("shoulder", "elbow", "ins", "roll", "wrist", "grasp_yaw_b")
 
 def urdf_path() -> Path:
     """Path of raven_ii.urdf: the installed share dir if ament_index finds the package,
-    else the source tree's ``urdf/`` next to this package."""
+    else the source tree's ``urdf/`` at the repository root."""
     try:
         from ament_index_python.packages import get_package_share_directory
 
@@ -38,7 +38,7 @@ def urdf_path() -> Path:
             return installed
     except (ImportError, LookupError, OSError):  # no ament, unknown package, no AMENT_PREFIX_PATH
         pass
-    return Path(__file__).resolve().parent.parent / "urdf" / URDF_NAME
+    return Path(__file__).resolve().parents[2] / "urdf" / URDF_NAME  # from raven_bridge/robot/
 
 
 def _origin_attributes(transform: np.ndarray) -> dict[str, str]:

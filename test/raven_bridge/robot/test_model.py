@@ -87,3 +87,13 @@ def test_yaw_limit_keeps_both_jaws_in_range() -> None:
 def test_unknown_arm_raises() -> None:
     with pytest.raises(ValueError):
         joints.joint_names("gold")
+
+
+def test_the_source_tree_urdf_is_found_without_an_install(monkeypatch) -> None:
+    """Outside a colcon install (no AMENT_PREFIX_PATH) the URDF comes from the source tree."""
+    from raven_bridge.robot import model
+
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    path = model.urdf_path()
+    assert path.is_file(), path
+    assert path.parent.name == "urdf" and path.name == model.URDF_NAME
