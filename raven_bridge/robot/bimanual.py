@@ -51,6 +51,11 @@ class BimanualResult:
     failed_arm: str = ""
     reason: str = ""
 
+    @property
+    def ok(self) -> bool:
+        """The project's result convention (docs/architecture.md): both arms were solved."""
+        return self.success
+
 
 def _jaw_opening(grasping: np.ndarray, options: BimanualOptions) -> np.ndarray:
     return np.where(grasping, options.grasp_opening, options.release_opening)

@@ -54,6 +54,11 @@ class IKResult:
     position_error: float
     orientation_error: float
 
+    @property
+    def ok(self) -> bool:
+        """The project's result convention (docs/architecture.md): the pose was solved."""
+        return self.success
+
     def unwrap(self) -> np.ndarray:
         """``q`` if the solve succeeded, else raise :class:`IKError`."""
         if not self.success:

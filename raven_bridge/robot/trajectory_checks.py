@@ -42,6 +42,7 @@ class TrajectoryRejectedError(ValueError):
     def __init__(self, code: ErrorCode, reason: str) -> None:
         super().__init__(reason)
         self.code = code
+        self.reason = reason
 
 
 @dataclass(frozen=True)

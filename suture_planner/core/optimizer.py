@@ -175,6 +175,16 @@ class PlanResult:
     #: What the robust choice found (``plan(robust=True)``, :mod:`suture_planner.core.robust`).
     robust: RobustOutcome | None = None
 
+    @property
+    def ok(self) -> bool:
+        """The project's result convention (docs/architecture.md): True when a plan exists."""
+        return self.feasible
+
+    @property
+    def reason(self) -> str:
+        """Why there is no plan ("" when there is one)."""
+        return "" if self.feasible else self.message
+
 
 class _Problem:
     """One geometry + weights + limits: evaluates candidates and counts the work."""

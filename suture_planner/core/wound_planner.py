@@ -99,6 +99,11 @@ class StitchPlan:
     trajectory: NeedleTrajectory | None = None
     joints: dict[str, np.ndarray] = field(default_factory=dict)
 
+    @property
+    def ok(self) -> bool:
+        """The project's result convention (docs/architecture.md): the stitch can be made."""
+        return self.feasible and self.reachable
+
 
 @dataclass(frozen=True)
 class WoundPlan:
@@ -117,6 +122,16 @@ class WoundPlan:
     frame_id: str
     elapsed_s: float
     ik_checks: int
+
+    @property
+    def ok(self) -> bool:
+        """The project's result convention (docs/architecture.md): every stitch can be made."""
+        return self.success
+
+    @property
+    def reason(self) -> str:
+        """Why not every stitch can be made ("" when they can)."""
+        return "" if self.success else self.message
 
 
 @dataclass
