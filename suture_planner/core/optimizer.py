@@ -620,14 +620,14 @@ def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
     if todo.size:
         picked = _Starts(starts.x[todo], starts.kind[todo], starts.group[todo],
                          starts.step[todo])
-        along = _Starts(picked.x, picked.kind, picked.group, picked.step.copy())
-        along.step[:, 1] = 0.0
         one_hot = np.zeros((todo.size, 6))
         one_hot[np.arange(todo.size), which[todo]] = signs[todo]
-        _, found = _search(problem, _weighted_errors(problem, np.concatenate([one_hot,
-                                                                             one_hot])),
-                           _Starts.join([picked, along]), free, NORMALIZATION_TOLERANCE_MM)
-        f[todo] = np.fmin(found[:todo.size], found[todo.size:])
+        objective = _weighted_errors(problem, one_hot)
+        _, free_found = _search(problem, objective, picked, free, NORMALIZATION_TOLERANCE_MM)
+        # Along the root: l0 is not free, so the stencil spans the other coordinates only.
+        along = tuple(d for d in free if d != 1)
+        _, along_found = _search(problem, objective, picked, along, NORMALIZATION_TOLERANCE_MM)
+        f[todo] = np.fmin(free_found, along_found)
     minimum, maximum = np.empty(6), np.empty(6)
     for i, sign, value in zip(which, signs, signs * f, strict=True):
         target = minimum if sign > 0 else maximum
