@@ -190,13 +190,23 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
                  kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
                  a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of kind ``kind[i]`` for every element of row ``i`` of the 2-D
-    arrays ``s0``, ``d_c``, ``a_n`` (of one shape); 0 in rows where ``kind < 0``."""
-    l0 = np.zeros(s0.shape)
+    arrays ``s0``, ``d_c``, ``a_n`` (rows broadcast: a column of one value per row is
+    enough); 0 in rows where ``kind < 0``.
+
+    Rows of one kind are taken as runs of consecutive rows (slices, no copies), so rows
+    sorted by kind cost one formula call per kind; a per-row ``d_c`` or ``a_n`` column keeps
+    its per-row trigonometry on one value per row.
+    """
+    shape = np.broadcast_shapes(s0.shape, d_c.shape, a_n.shape)
+    l0 = np.zeros(shape)
+    s0 = np.broadcast_to(s0, shape)
+    edges = (np.flatnonzero(kind[1:] != kind[:-1]) + 1).tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
-        for k in sorted(set(kind.tolist()) - {-1}):
-            rows = kind == k
-            l0[rows] = _ROOTS[k](_Line(tissue, constraints, s0[rows], 0.5 * d_c[rows],
-                                       a_n[rows]))
+        for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True):
+            k = int(kind[begin])
+            if k >= 0:
+                l0[begin:end] = _ROOTS[k](_Line(tissue, constraints, s0[begin:end],
+                                                0.5 * d_c[begin:end], a_n[begin:end]))
     return l0
 
 

@@ -351,10 +351,9 @@ def _root_rows(problem: _Problem, kind: np.ndarray, s0: np.ndarray, d_c: np.ndar
                a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of ``kind[i]`` along row ``i`` of the broadcast columns (0 where
     ``kind < 0``); rows of a 1-D input are single points."""
-    s0, d_c, a_n = np.broadcast_arrays(s0, d_c, a_n)
-    flat = s0.ndim == 1
+    flat = max(np.ndim(s0), np.ndim(d_c), np.ndim(a_n)) == 1
     if flat:
-        s0, d_c, a_n = s0[:, None], d_c[:, None], a_n[:, None]
+        s0, d_c, a_n = (np.asarray(v)[:, None] for v in (s0, d_c, a_n))
     l0 = roots_by_row(problem.tissue, problem.constraints, kind, s0, d_c, a_n)
     return l0[:, 0] if flat else l0
 
@@ -378,18 +377,29 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
 def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tuple[int, ...],
             tolerance: float = STEP_TOLERANCE_MM) -> tuple[np.ndarray, np.ndarray]:
     """Pattern search of ``objective`` from ``starts``, each following its root; returns
-    the final rows in plain coordinates and their objective values."""
+    the final rows in plain coordinates and their objective values (in the starts' order).
+
+    The starts are searched sorted by root kind, so each iteration computes each kind's
+    root once, on a slice of consecutive rows."""
+    order = np.argsort(starts.kind, kind="stable")
+    kind = starts.kind[order]
+
+    def in_start_order(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
+        return objective(columns, order[rows])
+
     half_width = _STENCIL[len(free)]
-    x = starts.x.copy()
-    x[:, 1] -= _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
+    x = starts.x[order]
+    x[:, 1] -= _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
     lower, upper = problem.lower.copy(), problem.upper.copy()
     span = upper[1] - lower[1]
     lower[1], upper[1] = -span, span  # a height above a root may be negative
-    x, f = _pattern_search(_following_roots(problem, objective, starts.kind), x,
-                           starts.step[:, list(free)] / half_width, free, lower, upper,
-                           half_width, tolerance)
-    x[:, 1] += _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
-    return x, f
+    x, f = _pattern_search(_following_roots(problem, in_start_order, kind), x,
+                           starts.step[order][:, list(free)] / half_width, free, lower,
+                           upper, half_width, tolerance)
+    x[:, 1] += _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
+    found_x, found_f = np.empty_like(x), np.empty_like(f)
+    found_x[order], found_f[order] = x, f
+    return found_x, found_f
 
 
 @dataclass(frozen=True)
