@@ -88,67 +88,62 @@ class _Line:
     r: np.ndarray
     a_n: np.ndarray
 
-    def run(self, side: int) -> np.ndarray:
-        """Distance along x from C's foot to the desired point: 0 entry, 1 exit."""
-        half = 0.5 * self.tissue.entry_exit_distance
-        return half - self.s0 if side == 0 else half + self.s0
-
-    def l0(self, side: int, alpha: np.ndarray | float) -> np.ndarray:
-        return _l0_of_alpha(self.tissue, self.run(side), self.r,
-                            np.broadcast_to(alpha, self.s0.shape))
+    def run(self, side_sign) -> np.ndarray:
+        """Distance along x from C's foot to the desired point: sign -1 entry, +1 exit."""
+        return 0.5 * self.tissue.entry_exit_distance + side_sign * self.s0
 
 
-def _domain(high: bool):
-    def root(line: _Line) -> np.ndarray:
-        l_io = line.tissue.entry_exit_distance
-        return np.full(line.s0.shape, 2.0 * l_io if high else -l_io)
-    return root
+# The roots come in families, each one closed form whose per-kind constants may be arrays
+# (one value per row), so rows of different kinds of one family are solved in one call.
+# ``side`` is -1 on the entry side and +1 on the exit side.
 
 
-def _reach(side: int, sign: float):
-    return lambda line: line.l0(side, sign * _HALF_PI)
+def _side_angle(line: _Line, side, base, phi_factor, spread, surface_factor) -> np.ndarray:
+    """``l0`` where the angle on one side is ``base + phi_factor phi`` plus, where
+    ``spread != 0``, ``spread * arccos((run - surface_factor t cos(phi)) / r)``: reach
+    (``+-pi/2``), on tissue, an offset of zero, the angle's kink and the offset's minimum."""
+    tissue = line.tissue
+    phi = tissue.phi
+    run = line.run(side)
+    angle = base + phi_factor * phi
+    if np.ndim(spread) == 0 and spread == 0.0:
+        alpha = angle  # a fixed angle: no arccos to take
+    else:
+        cosine = (run - surface_factor * tissue.surface_length * math.cos(phi)) / line.r
+        alpha = np.where(spread != 0.0, angle + spread * np.arccos(cosine), angle)
+    return _l0_of_alpha(tissue, run, line.r, np.broadcast_to(alpha, line.s0.shape))
 
 
-def _on_tissue(side: int, sign: float):
-    def root(line: _Line) -> np.ndarray:
-        tissue = line.tissue
-        cosine = (line.run(side) - tissue.surface_length * math.cos(tissue.phi)) / line.r
-        return line.l0(side, -tissue.phi + sign * np.arccos(cosine))
-    return root
+def _end_clearance(line: _Line, side, second) -> np.ndarray:
+    """``l0`` where the needle end (tail at bite, tip at extraction) is ``h_ti`` above the
+    wound edge: ``r R sin(alpha + psi) = c - run tan(phi)``, either solution."""
+    tissue = line.tissue
+    phi = tissue.phi
+    lead = _HALF_PI - phi + _TWO_PI * line.a_n
+    # Needle end height = r (A sin(alpha) + B cos(alpha)) + run tan(phi)
+    #                   = r R sin(alpha + psi) + run tan(phi).
+    a_coef, b_coef = 1.0 / math.cos(phi) - np.sin(lead), -np.cos(lead)
+    amplitude, psi = np.hypot(a_coef, b_coef), np.arctan2(b_coef, a_coef)
+    clearance = tissue.edge_height + line.constraints.tissue_clearance
+    run = line.run(side)
+    first = np.arcsin((clearance - run * math.tan(phi)) / (line.r * amplitude))
+    angle = np.where(second, math.pi - first, first) - psi
+    return _l0_of_alpha(tissue, run, line.r, _wrapped(angle))
 
 
-def _clearance(side: int, second: bool):
-    def root(line: _Line) -> np.ndarray:
-        tissue = line.tissue
-        phi = tissue.phi
-        lead = _HALF_PI - phi + _TWO_PI * line.a_n
-        # Needle end height = r (A sin(alpha) + B cos(alpha)) + run tan(phi)
-        #                   = r R sin(alpha + psi) + run tan(phi).
-        a_coef, b_coef = 1.0 / math.cos(phi) - np.sin(lead), -np.cos(lead)
-        amplitude, psi = np.hypot(a_coef, b_coef), np.arctan2(b_coef, a_coef)
-        clearance = tissue.edge_height + line.constraints.tissue_clearance
-        first = np.arcsin((clearance - line.run(side) * math.tan(phi)) / (line.r * amplitude))
-        angle = math.pi - first - psi if second else first - psi
-        return line.l0(side, _wrapped(angle))
-    return root
+def _angle_sum(line: _Line, grasp) -> np.ndarray:
+    """``l0`` where ``alpha_in + alpha_out`` is the tissue angle (passes under the wound) or,
+    where ``grasp``, leaves the grasp length ``l_ins`` (grasp switching)."""
+    tissue = line.tissue
+    gamma = tissue.tissue_angle
+    grasp_sum = gamma - _TWO_PI * line.a_n + 2.0 * line.constraints.min_grasp_length / line.r
+    angle_sum = np.broadcast_to(np.where(grasp, grasp_sum, gamma), line.s0.shape)
+    return _sum_root(tissue, line.s0, line.r, angle_sum)
 
 
-def _under_wound(line: _Line) -> np.ndarray:
-    return _sum_root(line.tissue, line.s0, line.r,
-                     np.full(line.s0.shape, line.tissue.tissue_angle))
-
-
-def _grasp(line: _Line) -> np.ndarray:
-    arc = _TWO_PI * line.a_n
-    return _sum_root(line.tissue, line.s0, line.r, line.tissue.tissue_angle - arc
-                     + 2.0 * line.constraints.min_grasp_length / line.r)
-
-
-def _zero_offset(side: int, sign: float):
-    def root(line: _Line) -> np.ndarray:
-        # offset = (run - r cos(alpha + phi)) / cos(phi) = 0
-        return line.l0(side, -line.tissue.phi + sign * np.arccos(line.run(side) / line.r))
-    return root
+def _domain(line: _Line, high) -> np.ndarray:
+    l_io = line.tissue.entry_exit_distance
+    return np.broadcast_to(np.where(high, 2.0 * l_io, -l_io), line.s0.shape)
 
 
 def _depth_on_target(line: _Line) -> np.ndarray:
@@ -156,22 +151,46 @@ def _depth_on_target(line: _Line) -> np.ndarray:
     return np.broadcast_to(line.r + tissue.edge_height - tissue.depth_target, line.s0.shape)
 
 
-_ROOTS = (
-    _domain(False), _domain(True),
-    _reach(0, -1.0), _reach(0, 1.0), _reach(1, -1.0), _reach(1, 1.0),
-    _on_tissue(0, -1.0), _on_tissue(0, 1.0), _on_tissue(1, -1.0), _on_tissue(1, 1.0),
-    _clearance(0, False), _clearance(0, True), _clearance(1, False), _clearance(1, True),
-    _under_wound, _grasp,
-    lambda line: line.l0(0, 0.0), lambda line: line.l0(1, 0.0),
-    _zero_offset(0, -1.0), _zero_offset(0, 1.0), _zero_offset(1, -1.0), _zero_offset(1, 1.0),
-    lambda line: line.l0(0, -line.tissue.phi), lambda line: line.l0(1, -line.tissue.phi),
-    _depth_on_target,
+_FAMILIES = (_domain, _side_angle, _end_clearance, _angle_sum, _depth_on_target)
+_FAMILY_ARITY = (1, 5, 2, 1, 0)  # constants each family takes after the line
+_P2 = _HALF_PI
+# Per root kind (index into ROOT_KINDS): its family and that family's constants.
+_KIND_TABLE: tuple[tuple[int, tuple[float, ...]], ...] = (
+    (0, (0.0,)), (0, (1.0,)),  # domain ends
+    (1, (-1.0, -_P2, 0.0, 0.0, 0.0)), (1, (-1.0, _P2, 0.0, 0.0, 0.0)),  # entry reach
+    (1, (1.0, -_P2, 0.0, 0.0, 0.0)), (1, (1.0, _P2, 0.0, 0.0, 0.0)),  # exit reach
+    (1, (-1.0, 0.0, -1.0, -1.0, 1.0)), (1, (-1.0, 0.0, -1.0, 1.0, 1.0)),  # entry on tissue
+    (1, (1.0, 0.0, -1.0, -1.0, 1.0)), (1, (1.0, 0.0, -1.0, 1.0, 1.0)),  # exit on tissue
+    (2, (-1.0, 0.0)), (2, (-1.0, 1.0)), (2, (1.0, 0.0)), (2, (1.0, 1.0)),  # clearances
+    (3, (0.0,)), (3, (1.0,)),  # passes under the wound, grasp switching
+    (1, (-1.0, 0.0, 0.0, 0.0, 0.0)), (1, (1.0, 0.0, 0.0, 0.0, 0.0)),  # beta kinks
+    (1, (-1.0, 0.0, -1.0, -1.0, 0.0)), (1, (-1.0, 0.0, -1.0, 1.0, 0.0)),  # e_in = 0
+    (1, (1.0, 0.0, -1.0, -1.0, 0.0)), (1, (1.0, 0.0, -1.0, 1.0, 0.0)),  # e_out = 0
+    (1, (-1.0, 0.0, -1.0, 0.0, 0.0)), (1, (1.0, 0.0, -1.0, 0.0, 0.0)),  # offsets' minima
+    (4, ()),  # d_h on target
 )
+_KIND_FAMILY = np.array([family for family, _ in _KIND_TABLE])
+# Constants of every kind padded to one table: row = kind, column = family argument.
+_KIND_CONSTANTS = np.array([values + (0.0,) * (5 - len(values)) for _, values in _KIND_TABLE])
+
+
 #: Every root kind: the constraint roots, then the error kinks.
 ROOT_KINDS: tuple[str, ...] = CONSTRAINT_ROOTS + ERROR_KINKS
 #: Kind of each root after mirroring the tissue (s0 -> -s0): entry and exit swap.
 MIRRORED_ROOT = np.array([0, 1, 4, 5, 2, 3, 8, 9, 6, 7, 12, 13, 10, 11, 14, 15,
                           17, 16, 20, 21, 18, 19, 23, 22, 24])
+
+
+def _root_of_kind(kind: int, line: _Line) -> np.ndarray:
+    family, values = _KIND_TABLE[kind]
+    return _FAMILIES[family](line, *values)
+
+
+def family_order(kind: np.ndarray) -> np.ndarray:
+    """Stable order of rows of root kinds ``kind`` (``-1``: none) that puts the kinds of one
+    closed form next to each other, so :func:`roots_by_row` solves them in one call."""
+    family = np.where(kind >= 0, _KIND_FAMILY[np.maximum(kind, 0)], -1)
+    return np.lexsort((kind, family))
 
 
 def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n) -> _Line:
@@ -183,7 +202,7 @@ def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
             s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of kind ``kind`` (index into :data:`ROOT_KINDS`); NaN if none."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        return _ROOTS[kind](_line(tissue, constraints, s0, d_c, a_n))
+        return _root_of_kind(kind, _line(tissue, constraints, s0, d_c, a_n))
 
 
 def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
@@ -193,20 +212,24 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
     arrays ``s0``, ``d_c``, ``a_n`` (rows broadcast: a column of one value per row is
     enough); 0 in rows where ``kind < 0``.
 
-    Rows of one kind are taken as runs of consecutive rows (slices, no copies), so rows
-    sorted by kind cost one formula call per kind; a per-row ``d_c`` or ``a_n`` column keeps
-    its per-row trigonometry on one value per row.
+    Consecutive rows whose kinds share a closed form are solved in one call, with that
+    form's constants as one column per row (rows in :func:`family_order` need one call per
+    family); a per-row ``d_c`` or ``a_n`` column keeps its trigonometry on one value a row.
     """
     shape = np.broadcast_shapes(s0.shape, d_c.shape, a_n.shape)
     l0 = np.zeros(shape)
     s0 = np.broadcast_to(s0, shape)
-    edges = (np.flatnonzero(kind[1:] != kind[:-1]) + 1).tolist()
+    family = np.where(kind >= 0, _KIND_FAMILY[np.maximum(kind, 0)], -1)
+    edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
         for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True):
-            k = int(kind[begin])
-            if k >= 0:
-                l0[begin:end] = _ROOTS[k](_Line(tissue, constraints, s0[begin:end],
-                                                0.5 * d_c[begin:end], a_n[begin:end]))
+            if family[begin] < 0:
+                continue
+            which = int(family[begin])
+            constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T[:, :, None]
+            line = _Line(tissue, constraints, s0[begin:end], 0.5 * d_c[begin:end],
+                         a_n[begin:end])
+            l0[begin:end] = _FAMILIES[which](line, *constants)
     return l0
 
 
@@ -216,7 +239,7 @@ def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.n
     """Roots ``first`` to ``stop - 1`` of :data:`ROOT_KINDS`, shape ``(count, *broadcast)``."""
     line = _line(tissue, constraints, s0, d_c, a_n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack([_ROOTS[k](line) for k in range(first, stop)])
+        return np.stack([_root_of_kind(k, line) for k in range(first, stop)])
 
 
 def constraint_roots(tissue: TissueGeometry, constraints: PlanningConstraints,

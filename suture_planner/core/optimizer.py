@@ -37,6 +37,7 @@ from suture_planner.core.boundaries import (
     ROOT_KINDS,
     LineSegments,
     all_roots,
+    family_order,
     line_segments,
     roots_by_row,
 )
@@ -379,9 +380,9 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
     """Pattern search of ``objective`` from ``starts``, each following its root; returns
     the final rows in plain coordinates and their objective values (in the starts' order).
 
-    The starts are searched sorted by root kind, so each iteration computes each kind's
-    root once, on a slice of consecutive rows."""
-    order = np.argsort(starts.kind, kind="stable")
+    The starts are searched in :func:`~suture_planner.core.boundaries.family_order`, so
+    each iteration solves each closed form of the roots once, on consecutive rows."""
+    order = family_order(starts.kind)
     kind = starts.kind[order]
 
     def in_start_order(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
