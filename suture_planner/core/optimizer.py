@@ -521,23 +521,32 @@ def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
     for sign, weights in _sides(problem):
         cost = problem.cost_from(deviations, feasible, weights).reshape(points, groups, -1)
         cost = np.moveaxis(cost, 0, 1).reshape(groups, -1)  # group, point x line
-        chosen_group, chosen_kind, chosen_at = [], [], []
-        for g in range(groups):
-            order = np.argsort(cost[g], kind="stable")
-            order = order[np.isfinite(cost[g, order])]
-            first = np.unique(kind[g, order], return_index=True)[1]  # best of each kind
-            best = np.sort(first)[:_CURVES_PER_GROUP]
-            chosen_group += [g] * len(best)
-            chosen_kind += kind[g, order[best]].tolist()
-            chosen_at += order[best].tolist()
-        group, top, at = (np.array(v, dtype=int) for v in (chosen_group, chosen_kind,
-                                                             chosen_at))
+        group, top, at = _cheapest_kinds(cost, kind)
         line = at % per_line
         rows = np.stack([sign * columns[0][group, line], l0_flat[group, at],
                          columns[1][group, line], columns[2][group, line]], axis=-1)
         parts.append(_Starts(rows, MIRRORED_ROOT[top] if sign < 0 else top, group,
                              np.tile(lines.steps, (len(top), 1))))
     return _Starts.join(parts)
+
+
+def _cheapest_kinds(cost: np.ndarray, kind: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row (group) of ``cost`` (groups, points): the :data:`_CURVES_PER_GROUP` kinds whose
+    cheapest finite point costs least (ties: lowest index), as (group, kind, point index)
+    in group order, cheapest first; all groups in a few array calls."""
+    groups = cost.shape[0]
+    order = np.argsort(cost, axis=1, kind="stable")
+    finite = np.isfinite(np.take_along_axis(cost, order, axis=1))
+    row = np.broadcast_to(np.arange(groups)[:, None], order.shape)[finite]
+    sorted_kind = np.take_along_axis(kind, order, axis=1)[finite]
+    # First occurrence of each (group, kind) in (group, cost) order: its cheapest point.
+    first = np.unique(row * len(ROOT_KINDS) + sorted_kind, return_index=True)[1]
+    first.sort()
+    chosen_row = row[first]
+    rank = np.arange(first.size) - np.searchsorted(chosen_row, chosen_row)  # within a group
+    keep = first[rank < _CURVES_PER_GROUP]
+    return row[keep], sorted_kind[keep], order[finite][keep]
 
 
 def _best_per_group(x: np.ndarray, f: np.ndarray, groups: np.ndarray
@@ -595,25 +604,23 @@ def _extreme_starts(problem: _Problem, lines: _Lines
     its root; with the signs (+1 min, -1 max) and the signed values there."""
     found = lines.evaluated(problem, "candidates")
     l0, kind, deviations, feasible = found.l0, found.kind, found.deviations, found.feasible
-    rows, kinds, signs, values = [], [], [], []
-    for i in range(4):
-        for sign in (1.0, -1.0):
-            own = np.where(feasible, sign * deviations[i], np.inf).ravel()
-            mirror = np.where(feasible, sign * deviations[_MIRROR_ROWS[i]], np.inf).ravel()
-            use_mirror = bool(mirror.min() < own.min())
-            index = int(np.argmin(mirror if use_mirror else own))
-            values.append(float((mirror if use_mirror else own)[index]))
-            row = lines.point_rows(l0, np.array([index]))[0]
-            k = int(kind.reshape(-1)[index])
-            if use_mirror:
-                row[0], k = -row[0], int(MIRRORED_ROOT[k])
-            rows.append(row)
-            kinds.append(k)
-            signs.append(sign)
+    which = np.repeat(np.arange(4), 2)  # beta, e, d_h, s_n, each as min then max
+    signs = np.tile([1.0, -1.0], 4)
+    shape = (len(which), -1)
+    signed = signs.reshape((-1,) + (1,) * feasible.ndim)
+    own = np.where(feasible, signed * deviations[which], np.inf).reshape(shape)
+    mirror = np.where(feasible, signed * deviations[_MIRROR_ROWS[which]], np.inf).reshape(shape)
+    use_mirror = mirror.min(axis=1) < own.min(axis=1)
+    chosen = np.where(use_mirror[:, None], mirror, own)
+    index = np.argmin(chosen, axis=1)
+    values = chosen[np.arange(len(which)), index]
+    rows = lines.point_rows(l0, index)
+    kinds = kind.reshape(-1)[index]
+    rows[use_mirror, 0] *= -1.0
+    kinds = np.where(use_mirror, MIRRORED_ROOT[kinds], kinds)
     count = len(rows)
-    starts = _Starts(np.array(rows), np.array(kinds), np.arange(count),
-                     np.tile(lines.steps, (count, 1)))
-    return starts, np.array(signs), np.array(values)
+    starts = _Starts(rows, kinds, np.arange(count), np.tile(lines.steps, (count, 1)))
+    return starts, signs, values
 
 
 def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
