@@ -208,8 +208,8 @@ def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
 def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
                  kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
                  a_n: np.ndarray) -> np.ndarray:
-    """``l0`` of the root of kind ``kind[i]`` for every element of row ``i`` of the 2-D
-    arrays ``s0``, ``d_c``, ``a_n`` (rows broadcast: a column of one value per row is
+    """``l0`` of the root of kind ``kind[i]`` for every element of row ``i`` (first axis) of
+    the arrays ``s0``, ``d_c``, ``a_n``, which broadcast (a column of one value per row is
     enough); 0 in rows where ``kind < 0``.
 
     Consecutive rows whose kinds share a closed form are solved in one call, with that
@@ -226,7 +226,8 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
             if family[begin] < 0:
                 continue
             which = int(family[begin])
-            constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T[:, :, None]
+            constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T.reshape(
+                (-1, end - begin) + (1,) * (len(shape) - 1))
             line = _Line(tissue, constraints, s0[begin:end], 0.5 * d_c[begin:end],
                          a_n[begin:end])
             l0[begin:end] = _FAMILIES[which](line, *constants)

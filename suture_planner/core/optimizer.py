@@ -229,7 +229,9 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
 
     def objective(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         deviations, feasible = problem.terms(*columns)
-        factors = scalars if scalars is not None else [weights[rows, i, None] for i in used]
+        per_row = (-1,) + (1,) * (feasible.ndim - 1)
+        factors = (scalars if scalars is not None
+                   else [weights[rows, i].reshape(per_row) for i in used])
         total = np.zeros(feasible.shape)
         for i, factor in zip(used, factors, strict=True):
             total += factor * deviations[i]
@@ -239,12 +241,12 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
 
 
 @lru_cache(maxsize=8)
-def _stencil(dimensions: int, half_width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Offsets of the ``(2m+1)^k`` stencil, shape (k, points), and which lie on its edge."""
-    axes = np.arange(-half_width, half_width + 1, dtype=float)
-    offsets = np.stack(np.meshgrid(*([axes] * dimensions), indexing="ij"), -1)
-    offsets = offsets.reshape(-1, dimensions)
-    return np.ascontiguousarray(offsets.T), (np.abs(offsets) == half_width).any(axis=1)
+def _stencil(dimensions: int, half_width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``(2m+1)^k`` stencil as orthogonal axes: the offsets along one axis, each point's
+    index on every axis (shape (k, points), C order) and which points lie on its edge."""
+    axis = np.arange(-half_width, half_width + 1, dtype=float)
+    index = np.indices((axis.size,) * dimensions).reshape(dimensions, -1)
+    return axis, index, (np.abs(axis[index]) == half_width).any(axis=0)
 
 
 def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
@@ -254,12 +256,15 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
     """Minimise ``objective`` from every start row of ``x`` (see module docstring).
 
     ``step`` holds one initial step per start and free dimension. Each iteration evaluates
-    the stencils of all unconverged starts in one call; returns the final (x, f).
+    the stencils of all unconverged starts in one call, each free coordinate passed as its
+    own axis (shape (starts, 2m+1) along axis 1 + j), so whatever depends on some
+    coordinates only is computed on those; returns the final (x, f).
     """
     x = x.copy()
     step = np.array(step, dtype=float)
     free_idx = list(free)
-    offsets, on_edge = _stencil(len(free), half_width)
+    axis, index, on_edge = _stencil(len(free), half_width)
+    grid = (axis.size,) * len(free)
     low, high = lower[free_idx, None, None], upper[free_idx, None, None]
     f = objective(tuple(x[:, dim, None] for dim in range(4)), np.arange(len(x)))[:, 0]
     for _ in range(_MAX_ITERATIONS):
@@ -268,16 +273,19 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
         if active.size == 0:
             break
         base = x[active]
-        moves = base[:, free_idx].T[:, :, None] + step[active].T[:, :, None] * offsets[:, None]
+        moves = base[:, free_idx].T[:, :, None] + step[active].T[:, :, None] * axis
         moves = np.minimum(np.maximum(moves, low, out=moves), high, out=moves)
-        columns = [base[:, dim, None] for dim in range(4)]
+        single = (active.size,) + (1,) * len(free)
+        columns = [base[:, dim].reshape(single) for dim in range(4)]
         for j, dim in enumerate(free):
-            columns[dim] = moves[j]
+            columns[dim] = moves[j].reshape((*single[:1 + j], axis.size, *single[2 + j:]))
         fc = objective(tuple(columns), active)
+        fc = np.broadcast_to(fc, (active.size, *grid)).reshape(active.size, -1)
         best = np.argmin(fc, axis=1)
         fbest = fc[np.arange(active.size), best]
         better = fbest < f[active]
-        x[active[better, None], free_idx] = moves[:, better, best[better]].T
+        chosen = np.take_along_axis(moves[:, better], index[:, best[better], None], axis=2)
+        x[active[better, None], free_idx] = chosen[:, :, 0].T
         f[active[better]] = fbest[better]
         # Optimum inside the stencil: zoom in; beyond it: go faster.
         step[active] /= np.where(better & on_edge[best], 0.5, half_width)[:, None]
