@@ -139,7 +139,7 @@ def main() -> None:
           f"{platform.python_version()}, numpy {np.__version__}; {runs} runs, "
           f"{len(needles)} catalogue needles ({builtin} built-in, "
           f"{len(needles) - builtin} added), brute-force target {target:.0e}")
-    medians = []
+    medians, cpu_medians = [], []
     for label, tissue in GEOMETRIES.items():
         wall, cpu, evaluations = [], [], 0
         for _ in range(runs):
@@ -152,6 +152,7 @@ def main() -> None:
             evaluations = cont.stats.candidates_evaluated + cat.stats.candidates_evaluated
         median = np.median(wall)
         medians.append(median)
+        cpu_medians.append(np.median(cpu))
         print(f"\n{label}: full plan wall median {median * 1e3:.1f} ms, p95 "
               f"{np.percentile(wall, 95) * 1e3:.1f} ms; CPU median {np.median(cpu) * 1e3:.1f} "
               f"ms, p95 {np.percentile(cpu, 95) * 1e3:.1f} ms; "
@@ -171,7 +172,9 @@ def main() -> None:
               f"  {'OK' if cat.cost <= bk + 1e-9 else 'WORSE'}")
         print(f"  brute force: {nc + nk:.3g} candidates in {brute_time:.1f} s -> planner "
               f"{brute_time / median:.0f}x faster")
-    print(f"\nmedian of the geometries' medians: {np.median(medians) * 1e3:.1f} ms")
+    print(f"\nmedian of the geometries' medians: wall {np.median(medians) * 1e3:.1f} ms, CPU "
+          f"{np.median(cpu_medians) * 1e3:.1f} ms (CPU time is the figure to compare on a "
+          f"loaded machine)")
 
 
 if __name__ == "__main__":
