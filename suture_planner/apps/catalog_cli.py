@@ -19,12 +19,13 @@ from suture_planner.core.catalog import (
     unknown_columns,
 )
 from suture_planner.core.errors import CatalogError
+from suture_planner.ros.command_line import OneLineArgumentParser
 
 PROG = "suture-catalog"
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    p = OneLineArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     check = sub.add_parser("check", help="validate a catalogue and print each row as read")
     check.add_argument("file", nargs="?", help="CSV, YAML or JSON stock file (default: the "

@@ -17,12 +17,18 @@ import numpy as np
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import PlanningConstraints
 from suture_planner.core.selection_map import SelectionMap, selection_map
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    OneLineArgumentParser,
+    new_output_path,
+    print_error,
+)
 
 PROG = "suture-map"
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    p = OneLineArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--angles-deg", nargs=3, type=float, default=(60.0, 180.0, 40),
                    metavar=("MIN", "MAX", "N"), help="tissue angle sweep (60 180 40)")
     p.add_argument("--distances", nargs=3, type=float, default=(4.0, 40.0, 40),
@@ -72,6 +78,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: error: catalog: file not found: {args.catalog}", file=sys.stderr)
         return 1
     try:
+        new_output_path(args.out, "--out", (".png", ".pdf", ".svg"), overwrite=True)
         angles = np.radians(_sweep(*args.angles_deg, "angles_deg"))
         distances = _sweep(*args.distances, "distances")
         limits = {k: v for k, v in (("min_grasp_length", args.min_grasp_length),
@@ -79,9 +86,8 @@ def run(argv: Sequence[str] | None = None) -> int:
         result = selection_map(angles, distances, args.wound_width, catalog=args.catalog,
                                constraints=PlanningConstraints(**limits),
                                settle_close_races=not args.no_settle)
-    except InvalidInputError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
+    except (InvalidInputError, CommandLineError) as error:
+        return print_error(PROG, error)
     from suture_planner.apps.map_plot import plot_selection_map
 
     plot_selection_map(result, args.out)

@@ -40,12 +40,19 @@ from suture_msgs.msg import TrialMarker
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory
 
+from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
 from suture_planner.apps.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
 from suture_planner.apps.trials.bag_thread import ThreadBoundBagWriter
+from suture_planner.apps.trials.injected_errors import (
+    TRUTH_TOPIC,
+    TrialErrors,
+    draw_trial_errors,
+    truth_msg,
+)
 from suture_planner.apps.trials.outcome import (
     RunReport,
     Status,
@@ -57,10 +64,17 @@ from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import RecorderNode, drain
 from suture_planner.apps.trials.start_timing import StartLead
 from suture_planner.apps.trials.system import NodeProcess, start_node
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import contract, conversions
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    new_output_path,
+    number,
+    print_error,
+)
 from suture_planner.ros.graph import nodes_seen
 from suture_planner.ros.ros_env import (
     argument_parser,
@@ -99,13 +113,24 @@ class TrialOptions:
     storage: Storage = Storage.MCAP
     driver_arm: str = "right"
     noise: bool = True
-    noise_std: tuple[float, ...] = (2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4)
-    joint_offset_std: tuple[float, ...] = (3e-3, 3e-3, 3e-4, 3e-3, 3e-3, 0.0, 0.0)
+    noise_std: tuple[float, ...] = JOINT_NOISE_STD
+    joint_offset_std: tuple[float, ...] = JOINT_OFFSET_STD
     time_constant: float = 0.005
     angular_speed: float = math.radians(30.0)
     approach_speed: float = 0.010
     handoff_dwell: float = 1.0
     wound_pose: np.ndarray = field(default_factory=default_wound_pose)
+    inject_errors: bool = False  # plan on a perturbed tissue, seat the needle off its plan
+    robust: bool = False
+    min_success: float = 0.0  # 0: the planner's default
+    error_model: ErrorModel = field(default_factory=ErrorModel)
+
+    def trial_errors(self, trial: int) -> TrialErrors | None:
+        """The tissue and grasp errors of one trial (None unless ``inject_errors``)."""
+        if not self.inject_errors:
+            return None
+        return draw_trial_errors(self.error_model, PAPER_TISSUE, self.wound_pose, self.seed,
+                                 trial)
 
     def driver_parameters(self, trial: int) -> dict[str, object]:
         """The mock driver's parameters for one trial: its seed and constant joint errors."""
@@ -130,15 +155,20 @@ class TrialOptions:
     def planner_parameters(self) -> dict[str, object]:
         return {"trajectory.angular_speed": self.angular_speed,
                 "trajectory.approach_speed": self.approach_speed,
-                "trajectory.handoff_dwell": self.handoff_dwell}
+                "trajectory.handoff_dwell": self.handoff_dwell,
+                **conversions.error_model_to_parameters(self.error_model)}
 
 
-def plan_request(options: TrialOptions) -> PlanSuture.Request:
-    """The paper's stitch at the work cell's wound pose."""
+def plan_request(options: TrialOptions, errors: TrialErrors | None = None
+                 ) -> PlanSuture.Request:
+    """The paper's stitch at the work cell's wound pose, or as measured with ``errors``."""
+    tissue, pose = ((PAPER_TISSUE, options.wound_pose) if errors is None
+                    else (errors.measured_tissue, errors.measured_wound_pose))
     return PlanSuture.Request(
-        tissue=conversions.tissue_to_msg(PAPER_TISSUE, options.wound_pose, ROBOT_FRAME),
+        tissue=conversions.tissue_to_msg(tissue, pose, ROBOT_FRAME),
         constraints=conversions.constraints_to_msg(PAPER_CONSTRAINTS),
-        mode=PlanSuture.Request.MODE_CATALOG,
+        mode=PlanSuture.Request.MODE_CATALOG, robust=options.robust,
+        min_success=options.min_success,
     )
 
 
@@ -349,7 +379,10 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         marker.event = TrialMarker.EVENT_START
         session.record(MARKER, _stamped(marker, session))
         progress.step("planning")
-        request = plan_request(options)
+        errors = options.trial_errors(trial)
+        if errors is not None:
+            session.record(TRUTH_TOPIC, truth_msg(errors, trial, ROBOT_FRAME))
+        request = plan_request(options, errors)
         session.record(PLAN_REQUEST, request)
         planned = session.call(session.plan_client, request, "/plan_suture")
         session.record(PLAN_RESPONSE, planned)
@@ -438,13 +471,14 @@ def start_servers(options: TrialOptions, log_dir: Path, running: set[str]) -> li
 
 
 def run_with_retry(session: TrialSession, options: TrialOptions, outcome: TrialOutcome,
-                   log_dir: Path, progress: Progress) -> None:
+                   log_dir: Path, progress: Progress,
+                   run_one: Callable[..., None] = run_trial) -> None:
     """Run a trial; after a transient failure once more, the failed attempt's bag set aside
     (``OUT/retried/trial_NN_attempt1``). The outcome says how it ended and why."""
     for attempt in (1, 2):
         try:
-            run_trial(session, options, outcome.trial, outcome.bag, log_dir, progress,
-                      retry_of=outcome.reasons[-1] if outcome.reasons else "")
+            run_one(session, options, outcome.trial, outcome.bag, log_dir, progress,
+                    retry_of=outcome.reasons[-1] if outcome.reasons else "")
             outcome.status = Status.COMPLETED
             return
         except TrialFailedError as error:
@@ -462,9 +496,11 @@ def run_with_retry(session: TrialSession, options: TrialOptions, outcome: TrialO
 
 
 def run_trials(options: TrialOptions, out: Path, progress: Progress,
-               report: RunReport | None = None, use_running: bool = False) -> list[Path]:
+               report: RunReport | None = None, use_running: bool = False,
+               run_one: Callable[..., None] = run_trial) -> list[Path]:
     """All trials; returns the completed trials' bags, and fills ``report`` with every trial's
-    outcome. Raises TrialInterruptedError on a signal, DomainBusyError before starting nodes."""
+    outcome. Raises TrialInterruptedError on a signal, DomainBusyError before starting nodes.
+    ``run_one`` runs one trial (``run_trial``: the paper's stitch; wound_trial.py: a wound)."""
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "logs"
     report = RunReport() if report is None else report
@@ -480,7 +516,7 @@ def run_trials(options: TrialOptions, out: Path, progress: Progress,
                 report.outcomes.append(outcome)
                 progress.start_trial(trial, options.trials)
                 try:
-                    run_with_retry(session, options, outcome, log_dir, progress)
+                    run_with_retry(session, options, outcome, log_dir, progress, run_one)
                 except TrialInterruptedError as error:
                     outcome.status = Status.INTERRUPTED
                     raise TrialInterruptedError(
@@ -514,18 +550,30 @@ def analyze_completed(report: RunReport, out: Path) -> None:
 
 def _parser():
     parser = argument_parser("suture_trials", __doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=8, help="number of trials (8, as the paper)")
-    parser.add_argument("--out", type=Path, default=Path("trials"), help="output directory")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the driver's errors (1)")
+    parser.add_argument("--trials", type=number(int, minimum=1), default=8,
+                        help="number of trials (8, as the paper)")
+    parser.add_argument("--out", type=Path, default=Path("trials"),
+                        help="output directory, must not exist (trials)")
+    parser.add_argument("--seed", type=number(int, minimum=0), default=1,
+                        help="seed of the driver's errors (1)")
     parser.add_argument("--storage", choices=[s.value for s in Storage], default="mcap")
     parser.add_argument("--driver-arm", choices=ARMS, default="right")
     parser.add_argument("--no-noise", action="store_true",
                         help="ideal robot: no sensor noise and no constant joint errors")
-    parser.add_argument("--offset-scale", type=float, default=1.0,
+    parser.add_argument("--offset-scale", type=number(minimum=0.0), default=1.0,
                         help="scale of the per-trial constant joint errors (1)")
-    parser.add_argument("--angular-speed-deg", type=float, default=30.0,
+    parser.add_argument("--angular-speed-deg", type=number(above=0.0), default=30.0,
                         help="nominal needle rotation speed, deg/s (30)")
     parser.add_argument("--no-analysis", action="store_true", help="record only")
+    parser.add_argument("--wound", type=Path, metavar="FILE.yaml",
+                        help="execute every stitch of this wound in order (docs/wound.md)")
+    parser.add_argument("--inject-errors", action="store_true",
+                        help="plan on a perturbed measurement of the tissue and seat the needle "
+                             "off its planned grasp, as the error model assumes")
+    parser.add_argument("--robust", action="store_true",
+                        help="ask for robust plans (P(success) >= --min-success)")
+    parser.add_argument("--min-success", type=float, default=0.0,
+                        help="probability of success robust plans need (0: the planner's 0.95)")
     parser.add_argument("--use-running-nodes", action="store_true",
                         help="use planner_node, raven_ik_node and mock_raven_node already running "
                         "on the domain instead of refusing to start beside them (a running "
@@ -536,15 +584,20 @@ def _parser():
 def main(argv: Sequence[str] | None = None) -> int:
     ensure_localhost_discovery()
     args = _parser().parse_args(argv)
-    if args.trials < 1:
-        print("suture_trials: --trials must be at least 1", file=sys.stderr)
-        return 2
+    try:  # bags are never overwritten, and a run must not fail for want of a place to write
+        new_output_path(args.out, "--out", create_parents=True)
+    except CommandLineError as error:
+        return print_error("suture_trials", error)
     options = TrialOptions(
         trials=args.trials, seed=args.seed, storage=Storage(args.storage),
         driver_arm=args.driver_arm, noise=not args.no_noise,
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
-        angular_speed=math.radians(args.angular_speed_deg))
+        angular_speed=math.radians(args.angular_speed_deg), inject_errors=args.inject_errors,
+        robust=args.robust, min_success=args.min_success)
     progress, report = Progress(), RunReport()
+    if args.wound:
+        from suture_planner.apps.trials.wound_trial import main_for_wound
+        return main_for_wound(args, options, progress)
     status = None
     try:
         run_trials(options, args.out, progress, report, args.use_running_nodes)
