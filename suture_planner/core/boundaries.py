@@ -223,7 +223,7 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
     edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
         for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True):
-            if family[begin] < 0:
+            if begin == end or family[begin] < 0:  # no rows, or rows following no root
                 continue
             which = int(family[begin])
             constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T.reshape(

@@ -13,8 +13,10 @@ from suture_planner.core.boundaries import (
     MIRRORED_ROOT,
     ROOT_KINDS,
     all_roots,
+    family_order,
     line_segments,
     root_l0,
+    roots_by_row,
 )
 from suture_planner.core.model import (
     STANDARD_SHAPES,
@@ -116,3 +118,21 @@ def test_segments_cover_the_whole_domain(gamma):
     np.testing.assert_allclose(segments.start[0], -12.0)
     np.testing.assert_allclose(segments.end[-1], 24.0)
     np.testing.assert_array_equal(segments.start[1:], segments.end[:-1])
+
+
+def test_roots_by_row_match_each_kind_in_any_order_and_with_no_rows():
+    tissue, constraints = TissueGeometry(0.8 * math.pi, 16.0, 5.5), PlanningConstraints()
+    rng = np.random.default_rng(7)
+    kind = rng.integers(-1, len(ROOT_KINDS), 40)
+    s0 = rng.uniform(-8.0, 8.0, (40, 5))
+    d_c = rng.uniform(10.0, 77.0, (40, 1))
+    a_n = rng.choice(STANDARD_SHAPES, (40, 1))
+    for rows in (np.arange(40), family_order(kind)):  # shuffled kinds, then grouped
+        l0 = roots_by_row(tissue, constraints, kind[rows], s0[rows], d_c[rows], a_n[rows])
+        for i, k in enumerate(kind[rows]):
+            expected = (np.zeros(5) if k < 0 else
+                        root_l0(tissue, constraints, int(k), s0[rows][i], d_c[rows][i],
+                                a_n[rows][i]))
+            np.testing.assert_array_equal(l0[i], expected)
+    empty = roots_by_row(tissue, constraints, kind[:0], s0[:0], d_c[:0], a_n[:0])
+    assert empty.shape == (0, 5)
