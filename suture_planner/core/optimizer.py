@@ -38,6 +38,7 @@ from suture_planner.core.boundaries import (
     ROOT_KINDS,
     LineSegments,
     all_roots,
+    family_order,
     line_segments,
     roots_by_row,
 )
@@ -249,7 +250,9 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
 
     def objective(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         deviations, feasible = problem.terms(*columns)
-        factors = scalars if scalars is not None else [weights[rows, i, None] for i in used]
+        per_row = (-1,) + (1,) * (feasible.ndim - 1)
+        factors = (scalars if scalars is not None
+                   else [weights[rows, i].reshape(per_row) for i in used])
         total = np.zeros(feasible.shape)
         for i, factor in zip(used, factors, strict=True):
             total += factor * deviations[i]
@@ -259,12 +262,12 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
 
 
 @lru_cache(maxsize=8)
-def _stencil(dimensions: int, half_width: int) -> tuple[np.ndarray, np.ndarray]:
-    """Offsets of the ``(2m+1)^k`` stencil, shape (k, points), and which lie on its edge."""
-    axes = np.arange(-half_width, half_width + 1, dtype=float)
-    offsets = np.stack(np.meshgrid(*([axes] * dimensions), indexing="ij"), -1)
-    offsets = offsets.reshape(-1, dimensions)
-    return np.ascontiguousarray(offsets.T), (np.abs(offsets) == half_width).any(axis=1)
+def _stencil(dimensions: int, half_width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ``(2m+1)^k`` stencil as orthogonal axes: the offsets along one axis, each point's
+    index on every axis (shape (k, points), C order) and which points lie on its edge."""
+    axis = np.arange(-half_width, half_width + 1, dtype=float)
+    index = np.indices((axis.size,) * dimensions).reshape(dimensions, -1)
+    return axis, index, (np.abs(axis[index]) == half_width).any(axis=0)
 
 
 def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
@@ -274,12 +277,15 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
     """Minimise ``objective`` from every start row of ``x`` (see module docstring).
 
     ``step`` holds one initial step per start and free dimension. Each iteration evaluates
-    the stencils of all unconverged starts in one call; returns the final (x, f).
+    the stencils of all unconverged starts in one call, each free coordinate passed as its
+    own axis (shape (starts, 2m+1) along axis 1 + j), so whatever depends on some
+    coordinates only is computed on those; returns the final (x, f).
     """
     x = x.copy()
     step = np.array(step, dtype=float)
     free_idx = list(free)
-    offsets, on_edge = _stencil(len(free), half_width)
+    axis, index, on_edge = _stencil(len(free), half_width)
+    grid = (axis.size,) * len(free)
     low, high = lower[free_idx, None, None], upper[free_idx, None, None]
     f = objective(tuple(x[:, dim, None] for dim in range(4)), np.arange(len(x)))[:, 0]
     for _ in range(_MAX_ITERATIONS):
@@ -288,16 +294,19 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
         if active.size == 0:
             break
         base = x[active]
-        moves = base[:, free_idx].T[:, :, None] + step[active].T[:, :, None] * offsets[:, None]
+        moves = base[:, free_idx].T[:, :, None] + step[active].T[:, :, None] * axis
         moves = np.minimum(np.maximum(moves, low, out=moves), high, out=moves)
-        columns = [base[:, dim, None] for dim in range(4)]
+        single = (active.size,) + (1,) * len(free)
+        columns = [base[:, dim].reshape(single) for dim in range(4)]
         for j, dim in enumerate(free):
-            columns[dim] = moves[j]
+            columns[dim] = moves[j].reshape((*single[:1 + j], axis.size, *single[2 + j:]))
         fc = objective(tuple(columns), active)
+        fc = np.broadcast_to(fc, (active.size, *grid)).reshape(active.size, -1)
         best = np.argmin(fc, axis=1)
         fbest = fc[np.arange(active.size), best]
         better = fbest < f[active]
-        x[active[better, None], free_idx] = moves[:, better, best[better]].T
+        chosen = np.take_along_axis(moves[:, better], index[:, best[better], None], axis=2)
+        x[active[better, None], free_idx] = chosen[:, :, 0].T
         f[active[better]] = fbest[better]
         # Optimum inside the stencil: zoom in; beyond it: go faster.
         step[active] /= np.where(better & on_edge[best], 0.5, half_width)[:, None]
@@ -372,10 +381,9 @@ def _root_rows(problem: _Problem, kind: np.ndarray, s0: np.ndarray, d_c: np.ndar
                a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of ``kind[i]`` along row ``i`` of the broadcast columns (0 where
     ``kind < 0``); rows of a 1-D input are single points."""
-    s0, d_c, a_n = np.broadcast_arrays(s0, d_c, a_n)
-    flat = s0.ndim == 1
+    flat = max(np.ndim(s0), np.ndim(d_c), np.ndim(a_n)) == 1
     if flat:
-        s0, d_c, a_n = s0[:, None], d_c[:, None], a_n[:, None]
+        s0, d_c, a_n = (np.asarray(v)[:, None] for v in (s0, d_c, a_n))
     l0 = roots_by_row(problem.tissue, problem.constraints, kind, s0, d_c, a_n)
     return l0[:, 0] if flat else l0
 
@@ -399,18 +407,29 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
 def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tuple[int, ...],
             tolerance: float = STEP_TOLERANCE_MM) -> tuple[np.ndarray, np.ndarray]:
     """Pattern search of ``objective`` from ``starts``, each following its root; returns
-    the final rows in plain coordinates and their objective values."""
+    the final rows in plain coordinates and their objective values (in the starts' order).
+
+    The starts are searched in :func:`~suture_planner.core.boundaries.family_order`, so
+    each iteration solves each closed form of the roots once, on consecutive rows."""
+    order = family_order(starts.kind)
+    kind = starts.kind[order]
+
+    def in_start_order(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
+        return objective(columns, order[rows])
+
     half_width = _STENCIL[len(free)]
-    x = starts.x.copy()
-    x[:, 1] -= _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
+    x = starts.x[order]
+    x[:, 1] -= _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
     lower, upper = problem.lower.copy(), problem.upper.copy()
     span = upper[1] - lower[1]
     lower[1], upper[1] = -span, span  # a height above a root may be negative
-    x, f = _pattern_search(_following_roots(problem, objective, starts.kind), x,
-                           starts.step[:, list(free)] / half_width, free, lower, upper,
-                           half_width, tolerance)
-    x[:, 1] += _root_rows(problem, starts.kind, x[:, 0], x[:, 2], x[:, 3])
-    return x, f
+    x, f = _pattern_search(_following_roots(problem, in_start_order, kind), x,
+                           starts.step[order][:, list(free)] / half_width, free, lower,
+                           upper, half_width, tolerance)
+    x[:, 1] += _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
+    found_x, found_f = np.empty_like(x), np.empty_like(f)
+    found_x[order], found_f[order] = x, f
+    return found_x, found_f
 
 
 @dataclass(frozen=True)
@@ -531,23 +550,32 @@ def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
     for sign, weights in _sides(problem):
         cost = problem.cost_from(deviations, feasible, weights).reshape(points, groups, -1)
         cost = np.moveaxis(cost, 0, 1).reshape(groups, -1)  # group, point x line
-        chosen_group, chosen_kind, chosen_at = [], [], []
-        for g in range(groups):
-            order = np.argsort(cost[g], kind="stable")
-            order = order[np.isfinite(cost[g, order])]
-            first = np.unique(kind[g, order], return_index=True)[1]  # best of each kind
-            best = np.sort(first)[:_CURVES_PER_GROUP]
-            chosen_group += [g] * len(best)
-            chosen_kind += kind[g, order[best]].tolist()
-            chosen_at += order[best].tolist()
-        group, top, at = (np.array(v, dtype=int) for v in (chosen_group, chosen_kind,
-                                                             chosen_at))
+        group, top, at = _cheapest_kinds(cost, kind)
         line = at % per_line
         rows = np.stack([sign * columns[0][group, line], l0_flat[group, at],
                          columns[1][group, line], columns[2][group, line]], axis=-1)
         parts.append(_Starts(rows, MIRRORED_ROOT[top] if sign < 0 else top, group,
                              np.tile(lines.steps, (len(top), 1))))
     return _Starts.join(parts)
+
+
+def _cheapest_kinds(cost: np.ndarray, kind: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row (group) of ``cost`` (groups, points): the :data:`_CURVES_PER_GROUP` kinds whose
+    cheapest finite point costs least (ties: lowest index), as (group, kind, point index)
+    in group order, cheapest first; all groups in a few array calls."""
+    groups = cost.shape[0]
+    order = np.argsort(cost, axis=1, kind="stable")
+    finite = np.isfinite(np.take_along_axis(cost, order, axis=1))
+    row = np.broadcast_to(np.arange(groups)[:, None], order.shape)[finite]
+    sorted_kind = np.take_along_axis(kind, order, axis=1)[finite]
+    # First occurrence of each (group, kind) in (group, cost) order: its cheapest point.
+    first = np.unique(row * len(ROOT_KINDS) + sorted_kind, return_index=True)[1]
+    first.sort()
+    chosen_row = row[first]
+    rank = np.arange(first.size) - np.searchsorted(chosen_row, chosen_row)  # within a group
+    keep = first[rank < _CURVES_PER_GROUP]
+    return row[keep], sorted_kind[keep], order[finite][keep]
 
 
 def _best_per_group(x: np.ndarray, f: np.ndarray, groups: np.ndarray
@@ -605,25 +633,23 @@ def _extreme_starts(problem: _Problem, lines: _Lines
     its root; with the signs (+1 min, -1 max) and the signed values there."""
     found = lines.evaluated(problem, "candidates")
     l0, kind, deviations, feasible = found.l0, found.kind, found.deviations, found.feasible
-    rows, kinds, signs, values = [], [], [], []
-    for i in range(4):
-        for sign in (1.0, -1.0):
-            own = np.where(feasible, sign * deviations[i], np.inf).ravel()
-            mirror = np.where(feasible, sign * deviations[_MIRROR_ROWS[i]], np.inf).ravel()
-            use_mirror = bool(mirror.min() < own.min())
-            index = int(np.argmin(mirror if use_mirror else own))
-            values.append(float((mirror if use_mirror else own)[index]))
-            row = lines.point_rows(l0, np.array([index]))[0]
-            k = int(kind.reshape(-1)[index])
-            if use_mirror:
-                row[0], k = -row[0], int(MIRRORED_ROOT[k])
-            rows.append(row)
-            kinds.append(k)
-            signs.append(sign)
+    which = np.repeat(np.arange(4), 2)  # beta, e, d_h, s_n, each as min then max
+    signs = np.tile([1.0, -1.0], 4)
+    shape = (len(which), -1)
+    signed = signs.reshape((-1,) + (1,) * feasible.ndim)
+    own = np.where(feasible, signed * deviations[which], np.inf).reshape(shape)
+    mirror = np.where(feasible, signed * deviations[_MIRROR_ROWS[which]], np.inf).reshape(shape)
+    use_mirror = mirror.min(axis=1) < own.min(axis=1)
+    chosen = np.where(use_mirror[:, None], mirror, own)
+    index = np.argmin(chosen, axis=1)
+    values = chosen[np.arange(len(which)), index]
+    rows = lines.point_rows(l0, index)
+    kinds = kind.reshape(-1)[index]
+    rows[use_mirror, 0] *= -1.0
+    kinds = np.where(use_mirror, MIRRORED_ROOT[kinds], kinds)
     count = len(rows)
-    starts = _Starts(np.array(rows), np.array(kinds), np.arange(count),
-                     np.tile(lines.steps, (count, 1)))
-    return starts, np.array(signs), np.array(values)
+    starts = _Starts(rows, kinds, np.arange(count), np.tile(lines.steps, (count, 1)))
+    return starts, signs, values
 
 
 def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
@@ -641,14 +667,14 @@ def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
     if todo.size:
         picked = _Starts(starts.x[todo], starts.kind[todo], starts.group[todo],
                          starts.step[todo])
-        along = _Starts(picked.x, picked.kind, picked.group, picked.step.copy())
-        along.step[:, 1] = 0.0
         one_hot = np.zeros((todo.size, 6))
         one_hot[np.arange(todo.size), which[todo]] = signs[todo]
-        _, found = _search(problem, _weighted_errors(problem, np.concatenate([one_hot,
-                                                                             one_hot])),
-                           _Starts.join([picked, along]), free, NORMALIZATION_TOLERANCE_MM)
-        f[todo] = np.fmin(found[:todo.size], found[todo.size:])
+        objective = _weighted_errors(problem, one_hot)
+        _, free_found = _search(problem, objective, picked, free, NORMALIZATION_TOLERANCE_MM)
+        # Along the root: l0 is not free, so the stencil spans the other coordinates only.
+        along = tuple(d for d in free if d != 1)
+        _, along_found = _search(problem, objective, picked, along, NORMALIZATION_TOLERANCE_MM)
+        f[todo] = np.fmin(free_found, along_found)
     minimum, maximum = np.empty(6), np.empty(6)
     for i, sign, value in zip(which, signs, signs * f, strict=True):
         target = minimum if sign > 0 else maximum
