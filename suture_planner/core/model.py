@@ -356,13 +356,7 @@ def evaluate(
     arc = 2.0 * math.pi * a_n  # needle arc angle
     grasp_length = 0.5 * r * (arc - theta)
 
-    # Height of the tail at bite, l0 - r cos(omega_in + arc) with omega_in = pi/2 - phi -
-    # alpha_in the angle of Ia from straight down; expanded so no further trigonometry of the
-    # full grid is needed. The tip at extraction is the mirror image.
-    lead = _HALF_PI - tissue.phi + arc
-    cos_lead, sin_lead = np.cos(lead), np.sin(lead)
-    tail_at_bite = l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta
-    tip_at_extraction = l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta
+    tail_at_bite, tip_at_extraction = _end_heights(tissue, l0, arc, side_in, side_out)
     clearance = tissue.edge_height + constraints.tissue_clearance
     t = tissue.surface_length
 
@@ -391,6 +385,20 @@ def evaluate(
         grasp_length=full(grasp_length),
         margins=margins,
     )
+
+
+def _end_heights(tissue: TissueGeometry, l0: np.ndarray, arc: np.ndarray, side_in: _Side,
+                 side_out: _Side) -> tuple[np.ndarray, np.ndarray]:
+    """Height of the tail at bite and of the tip at extraction (mm, y up).
+
+    The tail at bite stands at l0 - r cos(omega_in + arc), with omega_in = pi/2 - phi - alpha_in
+    the angle of Ia from straight down; expanded so no further trigonometry of the full grid is
+    needed. The tip at extraction is the mirror image.
+    """
+    lead = _HALF_PI - tissue.phi + arc
+    cos_lead, sin_lead = np.cos(lead), np.sin(lead)
+    return (l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta,
+            l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta)
 
 
 @dataclass(frozen=True)

@@ -378,23 +378,7 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         session.spin_until(lambda: _recording(session.recorder), 30.0, "driver topics")
         marker.event = TrialMarker.EVENT_START
         session.record(MARKER, _stamped(marker, session))
-        progress.step("planning")
-        errors = options.trial_errors(trial)
-        if errors is not None:
-            session.record(TRUTH_TOPIC, truth_msg(errors, trial, ROBOT_FRAME))
-        request = plan_request(options, errors)
-        session.record(PLAN_REQUEST, request)
-        planned = session.call(session.plan_client, request, "/plan_suture")
-        session.record(PLAN_RESPONSE, planned)
-        if not planned.success:
-            raise TrialFailedError(f"plan refused: {planned.message}")
-        progress.step("solving IK")
-        solved = session.call(session.ik_client, SolveTrajectoryIK.Request(
-            trajectory=planned.trajectory, driver_arm=options.driver_arm), "/solve_trajectory_ik")
-        session.record(IK_RESPONSE, solved)
-        if not solved.success:
-            raise TrialFailedError(f"IK failed: {solved.message}")
-        stitch = {"left": solved.left, "right": solved.right}
+        stitch = _plan_and_solve(session, options, trial, progress)
         progress.step("moving to the start")
         session.execute({arm: move_to_start(t.joint_names, np.array(t.points[0].positions),
                                             session.arms[arm]) for arm, t in stitch.items()},
@@ -428,6 +412,29 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         progress.note(f"{bag.name}: {sum(counts.values())} messages, "
                       f"{counts.get('/left/measured_js', 0) + counts.get('/right/measured_js', 0)}"
                       f" joint states")
+
+
+def _plan_and_solve(session: TrialSession, options: TrialOptions, trial: int,
+                    progress: Progress) -> dict[str, JointTrajectory]:
+    """Ask the planner and the IK node for the trial's stitch, recording each request and
+    answer; returns each arm's joint trajectory. A refusal fails the trial."""
+    progress.step("planning")
+    errors = options.trial_errors(trial)
+    if errors is not None:
+        session.record(TRUTH_TOPIC, truth_msg(errors, trial, ROBOT_FRAME))
+    request = plan_request(options, errors)
+    session.record(PLAN_REQUEST, request)
+    planned = session.call(session.plan_client, request, "/plan_suture")
+    session.record(PLAN_RESPONSE, planned)
+    if not planned.success:
+        raise TrialFailedError(f"plan refused: {planned.message}")
+    progress.step("solving IK")
+    solved = session.call(session.ik_client, SolveTrajectoryIK.Request(
+        trajectory=planned.trajectory, driver_arm=options.driver_arm), "/solve_trajectory_ik")
+    session.record(IK_RESPONSE, solved)
+    if not solved.success:
+        raise TrialFailedError(f"IK failed: {solved.message}")
+    return {"left": solved.left, "right": solved.right}
 
 
 def _trial_marker(options: TrialOptions, trial: int, retry_of: str) -> TrialMarker:
