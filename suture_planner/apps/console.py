@@ -25,6 +25,7 @@ import rclpy
 import yaml
 from geometry_msgs.msg import Pose
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from suture_msgs.srv import PlanSuture
 
 from suture_planner.apps.cli import Problem, add_problem_arguments, problem_from_args
@@ -41,6 +42,7 @@ from suture_planner.ros.command_line import (
 from suture_planner.ros.ros_env import (
     argument_parser,
     ensure_localhost_discovery,
+    interrupt_on_sigterm,
     parse_node_arguments,
     spin_until,
 )
@@ -230,13 +232,18 @@ def main(argv: list[str] | None = None) -> int:
             new_output_path(args.save, "--save", SAVE_SUFFIXES)
     except (InvalidInputError, CommandLineError) as error:
         return print_error("suture_console", error)
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    interrupt_on_sigterm()
     node = rclpy.create_node("suture_console")
     try:
         client = node.create_client(PlanSuture, args.service)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        response, seen = ask_planner(client, request, executor, args.timeout)
+        try:
+            response, seen = ask_planner(client, request, executor, args.timeout)
+        except KeyboardInterrupt:  # SIGINT or SIGTERM: a clean end, as every executable's
+            print("suture_console: interrupted before the planner answered", file=sys.stderr)
+            return 0
         if not seen:
             print(f"suture_console: no {args.service} service within {args.timeout:g} s "
                   f"(is planner_node running, on ROS_DOMAIN_ID and discovery range?)",

@@ -97,6 +97,20 @@ def test_a_silent_planner_is_waited_for_a_bounded_time(start_process, ros):
     planner.process.kill()
 
 
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_waiting_console_ends_cleanly_on_a_signal(ros, stop):
+    """No planner on the domain: the console waits, and a signal ends it with status 0 and one
+    line, not a traceback."""
+    waiting = subprocess.Popen([str(installed_executable("suture_console")), "--timeout", "120"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert ros.spin_until(lambda: "suture_console" in ros.node.get_node_names(), timeout=60.0)
+    waiting.send_signal(stop)
+    _, stderr = waiting.communicate(timeout=30)
+    assert waiting.returncode == 0, stderr
+    assert "interrupted before the planner answered" in stderr
+    assert "Traceback" not in stderr
+
+
 # --- every suture_console flag reaches the request field its name says (in process) -------------
 
 def _request(*flags: str) -> PlanSuture.Request:
