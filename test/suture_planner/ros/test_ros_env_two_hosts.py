@@ -153,6 +153,16 @@ def console_run(hosts: Hosts, peer: str | None, timeout_s: float, tmp_path: Path
                           env=hosts.environment(peer), cwd=tmp_path)
 
 
+def wait_until_serving(planner: subprocess.Popen, log: Path, timeout: float = 60.0) -> None:
+    """Wait for planner_node's "serving" line, so that the console's wait measures discovery
+    only, not the node's start-up on a loaded machine."""
+    deadline = time.monotonic() + timeout
+    while "serving /plan_suture" not in log.read_text() and time.monotonic() < deadline:
+        assert planner.poll() is None, log.read_text()
+        time.sleep(0.2)
+    assert "serving /plan_suture" in log.read_text(), log.read_text()
+
+
 def test_static_peers_reach_the_other_host_and_nothing_reaches_this_machine(hosts, tmp_path):
     low, high = rtps_ports(int(os.environ["ROS_DOMAIN_ID"]))
     host_filter = (f"host {hosts.planner_ip} or host {hosts.console_ip} "
@@ -160,6 +170,7 @@ def test_static_peers_reach_the_other_host_and_nothing_reaches_this_machine(host
     planner = hosts.start(hosts.planner, [str(installed_executable("planner_node"))],
                           hosts.console_ip, tmp_path / "planner_node.log")
     try:
+        wait_until_serving(planner, tmp_path / "planner_node.log")
         with Capture(["tcpdump", "-i", "any", host_filter], tmp_path / "host.pcap.txt") as host, \
                 Capture(["ip", "netns", "exec", hosts.planner, "tcpdump", "-i",
                          hosts.interface, f"udp portrange {low}-{high}"],
@@ -184,11 +195,7 @@ def test_the_localhost_default_alone_does_not_see_the_other_host(hosts, tmp_path
                           tmp_path / "planner_node.log")
     log = tmp_path / "planner_node.log"
     try:
-        deadline = time.monotonic() + 60
-        while "serving /plan_suture" not in log.read_text() and time.monotonic() < deadline:
-            assert planner.poll() is None, log.read_text()
-            time.sleep(0.2)
-        assert "serving /plan_suture" in log.read_text(), log.read_text()
+        wait_until_serving(planner, log)
         unseen = console_run(hosts, None, UNSEEN_TIMEOUT_S, tmp_path)
         assert planner.poll() is None, log.read_text()
         assert unseen.returncode == 3, (unseen.stdout, unseen.stderr)
