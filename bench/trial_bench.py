@@ -49,7 +49,7 @@ from suture_planner.apps.trials.analyze import (
     MARKER_TOPIC,
     analyze_bags,
 )
-from suture_planner.apps.trials.bag import BagReader, BagSummary
+from suture_planner.apps.trials.bag_reader import BagReader, BagSummary
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import subscription_qos
 from suture_planner.apps.trials.run import TrialOptions, run_trials

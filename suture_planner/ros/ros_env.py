@@ -16,6 +16,7 @@ import textwrap
 import time
 import traceback
 from collections.abc import Callable, Mapping, MutableMapping, Sequence
+from types import FrameType, TracebackType
 from typing import Any
 
 DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
@@ -64,6 +65,44 @@ def interrupt_on_sigterm() -> None:
     held, bag closed, exit 0) instead of dying on the signal.
     """
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+
+
+class StopSignals:
+    """Turns SIGINT and SIGTERM into a stop request while active (a context manager).
+
+    Where `interrupt_on_sigterm` makes both signals an exception (a node's spin ends), this
+    suits a loop that must not be interrupted half-way, such as one writing a bag.
+
+    A loop that writes a bag checks `requested` and then closes the bag, so no exception can hit
+    it half-way through a write. Only the main thread can install signal handlers.
+    """
+
+    def __init__(self, signals: Sequence[signal.Signals] = (signal.SIGINT, signal.SIGTERM)) -> None:
+        self.signals = tuple(signals)
+        self.received: signal.Signals | None = None
+        self._previous: dict[signal.Signals, Any] = {}
+
+    @property
+    def requested(self) -> bool:
+        return self.received is not None
+
+    def __enter__(self) -> StopSignals:
+        for signum in self.signals:
+            self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous.clear()
+
+    def _handle(self, signum: int, _frame: FrameType | None) -> None:
+        self.received = signal.Signals(signum)
 
 
 #: Longest a node's spin waits in C before Python can see a signal [s].

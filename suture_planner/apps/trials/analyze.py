@@ -42,13 +42,15 @@ from scipy.spatial import cKDTree
 from suture_msgs.msg import TrialMarker
 
 from raven_bridge.robot import joints
-from suture_planner.apps.trials.bag import BagError, BagReader, TypeRegistry, message_class
+from suture_planner.apps.trials.bag_reader import BagReader
+from suture_planner.apps.trials.bag_types import BagError
 from suture_planner.apps.trials.joint_states import (
     JointStateDecoder,
     JointStateError,
     joint_order,
 )
 from suture_planner.apps.trials.table import TableI, TipPath, plot_distributions, plot_tip_paths
+from suture_planner.apps.trials.types_qos import TypeRegistry, message_class
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.measurement import Measurement, MeasurementError, measure, suture_plane
 from suture_planner.core.model import SutureParameters, TissueGeometry

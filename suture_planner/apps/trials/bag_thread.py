@@ -17,7 +17,8 @@ from typing import Any, TypeVar
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 
-from suture_planner.apps.trials.bag import BagWriter, message_type_name
+from suture_planner.apps.trials.bag_writer import BagWriter
+from suture_planner.apps.trials.types_qos import message_type_name
 
 T = TypeVar("T")
 MAX_PENDING = 64  # queued writes (32 ms of the driver's 2 kHz of joint states)

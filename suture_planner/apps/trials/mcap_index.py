@@ -1,12 +1,14 @@
-"""Reading one topic's messages from an MCAP file through its chunk and message indexes.
+"""Reading whole topics of an MCAP file through its chunk and message indexes, with `mcap`.
 
 An MCAP file written with a summary (as rosbags and rosbag2 write them) lists its chunks, and
 each chunk is followed by a message index per channel: where each message record sits in the
-decompressed chunk, and its log time. `IndexedMcap` seeks to each chunk once, decompresses it
-with rosbags' own ``decompress`` (zstd, lz4) and hands the payloads of the asked topics over as
-`MessageBatch` arrays, with no Python per message. Every index entry is checked against its
-record (opcode, channel, log time, bounds) and the counts against the statistics record; the
-order is rosbags' (timestamp, then place in the file). See https://mcap.dev/spec.
+decompressed chunk, and its log time (https://mcap.dev/spec). The `mcap` package's seeking reader
+gives the summary (schemas, channels, chunk indexes, statistics), reads and decompresses each
+chunk (CRC checked) and positions the message indexes; `IndexedMcap` reads each index's entries
+as one numpy array (mcap's ``MessageIndex.read`` would build a Python tuple per message: ~0.5 s
+for eight trials), checks every entry against its record (opcode, channel, log time, bounds) and
+the counts against the statistics, and hands the payloads over as `MessageBatch` arrays, in
+rosbags' order (timestamp, then place in the file).
 """
 
 from __future__ import annotations
@@ -14,199 +16,65 @@ from __future__ import annotations
 import contextlib
 import struct
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
-from enum import IntEnum
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
-from rosbags.rosbag2 import ReaderError
-from rosbags.rosbag2.storage_mcap import decompress
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.reader import SeekingReader, make_reader
+from mcap.records import Channel, Chunk, ChunkIndex
+from mcap.stream_reader import get_chunk_data_stream
+from mcap.summary import Summary
 
 from suture_planner.apps.trials.bag_types import BagError, MessageBatch, byte_rows
 
-
-class McapOp(IntEnum):
-    """Opcodes of the MCAP records that `IndexedMcap` reads."""
-
-    FOOTER = 0x02
-    SCHEMA = 0x03
-    CHANNEL = 0x04
-    MESSAGE = 0x05
-    CHUNK = 0x06
-    MESSAGE_INDEX = 0x07
-    CHUNK_INDEX = 0x08
-    STATISTICS = 0x0B
-
-
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 ROS2MSG = "ros2msg"  # the schema encoding of ROS 2 .msg definitions
-_RECORD_HEAD = 1 + 8  # opcode, content length
-_FOOTER = 20  # footer content: summary start, summary offset start, summary CRC
-_MESSAGE_FIELDS = 2 + 4 + 8 + 8  # message record: channel, sequence, log time, publish time
-_UINT16, _UINT32, _UINT64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
-
-
-class _Fields:
-    """The little-endian fields of one MCAP record's content, read in order."""
-
-    def __init__(self, content: bytes | memoryview, where: str) -> None:
-        self.content, self.where, self.position = content, where, 0
-
-    def _take(self, size: int) -> int:
-        start = self.position
-        self.position += size
-        if self.position > len(self.content):
-            raise BagError(f"{self.where}: record ends inside a field")
-        return start
-
-    def _unpack(self, layout: struct.Struct) -> int:
-        return layout.unpack_from(self.content, self._take(layout.size))[0]
-
-    def uint16(self) -> int:
-        return self._unpack(_UINT16)
-
-    def uint32(self) -> int:
-        return self._unpack(_UINT32)
-
-    def uint64(self) -> int:
-        return self._unpack(_UINT64)
-
-    def data(self, length: int) -> memoryview:
-        start = self._take(length)
-        return memoryview(self.content)[start:self.position]
-
-    def string(self) -> str:
-        return bytes(self.data(self.uint32())).decode()
-
-    def uint16_to_uint64(self) -> dict[int, int]:
-        """A map<uint16, uint64> (channel id to an offset or a count)."""
-        pairs = self.data(self.uint32())
-        return {key: value for key, value in struct.iter_unpack("<HQ", pairs)}
-
-
-def _records(data: bytes | memoryview, where: str) -> Iterator[tuple[int, memoryview]]:
-    """Opcode and content of each of the MCAP records that fill ``data``."""
-    view, position = memoryview(data), 0
-    while position < len(view):
-        fields = _Fields(view[position:position + _RECORD_HEAD], f"{where}, byte {position}")
-        opcode, length = fields.data(1)[0], fields.uint64()
-        start = position + _RECORD_HEAD
-        position = start + length
-        if position > len(view):
-            raise BagError(f"{where}: record at byte {start - _RECORD_HEAD} is cut short")
-        yield opcode, view[start:position]
-
-
-@dataclass(frozen=True)
-class McapChannel:
-    """A channel of an MCAP file: its topic, message type (the schema's name) and the message
-    definition its schema holds ("" without a schema)."""
-
-    topic: str
-    msgtype: str
-    definition: str
-
-
-@dataclass(frozen=True)
-class McapChunk:
-    """Where one chunk and its message indexes are in the file (its chunk index record)."""
-
-    start: int  # file offset of the chunk record
-    length: int  # of the chunk record, opcode and length field included
-    message_indexes: dict[int, int]  # channel id -> file offset of its message index record
-    message_index_length: int  # bytes of message index records right after the chunk
-
-
-@dataclass(frozen=True)
-class McapSummary:
-    """What `IndexedMcap` needs from a summary: channels, chunks, and the message counts."""
-
-    channels: dict[int, McapChannel]
-    chunks: tuple[McapChunk, ...]  # in file order
-    message_counts: dict[int, int] | None  # per channel id, from the statistics record
-
-
-def read_mcap_summary(stream: BinaryIO, where: str) -> McapSummary | None:
-    """The summary of an MCAP file; None if it has none or keeps messages outside indexed chunks.
-
-    A file without footer (its writer was killed) has no summary; one without chunk indexes is
-    read message by message. Both are left to rosbags.
-    """
-    size = stream.seek(0, 2)
-    footer_start = size - _RECORD_HEAD - _FOOTER - len(MCAP_MAGIC)
-    if footer_start < len(MCAP_MAGIC):
-        return None
-    stream.seek(0)
-    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-        return None
-    stream.seek(footer_start)
-    footer = stream.read()
-    expected_head = bytes([McapOp.FOOTER]) + _UINT64.pack(_FOOTER)
-    if footer[:_RECORD_HEAD] != expected_head or footer[-len(MCAP_MAGIC):] != MCAP_MAGIC:
-        return None
-    fields = _Fields(footer[_RECORD_HEAD:], f"{where}: footer")
-    summary_start, summary_offset_start = fields.uint64(), fields.uint64()
-    summary_end = summary_offset_start or footer_start
-    if not summary_start:
-        return None
-    if not len(MCAP_MAGIC) <= summary_start <= summary_end <= footer_start:
-        raise BagError(f"{where}: the footer points outside the file")
-    stream.seek(summary_start)
-    schemas: dict[int, str] = {}
-    channels: dict[int, McapChannel] = {}
-    chunks: list[McapChunk] = []
-    message_counts: dict[int, int] | None = None
-    for opcode, content in _records(stream.read(summary_end - summary_start), where):
-        fields = _Fields(content, f"{where}: summary record {opcode:#04x}")
-        if opcode == McapOp.SCHEMA:
-            schema, name, encoding = fields.uint16(), fields.string(), fields.string()
-            definition = bytes(fields.data(fields.uint32())).decode()
-            schemas[schema] = (name, definition if encoding == ROS2MSG else "")
-        elif opcode == McapOp.CHANNEL:
-            channel, schema = fields.uint16(), fields.uint16()
-            channels[channel] = McapChannel(fields.string(), *schemas.get(schema, ("", "")))
-        elif opcode == McapOp.CHUNK_INDEX:
-            _start_time, _end_time = fields.uint64(), fields.uint64()
-            start, length = fields.uint64(), fields.uint64()
-            chunks.append(McapChunk(start, length, fields.uint16_to_uint64(), fields.uint64()))
-        elif opcode == McapOp.STATISTICS:
-            fields.data(8 + 2 + 4 * 4 + 8 * 2)  # the counts of messages ... chunks, time span
-            message_counts = fields.uint16_to_uint64()
-    if not chunks:  # unchunked messages (or none): rosbags reads those
-        return None
-    return McapSummary(channels, tuple(sorted(chunks, key=lambda chunk: chunk.start)),
-                       message_counts)
+RECORD_HEAD = 1 + 8  # a record's opcode and content length
+MESSAGE_FIELDS = 2 + 4 + 8 + 8  # message record: channel, sequence, log time, publish time
+LOG_TIME_AT = RECORD_HEAD + 2 + 4  # where a message record's log time is
+INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])  # a message index entry
 
 
 @contextlib.contextmanager
 def _malformed_as_bag_error(path: Path) -> Iterator[None]:
-    """What a malformed record makes the parsing raise, as a BagError naming the file."""
+    """What a malformed file makes `mcap` or the parsing raise, as a BagError naming the file."""
     try:
         yield
-    except (struct.error, ValueError, StopIteration) as error:  # UnicodeDecodeError included
+    except (McapError, struct.error, ValueError, KeyError, EOFError) as error:
         raise BagError(f"{path}: malformed MCAP file ({type(error).__name__}: {error})") from error
+
+
+def indexed_summary(reader: SeekingReader) -> Summary | None:
+    """The file's summary if every message is in a chunk with message indexes, else None."""
+    summary = reader.get_summary()
+    if summary is None or not summary.chunk_indexes:
+        return None
+    if any(not index.message_index_offsets for index in summary.chunk_indexes):
+        return None  # unindexed chunks: rosbags reads those record by record
+    return summary
 
 
 class IndexedMcap:
     """Reads whole topics of an MCAP file through its chunk and message indexes.
 
-    The message indexes give every message's log time and place in its chunk, so a topic is
-    read with one seek per chunk that holds it and a few numpy operations, not record by record.
-    Messages come in the order rosbags gives them: by log time, then by place in the file.
+    A topic is read with one seek per chunk that holds it and a few numpy operations, not record
+    by record. Messages come in the order rosbags gives them: by log time, then by place in the
+    file.
     """
 
-    def __init__(self, path: Path, stream: BinaryIO, summary: McapSummary) -> None:
+    def __init__(self, path: Path, stream: BinaryIO, summary: Summary) -> None:
         self.path, self.summary = path, summary
         self._stream = stream
 
     @classmethod
     def open(cls, path: Path) -> IndexedMcap | None:
-        """The file read through its summary, or None if it has none (see `read_mcap_summary`)."""
+        """The file read through its summary, or None if it has none (see `indexed_summary`)."""
         stream = path.open("rb")
         try:
             with _malformed_as_bag_error(path):
-                summary = read_mcap_summary(stream, str(path))
+                summary = indexed_summary(make_reader(stream))
         except BaseException:
             stream.close()
             raise
@@ -228,17 +96,17 @@ class IndexedMcap:
         pieces: list[np.ndarray] = []  # the records of the chunks read, back to back
         entries: dict[int, list[np.ndarray]] = {cid: [] for cid in channels}
         base = 0
-        for chunk in self.summary.chunks:
-            present = [cid for cid in channels if cid in chunk.message_indexes]
+        for chunk in sorted(self.summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            present = [cid for cid in channels if cid in chunk.message_index_offsets]
             if present:
                 records = self._read_chunk(chunk, present, base, entries)
-                pieces.append(np.frombuffer(records, np.uint8))
+                pieces.append(records)
                 base += len(records)
         buffer = np.concatenate(pieces) if pieces else np.zeros(0, np.uint8)
         batches: dict[str, MessageBatch] = {}
         for topic in sorted({channel.topic for channel in channels.values()}):
             ids = [cid for cid, channel in channels.items() if channel.topic == topic]
-            types = {(channels[cid].msgtype, channels[cid].definition) for cid in ids}
+            types = {self._type(channels[cid]) for cid in ids}
             if len(types) != 1:
                 raise BagError(f"{self.path}: topic {topic!r} has several types or definitions "
                                f"{sorted(msgtype for msgtype, _ in types)}")
@@ -246,47 +114,57 @@ class IndexedMcap:
             batch = self._batch(topic, *types.pop(),
                                 np.concatenate(found) if found else np.zeros((0, 4), np.int64),
                                 buffer)
-            counts = self.summary.message_counts
-            if counts is not None and len(batch) != sum(counts.get(cid, 0) for cid in ids):
-                raise BagError(f"{self.path}: the message indexes of {topic!r} list {len(batch)} "
-                               f"messages, the statistics {sum(counts.get(c, 0) for c in ids)}")
+            self._check_count(topic, ids, len(batch))
             batches[topic] = batch
         return batches
 
-    def _read_chunk(self, chunk: McapChunk, present: list[int], base: int,
-                    entries: dict[int, list[np.ndarray]]) -> bytes | memoryview:
+    def _type(self, channel: Channel) -> tuple[str, str]:
+        """A channel's message type (its schema's name) and definition ("" without a schema)."""
+        schema = self.summary.schemas.get(channel.schema_id)
+        if schema is None:
+            return "", ""
+        return schema.name, schema.data.decode() if schema.encoding == ROS2MSG else ""
+
+    def _check_count(self, topic: str, ids: list[int], found: int) -> None:
+        statistics = self.summary.statistics
+        if statistics is None:
+            return
+        expected = sum(statistics.channel_message_counts.get(cid, 0) for cid in ids)
+        if found != expected:
+            raise BagError(f"{self.path}: the message indexes of {topic!r} list {found} "
+                           f"messages, the statistics {expected}")
+
+    def _read_chunk(self, chunk: ChunkIndex, present: list[int], base: int,
+                    entries: dict[int, list[np.ndarray]]) -> np.ndarray:
         """The chunk's records, decompressed; adds the message index entries of ``present``.
 
         An entry is (channel id, log time, offset of the message record in the chunks read,
         end of its chunk there); ``base`` is where this chunk's records start.
         """
-        where = f"{self.path}: chunk at byte {chunk.start}"
-        self._stream.seek(chunk.start)
-        data = memoryview(self._stream.read(chunk.length + chunk.message_index_length))
-        if len(data) != chunk.length + chunk.message_index_length:
-            raise BagError(f"{where}: the file ends inside the chunk or its message indexes")
-        opcode, content = next(_records(data[:chunk.length], where))
-        if opcode != McapOp.CHUNK:
-            raise BagError(f"{where}: not a chunk record (opcode {opcode:#04x})")
-        fields = _Fields(content, where)
-        _start_time, _end_time = fields.uint64(), fields.uint64()
-        uncompressed_size, crc, compression = fields.uint64(), fields.uint32(), fields.string()
+        where = f"{self.path}: chunk at byte {chunk.chunk_start_offset}"
+        self._stream.seek(chunk.chunk_start_offset)
+        stream = ReadDataStream(self._stream)
+        if stream.read1() != Opcode.CHUNK:
+            raise BagError(f"{where}: not a chunk record")
+        stream.read8()  # the record's length
         try:
-            records = decompress(fields.data(fields.uint64()), compression, uncompressed_size, crc)
-        except ReaderError as error:
-            raise BagError(f"{where}: {error}") from error
+            data, size = get_chunk_data_stream(Chunk.read(stream), validate_crc=True)
+        except McapError:
+            raise
+        except Exception as error:  # zstandard and lz4 raise their own errors on bad data
+            reason = f"{type(error).__name__}: {error}"
+            raise BagError(f"{where}: cannot decompress ({reason})") from error
+        records = np.frombuffer(data.read(size), np.uint8)
         for cid in present:
-            offset = chunk.message_indexes[cid] - chunk.start
-            if not chunk.length <= offset < len(data):
-                raise BagError(f"{where}: the message index of channel {cid} is not after it")
-            opcode, content = next(_records(data[offset:], where))
-            index = _Fields(content, f"{where}: message index")
-            if opcode != McapOp.MESSAGE_INDEX or index.uint16() != cid:
+            self._stream.seek(chunk.message_index_offsets[cid])
+            stream = ReadDataStream(self._stream)
+            opcode, _length, channel = stream.read1(), stream.read8(), stream.read2()
+            if opcode != Opcode.MESSAGE_INDEX or channel != cid:
                 raise BagError(f"{where}: no message index of channel {cid} where it should be")
-            times, offsets = np.frombuffer(index.data(index.uint32()), "<u8").reshape(-1, 2).T
+            index = np.frombuffer(stream.read(stream.read4()), INDEX_ENTRY)
             entries[cid].append(np.column_stack([
-                np.full(len(times), cid), times.astype(np.int64), offsets.astype(np.int64) + base,
-                np.full(len(times), base + len(records))]))
+                np.full(len(index), cid), index["log_time"].astype(np.int64),
+                index["offset"].astype(np.int64) + base, np.full(len(index), base + size)]))
         return records
 
     def _batch(self, topic: str, msgtype: str, definition: str, entries: np.ndarray,
@@ -298,15 +176,15 @@ class IndexedMcap:
             """One field of every message record."""
             return byte_rows(buffer, records + offset, np.dtype(dtype).itemsize).view(dtype)[:, 0]
 
-        if np.any(records + _RECORD_HEAD + _MESSAGE_FIELDS > chunk_ends):
+        if np.any(records + RECORD_HEAD + MESSAGE_FIELDS > chunk_ends):
             raise BagError(f"{self.path}: a message index of {topic!r} points past its chunk")
         lengths = field(1, "<u8").astype(np.int64)
-        if not np.all((buffer[records] == McapOp.MESSAGE) & (field(9, "<u2") == channels)
-                      & (field(15, "<u8").astype(np.int64) == times)
-                      & (lengths >= _MESSAGE_FIELDS)
-                      & (records + _RECORD_HEAD + lengths <= chunk_ends)):
+        if not np.all((buffer[records] == Opcode.MESSAGE) & (field(RECORD_HEAD, "<u2") == channels)
+                      & (field(LOG_TIME_AT, "<u8").astype(np.int64) == times)
+                      & (lengths >= MESSAGE_FIELDS)
+                      & (records + RECORD_HEAD + lengths <= chunk_ends)):
             raise BagError(f"{self.path}: a message index of {topic!r} does not match its record")
         order = np.lexsort((records, times))
         return MessageBatch(topic, msgtype, times[order],
-                            (records + _RECORD_HEAD + _MESSAGE_FIELDS)[order],
-                            (lengths - _MESSAGE_FIELDS)[order], buffer, definition)
+                            (records + RECORD_HEAD + MESSAGE_FIELDS)[order],
+                            (lengths - MESSAGE_FIELDS)[order], buffer, definition)

@@ -22,9 +22,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from suture_planner.apps.trials.bag import BagError, BagWriter, StopSignals, Storage, message_class
+from suture_planner.apps.trials.bag_types import BagError
+from suture_planner.apps.trials.bag_writer import BagWriter
+from suture_planner.apps.trials.types_qos import Storage, message_class
 from suture_planner.ros import contract
 from suture_planner.ros.ros_env import (
+    StopSignals,
     argument_parser,
     declare_reported_parameters,
     ensure_localhost_discovery,

@@ -18,6 +18,7 @@ and the time span. `BagReader` recovers a bag that needs it before reading it.
 from __future__ import annotations
 
 import contextlib
+import io
 import sqlite3
 import struct
 from collections import Counter
@@ -25,14 +26,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
-from rosbags.rosbag2 import ReaderError
-from rosbags.rosbag2.storage_mcap import decompress
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode as McapOp
+from mcap.records import Chunk
+from mcap.stream_reader import get_chunk_data_stream
+from mcap.writer import MCAP0_MAGIC as MCAP_MAGIC
 
 from suture_planner.apps.trials.bag_types import BagError
-from suture_planner.apps.trials.mcap_index import MCAP_MAGIC, McapOp
 
 _HEAD = struct.Struct("<BQ")  # record opcode and content length
-DATA_END = 0x0F
 METADATA_VERSION = 9
 
 
@@ -140,10 +143,9 @@ class _McapScan:
         self.chunks: list[_Chunk] = []
 
     def read_chunk(self, content: memoryview, start: int, end: int) -> _Chunk:
-        uncompressed_size, crc = struct.unpack_from("<QI", content, 16)
-        compression, at = _string(content, 28)
-        (length,) = struct.unpack_from("<Q", content, at)
-        records = decompress(content[at + 8:at + 8 + length], compression, uncompressed_size, crc)
+        chunk = Chunk.read(ReadDataStream(io.BytesIO(content)))
+        data, size = get_chunk_data_stream(chunk, validate_crc=True)
+        records = data.read(size)
         counts: Counter[int] = Counter()
         for opcode, inner, _, _ in _records(records):
             if opcode == McapOp.SCHEMA:
@@ -155,7 +157,7 @@ class _McapScan:
             elif opcode == McapOp.MESSAGE:
                 counts[struct.unpack_from("<H", inner, 0)[0]] += 1
         # chunk index fields: times, then (after start and length) the sizes and compression
-        head = bytes(content[:16]), compression, length, uncompressed_size
+        head = bytes(content[:16]), chunk.compression, len(chunk.data), chunk.uncompressed_size
         return _Chunk(start, end, head, counts)
 
     def _channel(self, content: memoryview) -> None:
@@ -218,7 +220,7 @@ def _scan_mcap(data: bytes, file: Path) -> tuple[_McapScan, int]:
             break  # data end, summary or footer: nothing the kill could have cut
         try:
             pending = scan.read_chunk(content, start, end)
-        except (struct.error, UnicodeDecodeError, ReaderError):
+        except (struct.error, UnicodeDecodeError, ValueError, McapError):
             break  # damaged: the data ends before it
         pending.indexes_end = end
     if pending is not None and pending.complete:
@@ -235,7 +237,7 @@ def _recover_mcap(file: Path) -> Recovery:
     with file.open("r+b") as stream:
         stream.truncate(good_end)
         stream.seek(good_end)
-        stream.write(_record(DATA_END, struct.pack("<I", 0)))
+        stream.write(_record(McapOp.DATA_END, struct.pack("<I", 0)))
         summary_start = stream.tell()
         stream.write(scan.summary())
         stream.write(_record(McapOp.FOOTER, struct.pack("<QQI", summary_start, 0, 0))

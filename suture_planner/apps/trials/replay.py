@@ -18,15 +18,11 @@ from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
-from suture_planner.apps.trials.bag import (
-    NS_PER_S,
-    BagError,
-    BagReader,
-    BagSummary,
-    StopSignals,
-    message_class,
-)
+from suture_planner.apps.trials.bag_reader import BagReader, BagSummary
+from suture_planner.apps.trials.bag_types import BagError
+from suture_planner.apps.trials.types_qos import NS_PER_S, message_class
 from suture_planner.ros.ros_env import (
+    StopSignals,
     argument_parser,
     ensure_localhost_discovery,
     parse_node_arguments,

@@ -44,8 +44,8 @@ from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
-from suture_planner.apps.trials.bag import BagWriter, StopSignals, Storage, TypeRegistry
 from suture_planner.apps.trials.bag_thread import ThreadBoundBagWriter
+from suture_planner.apps.trials.bag_writer import BagWriter
 from suture_planner.apps.trials.outcome import (
     RunReport,
     Status,
@@ -57,12 +57,14 @@ from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import RecorderNode, drain
 from suture_planner.apps.trials.start_timing import StartLead
 from suture_planner.apps.trials.system import NodeProcess, start_node
+from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
 from suture_planner.core.errors import SuturePlannerError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 from suture_planner.ros import contract, conversions
 from suture_planner.ros.graph import nodes_seen
 from suture_planner.ros.ros_env import (
+    StopSignals,
     argument_parser,
     call_with_retries,
     ensure_localhost_discovery,

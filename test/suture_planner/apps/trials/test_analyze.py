@@ -29,7 +29,8 @@ from suture_planner.apps.trials.analyze import (
     read_trials,
     tip_and_center,
 )
-from suture_planner.apps.trials.bag import BagWriter, Storage, TypeRegistry
+from suture_planner.apps.trials.bag_writer import BagWriter
+from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
 from suture_planner.core.measurement import measure
 from suture_planner.core.model import PARAMETER_NAMES, PlanningConstraints, evaluate
 from suture_planner.core.optimizer import plan

@@ -27,17 +27,17 @@ from suture_msgs.action import ExecuteTrajectory
 from suture_msgs.msg import Needle, TrialMarker
 from suture_msgs.srv import PlanSuture
 
-from suture_planner.apps.trials.bag import (
-    BagError,
-    BagReader,
-    BagWriter,
-    StopSignals,
+from suture_planner.apps.trials.bag_reader import BagReader
+from suture_planner.apps.trials.bag_types import BagError
+from suture_planner.apps.trials.bag_writer import BagWriter
+from suture_planner.apps.trials.mcap_index import IndexedMcap
+from suture_planner.apps.trials.types_qos import (
     Storage,
     TypeRegistry,
     message_class,
     message_type_name,
 )
-from suture_planner.apps.trials.mcap_index import IndexedMcap
+from suture_planner.ros.ros_env import StopSignals
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -200,7 +200,7 @@ def test_batches_hold_the_messages_in_the_order_of_raw_messages(tmp_path, storag
         assert batch.timestamps_ns.tolist() == [m.timestamp_ns for m in messages]
     if storage is Storage.MCAP:  # read through the indexes, not rosbags
         indexed = IndexedMcap.open(bag / "bag.mcap")
-        assert indexed is not None and len(indexed.summary.chunks) == 3
+        assert indexed is not None and len(indexed.summary.chunk_indexes) == 3
         assert {t: list(b.raw_messages()) for t, b in indexed.batches(topics).items()} == expected
         indexed.close()
 
@@ -219,7 +219,7 @@ def test_compressed_mcap_chunks_read_in_bulk(tmp_path):
         writer.write(connection, 1_000 + k, serialize_message(joint_state(k)))
     writer.close()
     indexed = IndexedMcap.open(bag / "bag.mcap")
-    assert indexed is not None and len(indexed.summary.chunks) >= 2
+    assert indexed is not None and len(indexed.summary.chunk_indexes) >= 2
     indexed.close()
     batches, expected = batches_and_raw_messages(bag, ["/raven/joint_states"])
     assert list(batches["/raven/joint_states"].raw_messages()) == expected["/raven/joint_states"]

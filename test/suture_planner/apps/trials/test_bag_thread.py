@@ -7,8 +7,11 @@ import threading
 import pytest
 from suture_msgs.msg import TrialMarker
 
-from suture_planner.apps.trials.bag import BagError, BagReader, BagWriter, Storage
+from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.bag_thread import ThreadBoundBagWriter
+from suture_planner.apps.trials.bag_types import BagError
+from suture_planner.apps.trials.bag_writer import BagWriter
+from suture_planner.apps.trials.types_qos import Storage
 
 
 @pytest.mark.parametrize("storage", list(Storage))

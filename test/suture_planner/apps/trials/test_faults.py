@@ -22,7 +22,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from suture_planner.apps.trials.bag import BagReader
+from suture_planner.apps.trials.bag_reader import BagReader
 from test.conftest import installed_executable
 from test.suture_planner.apps.test_bringup import alive
 

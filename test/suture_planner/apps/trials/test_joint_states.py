@@ -7,7 +7,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from raven_bridge.robot.joints import joint_names
-from suture_planner.apps.trials.bag import BagReader, BagWriter
+from suture_planner.apps.trials.bag_reader import BagReader
+from suture_planner.apps.trials.bag_writer import BagWriter
 from suture_planner.apps.trials.joint_states import JointStateDecoder, JointStateError
 
 

@@ -11,8 +11,10 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
 
-from suture_planner.apps.trials.bag import BagReader, BagWriter, Storage
+from suture_planner.apps.trials.bag_reader import BagReader
+from suture_planner.apps.trials.bag_writer import BagWriter
 from suture_planner.apps.trials.recorder_node import RecorderNode
+from suture_planner.apps.trials.types_qos import Storage
 
 N = 200
 RELIABLE = QoSProfile(depth=N, reliability=ReliabilityPolicy.RELIABLE)

@@ -13,7 +13,9 @@ from mcap_ros2.decoder import DecoderFactory
 from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
 
-from suture_planner.apps.trials.bag import BagReader, BagWriter, Storage
+from suture_planner.apps.trials.bag_reader import BagReader
+from suture_planner.apps.trials.bag_writer import BagWriter
+from suture_planner.apps.trials.types_qos import Storage
 
 
 def trial_marker(event: int, index: int) -> TrialMarker:

@@ -6,7 +6,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
 
-from suture_planner.apps.trials.bag import BagWriter
+from suture_planner.apps.trials.bag_writer import BagWriter
 
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 START_NS = 1_700_000_000_000_000_000

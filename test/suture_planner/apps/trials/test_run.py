@@ -25,10 +25,11 @@ from sensor_msgs.msg import JointState
 
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.apps.trials.analyze import JOINT_TOPICS, analyze_bags
-from suture_planner.apps.trials.bag import BagReader, Storage, TypeRegistry
+from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.joint_states import JointStateDecoder
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.run import IK_RESPONSE, PLAN_RESPONSE, TrialOptions, run_trials
+from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
 from suture_planner.core.model import PARAMETER_NAMES
 from test.suture_planner.apps.trials.test_faults import Runner
 
