@@ -1,6 +1,6 @@
 """The plain types of bag reading: the error, a stored message, and one topic's messages as arrays.
 
-Kept apart from :mod:`suture_planner.apps.trials.bag` (rosbags, rclpy) so that the MCAP index reader
+Kept apart from the writer and reader (rosbags, rclpy) so that the MCAP index reader
 (:mod:`suture_planner.apps.trials.mcap_index`) and the decoders build on them without either.
 """
 
