@@ -31,6 +31,7 @@ WOUND_FRAME = "wound"
 
 PLAN_SUTURE_SERVICE = "/plan_suture"                # suture_msgs/srv/PlanSuture
 SOLVE_IK_SERVICE = "/solve_trajectory_ik"           # suture_msgs/srv/SolveTrajectoryIK
+PLAN_WOUND_SERVICE = "/plan_wound"                  # suture_msgs/srv/PlanWound
 ESTOP_SERVICE = "/estop"                            # std_srvs/srv/Trigger: hold both arms
 ESTOP_RESET_SERVICE = "/estop_reset"                # std_srvs/srv/Trigger: allow motion again
 
@@ -60,6 +61,8 @@ TRIAL_MARKER_TOPIC = "/trial/marker"
 TRIAL_PLAN_REQUEST_TOPIC = "/trial/plan_request"
 TRIAL_PLAN_RESPONSE_TOPIC = "/trial/plan_response"
 TRIAL_IK_TOPIC = "/trial/ik"
+TRIAL_WOUND_REQUEST_TOPIC = "/trial/wound_request"    # a wound trial's PlanWound request
+TRIAL_WOUND_RESPONSE_TOPIC = "/trial/wound_response"  # ... and its answer
 
 # --- QoS ---------------------------------------------------------------------------------------
 
@@ -121,6 +124,11 @@ PLANNER_PARAMETERS: dict[str, ParameterSpec] = {
                                                 "the extraction [m]", 0.0, 0.2),
     "trajectory.handoff_dwell": _spec(2.0, "time both instruments hold the needle at the "
                                            "hand-off [s]", 0.0, 60.0),
+    "reach.revolute_margin": _spec(math.radians(5.0), "/plan_wound: margin every IK solution "
+                                   "keeps from the revolute joints' limits [rad]", 0.0,
+                                   math.radians(19.0)),
+    "reach.insertion_margin": _spec(0.005, "/plan_wound: margin every IK solution keeps from "
+                                    "the insertion's limits [m]", 0.0, 0.16),
 }
 
 _POSE = "[x, y, z, qx, qy, qz, qw] (m, unit quaternion)"

@@ -15,7 +15,7 @@ import time
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from std_msgs.msg import Header
-from suture_msgs.srv import PlanSuture
+from suture_msgs.srv import PlanSuture, PlanWound
 from visualization_msgs.msg import MarkerArray
 
 from suture_planner.ros import contract
@@ -26,6 +26,7 @@ from suture_planner.ros.planner_service import (
 )
 from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
 from suture_planner.ros.visualization import plan_markers, tip_path
+from suture_planner.ros.wound_service import WoundPlanner, answer_wound_request
 
 #: RViz output goes out once no request has arrived for IDLE_S, or MAX_DELAY_S after its plan.
 VISUALISATION_IDLE_S = 0.05
@@ -45,6 +46,8 @@ class PlannerNode(Node):
         self.marker_publisher = self.create_publisher(MarkerArray, contract.PLAN_MARKERS_TOPIC,
                                                       contract.LATCHED_QOS)
         self.create_service(PlanSuture, contract.PLAN_SUTURE_SERVICE, self._serve)
+        self.wound_planner = WoundPlanner.from_settings(self.settings)
+        self.create_service(PlanWound, contract.PLAN_WOUND_SERVICE, self._serve_wound)
         # RViz output is built after the response has gone out, not on the request's clock.
         self._unpublished: tuple[PlanOutcome, Header] | None = None
         self._first_unpublished = self._last_request = time.monotonic()
@@ -53,11 +56,26 @@ class PlannerNode(Node):
                                                       self._publish_latest_plan)
         self._visualisation_timer.cancel()
         self.get_logger().info(
-            f"serving {contract.PLAN_SUTURE_SERVICE} with {len(self.settings.catalog)} catalogue "
-            f"needles; plans in {self.settings.default_frame} unless a request names a frame")
+            f"serving {contract.PLAN_SUTURE_SERVICE} and {contract.PLAN_WOUND_SERVICE} with "
+            f"{len(self.settings.catalog)} catalogue needles; plans in "
+            f"{self.settings.default_frame} unless a request names a frame")
 
     def _use_settings(self, settings) -> None:
         self.settings = settings
+        if hasattr(self, "wound_planner"):
+            self.wound_planner = WoundPlanner.from_settings(settings)
+
+    def _serve_wound(self, request: PlanWound.Request, _response) -> PlanWound.Response:
+        stamp = self.get_clock().now().to_msg()
+        answer, _ = answer_safely(
+            self.get_logger(), lambda: answer_wound_request(request, self.wound_planner, stamp),
+            lambda reason: (PlanWound.Response(success=False, message=reason), None))
+        if answer.success:  # (rclpy: one log call site, one severity)
+            self.get_logger().info(f"{contract.PLAN_WOUND_SERVICE}: {answer.message}")
+        else:
+            self.get_logger().warning(f"{contract.PLAN_WOUND_SERVICE} not executable: "
+                                      f"{answer.message}")
+        return answer
 
     def _serve(self, request: PlanSuture.Request, _response) -> PlanSuture.Response:
         stamp = self.get_clock().now().to_msg()
