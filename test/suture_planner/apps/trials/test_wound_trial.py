@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from suture_planner.apps.trials.bag import BagReader
+from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.run import MARKER, TrialOptions
 from suture_planner.apps.trials.wound_analysis import (
