@@ -21,7 +21,7 @@ from typing import BinaryIO
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
+from mcap.exceptions import InvalidMagic, McapError
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader, make_reader
 from mcap.records import Channel, Chunk, ChunkIndex
@@ -75,6 +75,11 @@ class IndexedMcap:
         try:
             with _malformed_as_bag_error(path):
                 summary = indexed_summary(make_reader(stream))
+        except BagError as error:
+            stream.close()
+            if isinstance(error.__cause__, InvalidMagic):
+                return None  # not MCAP at all: rosbags' reader says what it is not
+            raise
         except BaseException:
             stream.close()
             raise
