@@ -11,6 +11,7 @@ find_package(trajectory_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Needle.msg"
   "msg/NeedleTrajectory.msg"
+  "msg/OperatingState.msg"
   "msg/PlanningConstraints.msg"
   "msg/SutureParameters.msg"
   "msg/SutureWeights.msg"
@@ -18,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrialMarker.msg"
   "msg/Wound.msg"
   "msg/StitchPlan.msg"
+  "msg/TrialTruth.msg"
   "srv/PlanSuture.srv"
   "srv/SolveTrajectoryIK.srv"
   "srv/PlanWound.srv"

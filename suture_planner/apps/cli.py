@@ -16,6 +16,7 @@ from typing import Any
 
 from suture_planner.apps.report import format_report, paper_comparison, to_dict
 from suture_planner.core import validation
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import (
     PlanningConstraints,
@@ -25,8 +26,11 @@ from suture_planner.core.model import (
 )
 from suture_planner.core.optimizer import plan
 from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.command_line import CommandLineError, new_output_path, print_error
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
+#: Figure formats of --plot (matplotlib writes each of them).
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 _WEIGHT_FIELDS = tuple(SutureWeights.__dataclass_fields__)
 #: Option (flag dest, config key) of each weight: ``--depth-weight`` -> ``depth_weight``.
 WEIGHT_OPTIONS = {f"{name}_weight": name for name in _WEIGHT_FIELDS}
@@ -70,6 +74,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wound", metavar="FILE.yaml",
                    help="plan a whole wound on the Raven II instead of one stitch (docs/wound.md);"
                         " the tissue flags are then taken from the file")
+    u = p.add_argument_group("uncertainty (docs/uncertainty.md)")
+    u.add_argument("--robust", action="store_true",
+                   help="choose the plan of least expected cost with P(success) >= "
+                        "--min-success (else the most probable one)")
+    u.add_argument("--min-success", type=float, default=0.95, metavar="P",
+                   help="probability of success a robust plan needs, in (0, 1] (0.95)")
+    u.add_argument("--error-model", metavar="FILE",
+                   help="error model YAML (default: config/error_model.yaml's defaults)")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--plot", metavar="FILE.png", help="draw the suture plane to FILE")
@@ -179,13 +191,17 @@ def run(argv: Sequence[str] | None = None) -> int:
     if args.wound:
         return run_wound(args)
     try:
+        if args.plot:
+            new_output_path(args.plot, "--plot", PLOT_SUFFIXES, overwrite=True)
         problem = problem_from_args(args)
+        error_model = ErrorModel.load(args.error_model) if args.error_model else ErrorModel()
         result = plan(problem.tissue, weights=problem.weights, constraints=problem.constraints,
                       mode=problem.mode, catalog=problem.catalog,
-                      needle_names=problem.needle_names, domain=problem.domain)
-    except InvalidInputError as exc:
-        print(f"suture-plan: error: {exc}", file=sys.stderr)
-        return 2
+                      needle_names=problem.needle_names, domain=problem.domain,
+                      robust=args.robust, min_success=args.min_success,
+                      error_model=error_model)
+    except (InvalidInputError, CommandLineError, OSError) as error:
+        return print_error("suture-plan", error)
     if args.plot_best is not None and not (args.plot and args.plot_best >= 1):
         print("suture-plan: error: plot_best: needs --plot and N >= 1", file=sys.stderr)
         return 2

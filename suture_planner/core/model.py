@@ -343,7 +343,9 @@ def evaluate(
     Inputs broadcast against each other; intermediate values keep the smallest shape they
     need (the angles do not depend on ``a_n``), so a grid passed as orthogonal axes is cheap.
     Candidates whose circle misses a surface get NaN parameters and NaN margins (a NaN
-    margin counts as violated: feasibility tests ``margin >= 0``).
+    margin counts as violated: feasibility tests ``margin >= 0``). ``tissue`` may also be an
+    object with the same attributes holding arrays that broadcast to the candidates' shape
+    (sampled tissues of the uncertainty prediction).
     """
     s0, l0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, l0, d_c, a_n))
     shape = np.broadcast_shapes(s0.shape, l0.shape, d_c.shape, a_n.shape)
@@ -354,13 +356,7 @@ def evaluate(
     arc = 2.0 * math.pi * a_n  # needle arc angle
     grasp_length = 0.5 * r * (arc - theta)
 
-    # Height of the tail at bite, l0 - r cos(omega_in + arc) with omega_in = pi/2 - phi -
-    # alpha_in the angle of Ia from straight down; expanded so no further trigonometry of the
-    # full grid is needed. The tip at extraction is the mirror image.
-    lead = _HALF_PI - tissue.phi + arc
-    cos_lead, sin_lead = np.cos(lead), np.sin(lead)
-    tail_at_bite = l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta
-    tip_at_extraction = l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta
+    tail_at_bite, tip_at_extraction = _end_heights(tissue, l0, arc, side_in, side_out)
     clearance = tissue.edge_height + constraints.tissue_clearance
     t = tissue.surface_length
 
@@ -391,6 +387,20 @@ def evaluate(
     )
 
 
+def _end_heights(tissue: TissueGeometry, l0: np.ndarray, arc: np.ndarray, side_in: _Side,
+                 side_out: _Side) -> tuple[np.ndarray, np.ndarray]:
+    """Height of the tail at bite and of the tip at extraction (mm, y up).
+
+    The tail at bite stands at l0 - r cos(omega_in + arc), with omega_in = pi/2 - phi - alpha_in
+    the angle of Ia from straight down; expanded so no further trigonometry of the full grid is
+    needed. The tip at extraction is the mirror image.
+    """
+    lead = _HALF_PI - tissue.phi + arc
+    cos_lead, sin_lead = np.cos(lead), np.sin(lead)
+    return (l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta,
+            l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta)
+
+
 @dataclass(frozen=True)
 class _Side:
     """Where the needle circle meets one tissue surface line (arrays, broadcast shapes)."""
@@ -405,7 +415,8 @@ class _Side:
 def _side(tissue: TissueGeometry, l0: np.ndarray, run: np.ndarray, r: np.ndarray) -> _Side:
     """The circle of radius ``r`` about ``C`` against the surface whose desired point lies
     ``run`` along x from C's foot (``l_io/2 - s0`` on the entry side, ``l_io/2 + s0`` exit)."""
-    sin_phi, cos_phi = math.sin(tissue.phi), math.cos(tissue.phi)
+    # numpy, not math: a sampled tissue (the uncertainty prediction) holds arrays
+    sin_phi, cos_phi = np.sin(tissue.phi), np.cos(tissue.phi)
     delta = l0 * cos_phi - run * sin_phi
     with np.errstate(invalid="ignore"):
         alpha = np.arcsin(delta / r)

@@ -15,8 +15,12 @@ from typing import Any
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from raven_bridge.robot.joint_errors import JOINT_NOISE_STD
 from raven_bridge.robot.joints import ARMS
+from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.workcell import ROBOT_FRAME
+from suture_planner.ros import conversions
 
 __all__ = ["ARMS", "ROBOT_FRAME"]  # re-exported: their science-layer homes define them
 
@@ -48,6 +52,9 @@ PLAN_MARKERS_TOPIC = "/plan_markers"                # visualization_msgs/MarkerA
 JOINT_STATES_TOPIC = "/joint_states"                # sensor_msgs/JointState, both arms
 ARM_STATE_TOPICS = ("measured_js", "setpoint_js", "measured_cp")  # CRTK-style, per arm
 SERVO_TOPIC = "servo_jp"                            # sensor_msgs/JointState command, per arm
+OPERATING_STATE_TOPIC = "operating_state"           # suture_msgs/OperatingState, per arm, latched
+ESTOP_STATE_TOPIC = "/estop_engaged"                # std_msgs/Bool, latched: the e-stop holds
+DIAGNOSTICS_TOPIC = "/diagnostics"                  # diagnostic_msgs/DiagnosticArray: refusals
 
 
 def arm_topic(arm: str, topic: str) -> str:
@@ -63,6 +70,7 @@ TRIAL_PLAN_RESPONSE_TOPIC = "/trial/plan_response"
 TRIAL_IK_TOPIC = "/trial/ik"
 TRIAL_WOUND_REQUEST_TOPIC = "/trial/wound_request"    # a wound trial's PlanWound request
 TRIAL_WOUND_RESPONSE_TOPIC = "/trial/wound_response"  # ... and its answer
+TRIAL_TRUTH_TOPIC = "/trial/truth"                  # suture_msgs/msg/TrialTruth (--inject-errors)
 
 # --- QoS ---------------------------------------------------------------------------------------
 
@@ -131,7 +139,36 @@ PLANNER_PARAMETERS: dict[str, ParameterSpec] = {
                                     "the insertion's limits [m]", 0.0, 0.16),
 }
 
+_PER_JOINT = " per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (rad; ins in m)"
+_ERROR = "error model of every plan's prediction (docs/uncertainty.md): standard deviation of "
+_ERROR_DEFAULTS = conversions.error_model_to_parameters(ErrorModel())
+_ERROR_FIELDS = {
+    "tissue_angle_std": ("the measured tissue angle [rad]", 0.0, 1.0),
+    "entry_exit_distance_std": ("the measured entry-exit distance [m]", 0.0, 0.05),
+    "wound_width_std": ("the measured wound width [m]", 0.0, 0.05),
+    "wound_position_std": ("the measured wound frame's origin along each suture-plane axis "
+                           "[m]", 0.0, 0.05),
+    "wound_rotation_std": ("the measured wound frame's turn about the needle axis [rad]",
+                           0.0, 1.0),
+    "grasp_position_std": ("the needle's grasp position along the needle [m]", 0.0, 0.05),
+    "grasp_angle_std": ("the needle's angle in the jaw, in its plane [rad]", 0.0, 1.0),
+    "joint_offset_std": ("the constant joint offsets, as the mock driver's trials draw them,"
+                         + _PER_JOINT, None, None),
+    "joint_noise_std": ("the joint sensor noise, as the mock driver adds it," + _PER_JOINT,
+                        None, None),
+}
+PLANNER_PARAMETERS.update({
+    **{f"error_model.{name}": _spec(_ERROR_DEFAULTS[f"error_model.{name}"], _ERROR + meaning,
+                                    low, high)
+       for name, (meaning, low, high) in _ERROR_FIELDS.items()},
+    "error_model.min_success": _spec(0.95, "probability of success a robust request asks for "
+                                           "when its min_success is 0, in (0, 1] [1]", 0.0, 1.0),
+})
+
 _POSE = "[x, y, z, qx, qy, qz, qw] (m, unit quaternion)"
+_PER_JOINT = " per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (rad; ins in m)"
+#: The servo_jp step limit of the driver, and the IK node's default largest solved step.
+_STEP_LIMIT = list(DEFAULT_STEP_LIMIT)
 
 IK_PARAMETERS: dict[str, ParameterSpec] = {
     "driver_arm": _spec("right", "arm that drives the needle until the hand-off: left (gold) or "
@@ -146,38 +183,54 @@ IK_PARAMETERS: dict[str, ParameterSpec] = {
                                                "needle [rad]", 0.0, math.radians(120.0)),
     "release_opening": _spec(math.radians(40.0), "jaw opening jaw1 + jaw2 while not holding "
                                                  "the needle [rad]", 0.0, math.radians(120.0)),
+    "max_joint_step": _spec(list(_STEP_LIMIT), "largest solved joint step between two samples "
+                            "(jaws: the grasp yaw; default the driver's servo_step_limit), each "
+                            "> 0," + _PER_JOINT),
 }
 
-_PER_JOINT = " per joint [shoulder, elbow, ins, roll, wrist, jaw1, jaw2] (rad; ins in m)"
-
+#: The mock driver's parameters. Only the safety settings (start_tolerance, servo_timeout,
+#: servo_step_limit, max_goal_points) apply live; the rest are read-only, so a change is refused.
 MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "arms": _spec(list(ARMS), "arms to simulate, each with its <arm>/ topics and action",
                   read_only=True),
     "seed": _spec(0, "noise seed: the same seed and commands give the same samples",
-                  read_only=True),
-    "sim_rate": _spec(1000.0, "simulation loop rate [Hz]", read_only=True),
+                  0, 2**31 - 1, read_only=True),
+    "sim_rate": _spec(1000.0, "simulation loop rate [Hz]", 1.0, 10000.0, read_only=True),
     "publish_rate": _spec(1000.0, "<arm>/measured_js rate, a divisor of sim_rate [Hz]",
-                          read_only=True),
+                          1.0, 10000.0, read_only=True),
     "state_rate": _spec(100.0, "<arm>/setpoint_js, <arm>/measured_cp and /joint_states rate "
-                               "[Hz]", read_only=True),
-    "feedback_rate": _spec(50.0, "ExecuteTrajectory feedback rate [Hz]", read_only=True),
-    "dynamics": _spec("first_order", "joint tracking model: first_order or second_order"),
-    "time_constant": _spec(0.01, "first_order: lag time constant, 0 = ideal tracking [s]"),
-    "bandwidth": _spec(20.0, "second_order: natural frequency [Hz]"),
-    "damping_ratio": _spec(1.0, "second_order: damping ratio [1]"),
-    "latency": _spec(0.002, "measurement delay, rounded to whole simulation steps [s]"),
-    "noise_std": _spec([2e-4, 2e-4, 2e-5, 2e-4, 2e-4, 2e-4, 2e-4],
-                       "standard deviation of the measurement noise" + _PER_JOINT),
+                               "[Hz]", 1.0, 10000.0, read_only=True),
+    "feedback_rate": _spec(50.0, "ExecuteTrajectory feedback rate [Hz]", 1.0, 1000.0,
+                           read_only=True),
+    "dynamics": _spec("first_order", "joint tracking model: first_order or second_order",
+                      read_only=True),
+    "time_constant": _spec(0.01, "first_order: lag time constant, 0 = ideal tracking [s]",
+                           0.0, 10.0, read_only=True),
+    "bandwidth": _spec(20.0, "second_order: natural frequency [Hz]", 0.01, 1000.0,
+                       read_only=True),
+    "damping_ratio": _spec(1.0, "second_order: damping ratio [1]", 0.01, 100.0, read_only=True),
+    "latency": _spec(0.002, "measurement delay, rounded to whole simulation steps [s]",
+                     0.0, 1.0, read_only=True),
+    "noise_std": _spec(list(JOINT_NOISE_STD),
+                       "standard deviation of the measurement noise" + _PER_JOINT,
+                       read_only=True),
     **{f"{arm}.joint_offset": _spec([0.0] * 7, "constant measurement error of the "
-                                               f"{arm} arm" + _PER_JOINT) for arm in ARMS},
+                                               f"{arm} arm" + _PER_JOINT, read_only=True)
+       for arm in ARMS},
     "path_tolerance": _spec([0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2], "largest |measured - desired| "
-                            "while moving, 0 = not checked" + _PER_JOINT),
+                            "while moving, 0 = not checked" + _PER_JOINT, read_only=True),
     "goal_tolerance": _spec([0.01, 0.01, 0.001, 0.02, 0.02, 0.02, 0.02], "largest |measured - "
-                            "final| at the end, 0 = not checked" + _PER_JOINT),
-    "goal_time_tolerance": _spec(0.5, "time after the end to settle within goal_tolerance [s]"),
+                            "final| at the end, 0 = not checked" + _PER_JOINT, read_only=True),
+    "goal_time_tolerance": _spec(0.5, "time after the end to settle within goal_tolerance [s]",
+                                 0.0, 60.0, read_only=True),
     "start_tolerance": _spec(0.01, "largest distance of a point at time_from_start 0 from the "
-                                   "setpoint [rad; m for ins]"),
-    "servo_timeout": _spec(0.1, "no servo_jp for this long holds the arm and warns [s]"),
+                                   "setpoint [rad; m for ins]", 1e-9, 1.0),
+    "max_goal_points": _spec(20000, "most points in one ExecuteTrajectory goal; a larger goal "
+                                    "is rejected in the goal callback", 1, 10_000_000),
+    "servo_timeout": _spec(0.1, "servo_jp: a command older than this is refused, and none for "
+                                "this long holds the arm [s]", 0.001, 10.0),
+    "servo_step_limit": _spec(list(_STEP_LIMIT), "servo_jp: largest step of one command from "
+                              "the setpoint, each > 0," + _PER_JOINT),
 }
 
 #: suture_recorder's settings (its --discovery-period and --flush-interval flags), shown as

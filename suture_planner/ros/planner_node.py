@@ -14,6 +14,7 @@ import time
 
 from nav_msgs.msg import Path
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from suture_msgs.srv import PlanSuture, PlanWound
 from visualization_msgs.msg import MarkerArray
@@ -32,6 +33,9 @@ from suture_planner.ros.wound_service import WoundPlanner, answer_wound_request
 VISUALISATION_IDLE_S = 0.05
 VISUALISATION_MAX_DELAY_S = 1.0
 VISUALISATION_CHECK_S = 0.025
+#: Requests queued for the service: the default of 10 drops requests when more clients than
+#: that call at once (the client then waits out its timeout), so room for many.
+SERVICE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class PlannerNode(Node):
@@ -45,7 +49,8 @@ class PlannerNode(Node):
                                                     contract.LATCHED_QOS)
         self.marker_publisher = self.create_publisher(MarkerArray, contract.PLAN_MARKERS_TOPIC,
                                                       contract.LATCHED_QOS)
-        self.create_service(PlanSuture, contract.PLAN_SUTURE_SERVICE, self._serve)
+        self.create_service(PlanSuture, contract.PLAN_SUTURE_SERVICE, self._serve,
+                            qos_profile=SERVICE_QOS)
         self.wound_planner = WoundPlanner.from_settings(self.settings)
         self.create_service(PlanWound, contract.PLAN_WOUND_SERVICE, self._serve_wound)
         # RViz output is built after the response has gone out, not on the request's clock.

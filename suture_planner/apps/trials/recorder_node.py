@@ -26,6 +26,12 @@ from suture_planner.apps.trials.bag_types import BagError
 from suture_planner.apps.trials.bag_writer import BagWriter
 from suture_planner.apps.trials.types_qos import Storage, message_class
 from suture_planner.ros import contract
+from suture_planner.ros.command_line import (
+    CommandLineError,
+    new_output_path,
+    number,
+    print_error,
+)
 from suture_planner.ros.ros_env import (
     StopSignals,
     argument_parser,
@@ -156,18 +162,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="bag directory to create (default: trial_<date>_<time>)")
     parser.add_argument("-s", "--storage", choices=[s.value for s in Storage],
                         default=Storage.MCAP.value, help="storage plugin (default: mcap)")
-    parser.add_argument("--discovery-period", type=float, metavar="S",
+    parser.add_argument("--discovery-period", type=number(above=0.0), metavar="S",
                         default=contract.RECORDER_PARAMETERS["discovery_period"].default,
                         help="how often to look for new topics and publishers [s]")
-    parser.add_argument("--flush-interval", type=float, metavar="S",
+    parser.add_argument("--flush-interval", type=number(above=0.0), metavar="S",
                         default=contract.RECORDER_PARAMETERS["flush_interval"].default,
                         help="how often to hand written data to the OS (hard-kill safety) [s]")
     args = parse_node_arguments(parser, sys.argv if argv is None else argv)
     if not args.topics and not args.all:
         parser.error("name topics to record, or --all")
     output = args.output or Path(datetime.now().strftime("trial_%Y%m%d_%H%M%S"))
-    if output.exists():
-        parser.error(f"{output} exists already; bags are never overwritten")
+    try:  # bags are never overwritten
+        new_output_path(output, "-o/--output", create_parents=True)
+    except CommandLineError as error:
+        return print_error("suture_recorder", error)
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:

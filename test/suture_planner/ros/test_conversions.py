@@ -135,3 +135,21 @@ def test_wound_mappings_and_messages_name_the_bad_field():
         conversions.wound_from_mapping({"points": [[0, 0, 0], [0, 0.01, 0]], "normal": "up",
                                         "tissue_angle": 3.0, "entry_exit_distance": 0.016,
                                         "wound_width": 0.005, "count": 1})
+
+
+def test_error_model_parameters_are_si_and_round_trip():
+    from suture_planner.core.error_model import ErrorModel
+    from suture_planner.core.errors import InvalidInputError
+    from suture_planner.ros.conversions import (
+        error_model_from_parameters,
+        error_model_to_parameters,
+    )
+
+    values = error_model_to_parameters(ErrorModel())
+    assert values["error_model.grasp_position_std"] == pytest.approx(0.0005)  # m
+    assert values["error_model.grasp_angle_std"] == pytest.approx(ErrorModel().grasp_angle_std)
+    assert error_model_from_parameters(values) == ErrorModel()
+    values["error_model.wound_width_std"] = -0.001
+    with pytest.raises(InvalidInputError) as error:
+        error_model_from_parameters(values)
+    assert error.value.field == "error_model.wound_width_std"
