@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from std_msgs.msg import String
 
-from suture_planner.apps.trials.bag import BagWriter
+from suture_planner.apps.trials.bag_writer import BagWriter
 from test.conftest import installed_executable
 
 BAD_YAML = "tissue_angle: [1, 2\n"

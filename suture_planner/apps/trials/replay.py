@@ -18,14 +18,9 @@ from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
-from suture_planner.apps.trials.bag import (
-    NS_PER_S,
-    BagError,
-    BagReader,
-    BagSummary,
-    StopSignals,
-    message_class,
-)
+from suture_planner.apps.trials.bag_reader import BagReader, BagSummary
+from suture_planner.apps.trials.bag_types import BagError
+from suture_planner.apps.trials.types_qos import NS_PER_S, message_class
 from suture_planner.ros.command_line import (
     CommandLineError,
     input_path,
@@ -33,6 +28,7 @@ from suture_planner.ros.command_line import (
     print_error,
 )
 from suture_planner.ros.ros_env import (
+    StopSignals,
     argument_parser,
     ensure_localhost_discovery,
     parse_node_arguments,
