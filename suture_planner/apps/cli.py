@@ -11,11 +11,11 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from suture_planner.apps.report import format_report, paper_comparison, to_dict
 from suture_planner.core import validation
+from suture_planner.core.data_files import read_data_file
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import (
@@ -93,19 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load_config(path: str) -> dict[str, Any]:
-    file = Path(path)
-    if not file.is_file():
-        raise InvalidInputError("config", f"file not found: {path}")
-    text = file.read_text(encoding="utf-8")
-    try:
-        if file.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import yaml
-
-            data = yaml.safe_load(text)
-    except Exception as exc:  # JSON or YAML syntax error
-        raise InvalidInputError("config", f"cannot parse {path}: {exc}") from None
+    data = read_data_file(path, "config")
     if not isinstance(data, dict):
         raise InvalidInputError("config", f"{path} must hold a mapping of options")
     data = {str(k).replace("-", "_"): v for k, v in data.items()}

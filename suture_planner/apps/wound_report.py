@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
-from suture_planner.core.errors import InvalidInputError
+from suture_planner.core.data_files import read_data_file
 from suture_planner.core.wound import Wound
 from suture_planner.core.wound_planner import StitchPlan, WoundPlan
 from suture_planner.ros.conversions import wound_from_mapping
@@ -20,20 +19,7 @@ def _number(value: float) -> float | None:
 
 def load_wound_file(path: str | Path) -> Wound:
     """A wound description file (keys of docs/wound.md, SI units) as a Wound (mm)."""
-    file = Path(path)
-    if not file.is_file():
-        raise InvalidInputError("wound", f"file not found: {path}")
-    text = file.read_text(encoding="utf-8")
-    try:
-        if file.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import yaml
-
-            data = yaml.safe_load(text)
-    except Exception as exc:  # JSON or YAML syntax error
-        raise InvalidInputError("wound", f"cannot parse {path}: {exc}") from None
-    return wound_from_mapping(data)
+    return wound_from_mapping(read_data_file(path, "wound"))
 
 
 def _stitch_dict(stitch: StitchPlan) -> dict[str, Any]:

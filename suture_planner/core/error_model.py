@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
+from suture_planner.core.data_files import read_data_file
 from suture_planner.core.errors import InvalidInputError
 
 JOINT_COUNT = len(JOINT_OFFSET_STD)
@@ -92,15 +93,7 @@ class ErrorModel:
     @classmethod
     def load(cls, path: str | Path) -> ErrorModel:
         """Read a YAML file like ``config/error_model.yaml`` (top-level key ``error_model``)."""
-        import yaml
-
-        file = Path(path)
-        if not file.is_file():
-            raise InvalidInputError("error_model", f"file not found: {path}")
-        try:
-            data = yaml.safe_load(file.read_text(encoding="utf-8"))
-        except yaml.YAMLError as error:
-            raise InvalidInputError("error_model", f"cannot parse {path}: {error}") from None
+        data = read_data_file(path, "error_model")
         if isinstance(data, dict) and set(data) == {"error_model"}:
             data = data["error_model"]
         return cls.from_mapping(data or {})
