@@ -208,6 +208,94 @@ class PlanClient:
         rclpy.shutdown(context=self.context)
 
 
+@dataclass
+class NodeFigures:
+    """What the bench measured against the running planner_node."""
+
+    log_path: Path
+    response: PlanSuture.Response
+    cold: float
+    round_trip: list[float]
+    future_spin: list[float]
+    rmw: str
+    load: object | None
+
+
+def measure_node(args: argparse.Namespace, request: PlanSuture.Request) -> NodeFigures | None:
+    """Round trips to a planner_node of its own, then the load of concurrent clients."""
+    log_dir = Path(tempfile.mkdtemp(prefix="service_bench_"))
+    node = start_node("planner_node", log_dir)
+    client = PlanClient()
+    try:
+        if not client.wait(30.0):
+            print(f"planner_node did not offer /plan_suture in 30 s; see {node.log_path}",
+                  file=sys.stderr)
+            return None
+        started = time.perf_counter()
+        response = client.call(request)
+        cold = time.perf_counter() - started
+        timed(lambda: client.call(request), args.warmup - 1)
+        round_trip = timed(lambda: client.call(request), args.calls)
+        future_spin = timed(lambda: client.call_with_future_spin(request), args.calls)
+        load = (run_load(request, response.needle.name, args.clients, args.seconds)
+                if args.seconds else None)
+        return NodeFigures(node.log_path, response, cold, round_trip, future_spin,
+                           get_rmw_implementation_identifier(), load)
+    finally:
+        client.close()
+        node.stop()
+
+
+def print_round_trips(args: argparse.Namespace, dds: str, request: PlanSuture.Request,
+                      figures: NodeFigures) -> float:
+    """The round-trip figures; returns their p50 (ms)."""
+    response = figures.response
+    print(f"DDS: {figures.rmw}, {dds}; planner_node log {figures.log_path}")
+    print(f"request {len(serialize_message(request))} B, response "
+          f"{len(serialize_message(response))} B ({response.needle.name}, "
+          f"{len(response.trajectory.time_from_start)} trajectory samples)")
+    print(f"normalisation cache: warm in every timed call ({args.warmup} untimed calls first, "
+          f"in the node and in-process alike); first call to the node (cold) "
+          f"{figures.cold * 1e3:.1f} ms")
+    p50, p95, p99 = percentiles_ms(figures.round_trip, (50, 95, 99))
+    print(f"round trip /plan_suture, {args.calls} calls: p50 {p50:.2f}  p95 {p95:.2f}  "
+          f"p99 {p99:.2f}  max {max(figures.round_trip) * 1e3:.2f} ms")
+    f50, f95 = percentiles_ms(figures.future_spin, (50, 95))
+    print(f"  the same with rclpy's spin_until_future_complete in the client: p50 {f50:.2f}  "
+          f"p95 {f95:.2f} ms (+{f50 - p50:.2f} ms of rclpy's own)")
+    return p50
+
+
+def print_in_process(args: argparse.Namespace, request: PlanSuture.Request,
+                     response: PlanSuture.Response, p50: float) -> str:
+    """The same answer computed in this process, the overhead and its parts; the verdict."""
+    settings = settings_from_parameters(PARAMETER_DEFAULTS)
+    stamp = Time()
+    answer = timed(lambda: answer_plan_request(request, settings, stamp), args.warmup + args.calls)
+    core = timed(lambda: plan(PAPER_TISSUE), args.warmup + args.calls)
+    answer, core = answer[args.warmup:], core[args.warmup:]
+    data = serialize_message(response)
+    parts = {
+        "node: response to CDR": lambda: serialize_message(response),
+        "client: response from CDR": lambda: deserialize_message(data, PlanSuture.Response),
+    }
+    breakdown = {name: percentiles_ms(timed(part, args.calls), (50,))[0]
+                 for name, part in parts.items()}
+    a50, a95 = percentiles_ms(answer, (50, 95))
+    print(f"in-process answer_plan_request (plan + trajectory): p50 {a50:.2f}  p95 {a95:.2f} ms")
+    c50, c95 = percentiles_ms(core, (50, 95))
+    print(f"in-process plan(PAPER_TISSUE):                      p50 {c50:.2f}  p95 {c95:.2f} ms")
+    overhead = p50 - a50
+    print("overhead breakdown (in-process stand-ins, p50):")
+    for name, value in breakdown.items():
+        print(f"  {name:<30} {value:6.2f} ms")
+    print(f"  {'rest: DDS, executors, logging':<30} {overhead - sum(breakdown.values()):6.2f} ms")
+    verdict = "PASS" if overhead <= TARGET_OVERHEAD_MS else "FAIL"
+    print(f"p50 overhead (round trip - answer_plan_request): {overhead:.2f} ms "
+          f"(target <= {TARGET_OVERHEAD_MS:g} ms): {verdict}")
+    return verdict
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=200, help="timed calls (200)")
@@ -222,66 +310,13 @@ def main() -> int:
         parser.error("--calls, --warmup and --clients must be at least 1, --seconds >= 0")
     dds = isolate_dds(190 + os.getpid() % 10)
     print(machine())
-
     request = plan_request(TrialOptions())
-    log_dir = Path(tempfile.mkdtemp(prefix="service_bench_"))
-    node = start_node("planner_node", log_dir)
-    client = PlanClient()
-    try:
-        if not client.wait(30.0):
-            print(f"planner_node did not offer /plan_suture in 30 s; see {node.log_path}",
-                  file=sys.stderr)
-            return 1
-        started = time.perf_counter()
-        response = client.call(request)
-        cold = time.perf_counter() - started
-        timed(lambda: client.call(request), args.warmup - 1)
-        round_trip = timed(lambda: client.call(request), args.calls)
-        future_spin = timed(lambda: client.call_with_future_spin(request), args.calls)
-        rmw = get_rmw_implementation_identifier()
-        load = (run_load(request, response.needle.name, args.clients, args.seconds)
-                if args.seconds else None)
-    finally:
-        client.close()
-        node.stop()
-
-    settings = settings_from_parameters(PARAMETER_DEFAULTS)
-    stamp = Time()
-    answer = timed(lambda: answer_plan_request(request, settings, stamp), args.warmup + args.calls)
-    core = timed(lambda: plan(PAPER_TISSUE), args.warmup + args.calls)
-    answer, core = answer[args.warmup:], core[args.warmup:]
-    data = serialize_message(response)
-    parts = {
-        "node: response to CDR": lambda: serialize_message(response),
-        "client: response from CDR": lambda: deserialize_message(data, PlanSuture.Response),
-    }
-    breakdown = {name: percentiles_ms(timed(part, args.calls), (50,))[0]
-                 for name, part in parts.items()}
-
-    print(f"DDS: {rmw}, {dds}; planner_node log {node.log_path}")
-    print(f"request {len(serialize_message(request))} B, response "
-          f"{len(serialize_message(response))} B ({response.needle.name}, "
-          f"{len(response.trajectory.time_from_start)} trajectory samples)")
-    print(f"normalisation cache: warm in every timed call ({args.warmup} untimed calls first, "
-          f"in the node and in-process alike); first call to the node (cold) {cold * 1e3:.1f} ms")
-    p50, p95, p99 = percentiles_ms(round_trip, (50, 95, 99))
-    print(f"round trip /plan_suture, {args.calls} calls: p50 {p50:.2f}  p95 {p95:.2f}  "
-          f"p99 {p99:.2f}  max {max(round_trip) * 1e3:.2f} ms")
-    f50, f95 = percentiles_ms(future_spin, (50, 95))
-    print(f"  the same with rclpy's spin_until_future_complete in the client: p50 {f50:.2f}  "
-          f"p95 {f95:.2f} ms (+{f50 - p50:.2f} ms of rclpy's own)")
-    a50, a95 = percentiles_ms(answer, (50, 95))
-    print(f"in-process answer_plan_request (plan + trajectory): p50 {a50:.2f}  p95 {a95:.2f} ms")
-    c50, c95 = percentiles_ms(core, (50, 95))
-    print(f"in-process plan(PAPER_TISSUE):                      p50 {c50:.2f}  p95 {c95:.2f} ms")
-    overhead = p50 - a50
-    print("overhead breakdown (in-process stand-ins, p50):")
-    for name, value in breakdown.items():
-        print(f"  {name:<30} {value:6.2f} ms")
-    print(f"  {'rest: DDS, executors, logging':<30} {overhead - sum(breakdown.values()):6.2f} ms")
-    verdict = "PASS" if overhead <= TARGET_OVERHEAD_MS else "FAIL"
-    print(f"p50 overhead (round trip - answer_plan_request): {overhead:.2f} ms "
-          f"(target <= {TARGET_OVERHEAD_MS:g} ms): {verdict}")
+    figures = measure_node(args, request)
+    if figures is None:
+        return 1
+    p50 = print_round_trips(args, dds, request, figures)
+    verdict = print_in_process(args, request, figures.response, p50)
+    load = figures.load
     load_passed = load is None or print_load(load, args.clients, args.seconds)
     if load is not None:
         print(f"load target 0 failures: {'PASS' if load_passed else 'FAIL'}")
