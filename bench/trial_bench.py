@@ -215,6 +215,36 @@ def print_bags(bags: list[Path], summaries: list[BagSummary]) -> None:
         print(f"  {topic:<26}" + "".join(f"{c.get(topic, 0):>8}" for c in counts))
 
 
+def print_conclusion(lost: dict[str, int], estimate: float, tail: int, uncovered: float,
+                     unexplained: int) -> None:
+    """What the joint-state accounting of every trial shows, in words."""
+    print("\nconclusion:")
+    if not any(lost.values()):
+        print("  no measured_js lost between driver and bag: every state tick's measured_js is in "
+              "the bag, both arms hold the same stamps, no duplicates")
+    else:
+        print(f"  measured_js LOST between driver and bag (both arms, all trials): "
+              f"{lost['lost_inside']} state ticks without their measured_js within the recorded "
+              f"span and {lost['lost_after']} after the last recorded one and before the END "
+              "marker (the driver kept publishing: its setpoint_js of those ticks is in the "
+              "bag); about "
+              f"{estimate:.0f} measured_js in all (lost state ticks x measured_js per state "
+              f"tick); {lost['one_sided']} stamps on one arm only, {lost['duplicates']} "
+              "duplicates")
+    print(f"  tail after the END marker, published while the bag was closing: {tail} state "
+          "ticks with their setpoint_js in the bag and not their measured_js (not counted lost)")
+    if uncovered > 0.0:
+        print(f"  the last recorded measured_js precedes the trial's END marker by up to "
+              f"{uncovered:.2f} s: the analysis has no measured joints for the end of the stitch")
+    print("  " + (
+        "gaps > 1.5 ms: no trial has more than the driver's late iterations (counted over its "
+        "whole run), so they can all be its own late wake-ups (steps caught up, published "
+        "once); the state-tick check above is the exact test for losses"
+        if unexplained == 0 else
+        f"gaps > 1.5 ms: {unexplained} more than the driver's late iterations (a publish delayed "
+        "after an on-time wake-up, e.g. waiting for the driver's lock, or a loss)"))
+
+
 def print_joint_states(out: Path, facts: list[BagFacts], summaries: list[BagSummary]) -> None:
     loops = driver_loops(out)
     if len(loops) != len(facts):
@@ -249,33 +279,9 @@ def print_joint_states(out: Path, facts: list[BagFacts], summaries: list[BagSumm
             gaps = max(gaps, r["gaps"])
             uncovered = max(uncovered, r["before_end_s"])
         unexplained += max(gaps - late, 0) if late >= 0 else gaps
-    print("\nconclusion:")
-    if not any(lost.values()):
-        print("  no measured_js lost between driver and bag: every state tick's measured_js is in "
-              "the bag, both arms hold the same stamps, no duplicates")
-    else:
-        print(f"  measured_js LOST between driver and bag (both arms, all trials): "
-              f"{lost['lost_inside']} state ticks without their measured_js within the recorded "
-              f"span and {lost['lost_after']} after the last recorded one and before the END "
-              "marker (the driver kept publishing: its setpoint_js of those ticks is in the "
-              "bag); about "
-              f"{estimate:.0f} measured_js in all (lost state ticks x measured_js per state "
-              f"tick); {lost['one_sided']} stamps on one arm only, {lost['duplicates']} "
-              "duplicates")
     tail = sum(accounting(fact, arm, other)["tail_missing"] for fact in facts
                for arm, other in zip(ARMS, reversed(ARMS), strict=True))
-    print(f"  tail after the END marker, published while the bag was closing: {tail} state "
-          "ticks with their setpoint_js in the bag and not their measured_js (not counted lost)")
-    if uncovered > 0.0:
-        print(f"  the last recorded measured_js precedes the trial's END marker by up to "
-              f"{uncovered:.2f} s: the analysis has no measured joints for the end of the stitch")
-    print("  " + (
-        "gaps > 1.5 ms: no trial has more than the driver's late iterations (counted over its "
-        "whole run), so they can all be its own late wake-ups (steps caught up, published "
-        "once); the state-tick check above is the exact test for losses"
-        if unexplained == 0 else
-        f"gaps > 1.5 ms: {unexplained} more than the driver's late iterations (a publish delayed "
-        "after an on-time wake-up, e.g. waiting for the driver's lock, or a loss)"))
+    print_conclusion(lost, estimate, tail, uncovered, unexplained)
 
 
 def main() -> int:
