@@ -22,7 +22,8 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -374,10 +375,7 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
     why the previous attempt failed (kept in the START marker's note)."""
     driver = start_driver(options, trial, log_dir, session)
     marker = _trial_marker(options, trial, retry_of)
-    try:
-        session.begin_recording(bag, options.storage)
-        progress.step("starting the driver")
-        session.spin_until(lambda: _recording(session.recorder), 30.0, "driver topics")
+    with recorded_attempt(session, bag, options, marker, driver, progress):
         marker.event = TrialMarker.EVENT_START
         session.record(MARKER, _stamped(marker, session))
         stitch = _plan_and_solve(session, options, trial, progress)
@@ -400,6 +398,19 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         if behind:  # an overloaded machine: the bag keeps what arrived, and says so
             progress.note(f"{bag.name}: closed with the recording behind the END on " + ", ".join(
                 f"{topic} by {lag:.2f} s" for topic, lag in sorted(behind.items())))
+
+
+@contextmanager
+def recorded_attempt(session: TrialSession, bag: Path, options: TrialOptions,
+                     marker: TrialMarker, driver: NodeProcess | None,
+                     progress: Progress) -> Iterator[None]:
+    """One attempt's bag, open while the attempt runs and closed whatever happens: a failure
+    or a signal is marked ABORTED in it with its reason, and the attempt's driver is stopped."""
+    try:
+        session.begin_recording(bag, options.storage)
+        progress.step("starting the driver")
+        session.spin_until(lambda: _recording(session.recorder), 30.0, "driver topics")
+        yield
     except (TrialInterruptedError, TrialFailedError) as error:
         if session.writer is not None:
             marker.event = TrialMarker.EVENT_ABORTED
@@ -411,9 +422,8 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         session.watched = []
         if driver is not None:
             driver.stop()
-        progress.note(f"{bag.name}: {sum(counts.values())} messages, "
-                      f"{counts.get('/left/measured_js', 0) + counts.get('/right/measured_js', 0)}"
-                      f" joint states")
+        joint_states = sum(counts.get(topic, 0) for topic in contract.MEASURED_JS_TOPICS.values())
+        progress.note(f"{bag.name}: {sum(counts.values())} messages, {joint_states} joint states")
 
 
 def _plan_and_solve(session: TrialSession, options: TrialOptions, trial: int,

@@ -35,8 +35,8 @@ from suture_planner.apps.trials.run import (
     TrialInterruptedError,
     TrialOptions,
     TrialSession,
-    _recording,
     _stamped,
+    recorded_attempt,
     run_trials,
     start_driver,
 )
@@ -93,10 +93,7 @@ def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, ba
     driver = start_driver(options, trial, log_dir, session)
     marker = TrialMarker(seed=int(options.driver_parameters(trial)["seed"]))
     retry_note = f"; retry after: {retry_of}" if retry_of else ""
-    try:
-        session.begin_recording(bag, options.storage)
-        progress.step("starting the driver")
-        session.spin_until(lambda: _recording(session.recorder), 30.0, "driver topics")
+    with recorded_attempt(session, bag, options, marker, driver, progress):
         progress.step("planning the wound")
         request = wound_request(wound)
         session.record(WOUND_REQUEST, request)
@@ -114,18 +111,6 @@ def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, ba
                            + retry_note)
             _run_stitch(session, single, answer, driver_arm, marker, position, progress,
                         f"stitch {number + 1}/{len(planned.stitches)}")
-    except (TrialInterruptedError, TrialFailedError) as error:
-        if session.writer is not None:
-            marker.event = TrialMarker.EVENT_ABORTED
-            marker.note += f"; {error}"
-            session.record(MARKER, _stamped(marker, session))
-        raise
-    finally:
-        counts = session.end_recording()
-        session.watched = []
-        if driver is not None:
-            driver.stop()
-        progress.note(f"{bag.name}: {sum(counts.values())} messages")
 
 
 def _run_stitch(session: TrialSession, single: PlanSuture.Request, answer: PlanSuture.Response,
