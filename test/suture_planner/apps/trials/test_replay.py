@@ -34,9 +34,11 @@ def test_replay_keeps_order_and_timing_at_rate_2(start_process, ros, tmp_path):
     joints: list = []
     subscribe(ros, "/trial_marker", TrialMarker, markers)
     subscribe(ros, "/raven/joint_states", JointState, joints)
+    # --delay 3: on a loaded machine our subscription can take over a second to match the
+    # replay's publisher after the replay has seen it; a volatile reader misses what came before.
     replay = start_process("suture_replay", str(tmp_path / "bag"), "--rate", "2",
-                           "--topics", "/trial_marker", "--wait-for-subscribers")
-    assert ros.spin_until(lambda: len(markers) == len(OFFSETS_MS), timeout=20.0), replay.output()
+                           "--topics", "/trial_marker", "--wait-for-subscribers", "--delay", "3")
+    assert ros.spin_until(lambda: len(markers) == len(OFFSETS_MS), timeout=30.0), replay.output()
     assert replay.process.wait(timeout=10.0) == 0
     ros.spin_until(lambda: False, timeout=0.2)
 
