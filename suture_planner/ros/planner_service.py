@@ -138,6 +138,16 @@ def answer_plan_request(
     return response, outcome
 
 
+def request_weights_and_limits(request: Any, settings: PlannerSettings
+                               ) -> tuple[SutureWeights, PlanningConstraints]:
+    """A request's weights and instrument limits (mm), or the node's when it asks for them
+    (``use_node_defaults``): PlanSuture and PlanWound alike."""
+    if request.use_node_defaults:
+        return settings.weights, settings.constraints
+    return (conversions.weights_from_msg(request.weights),
+            conversions.constraints_from_msg(request.constraints))
+
+
 def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
           response: PlanSuture.Response) -> PlanOutcome | None:
     if request.mode not in MODES:
@@ -149,11 +159,7 @@ def _plan(request: PlanSuture.Request, settings: PlannerSettings, stamp,
         frame_id = settings.default_frame  # cell's default wound pose
         if frame_id == ROBOT_FRAME:
             wound_pose = default_wound_pose()
-    if request.use_node_defaults:
-        weights, constraints = settings.weights, settings.constraints
-    else:
-        weights = conversions.weights_from_msg(request.weights)
-        constraints = conversions.constraints_from_msg(request.constraints)
+    weights, constraints = request_weights_and_limits(request, settings)
     with conversions.field_prefix("request"):
         result = plan(tissue, weights=weights, constraints=constraints,
                       mode=MODES[request.mode], catalog=settings.catalog,

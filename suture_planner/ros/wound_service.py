@@ -18,7 +18,7 @@ from suture_planner.core.reachability import RobotCell
 from suture_planner.core.workcell import ROBOT_FRAME
 from suture_planner.core.wound_planner import WoundPlan, plan_wound
 from suture_planner.ros import conversions
-from suture_planner.ros.planner_service import PlannerSettings
+from suture_planner.ros.planner_service import PlannerSettings, request_weights_and_limits
 
 MODES = {PlanWound.Request.MODE_CATALOG: "catalog",
          PlanWound.Request.MODE_CONTINUOUS: "continuous"}
@@ -67,11 +67,7 @@ def _plan(request: PlanWound.Request, planner: WoundPlanner) -> WoundPlan:
                                 f"planner plans in {ROBOT_FRAME!r} (no tf lookup)")
     wound = conversions.wound_from_msg(request.wound)
     settings = planner.settings
-    if request.use_node_defaults:
-        weights, constraints = settings.weights, settings.constraints
-    else:
-        weights = conversions.weights_from_msg(request.weights)
-        constraints = conversions.constraints_from_msg(request.constraints)
+    weights, constraints = request_weights_and_limits(request, settings)
     with conversions.field_prefix("request"):
         return plan_wound(wound, weights=weights, constraints=constraints,
                           mode=MODES[request.mode], catalog=settings.catalog,
