@@ -14,7 +14,7 @@ from collections.abc import Iterable
 #: Node names used by the executables of this package (a recorder adds a suffix).
 PACKAGE_NODES = ("planner_node", "raven_ik_node", "mock_raven_node", "suture_trials",
                  "suture_console", "suture_recorder", "suture_replay", "suture_trials_recorder")
-DISCOVERY_WAIT_S = 1.5
+DISCOVERY_WAIT_S = 3.0  # a new participant on a loaded machine can take over 1.5 s to see the rest
 
 
 def package_nodes(names: Iterable[str]) -> list[str]:
