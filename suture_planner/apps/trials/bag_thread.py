@@ -21,7 +21,7 @@ from suture_planner.apps.trials.bag_writer import BagWriter
 from suture_planner.apps.trials.types_qos import message_type_name
 
 T = TypeVar("T")
-MAX_PENDING = 64  # queued writes (32 ms of the driver's 2 kHz of joint states)
+MAX_PENDING = 64  # queued writes or batches (a batch: a topic's messages taken at one go)
 
 
 class ThreadBoundBagWriter:
@@ -72,6 +72,10 @@ class ThreadBoundBagWriter:
 
     def write_raw(self, topic: str, data: bytes, timestamp_ns: int) -> None:
         self._queue(self._writer.write_raw, topic, data, timestamp_ns)
+
+    def write_batch(self, topic: str, messages: Sequence[tuple[bytes, int]]) -> None:
+        """Serialized messages of one topic, queued as one call (one hand-over, not one each)."""
+        self._queue(self._writer.write_batch, topic, list(messages))
 
     def flush(self) -> None:
         self._run(self._writer.flush)

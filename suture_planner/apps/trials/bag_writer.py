@@ -133,6 +133,11 @@ class BagWriter:
         if self._clock() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
+    def write_batch(self, topic: str, messages: Sequence[tuple[bytes, int]]) -> None:
+        """Write serialized messages of one added topic, each with its timestamp (ns)."""
+        for data, timestamp_ns in messages:
+            self.write_raw(topic, data, timestamp_ns)
+
     def flush(self) -> None:
         """Hand everything written so far to the OS, so that a killed process loses none of it."""
         self._last_flush = self._clock()

@@ -5,6 +5,13 @@ DDS layer received them. Each topic is subscribed once a publisher is seen, with
 publishers' offers (reliable only if all publishers are reliable; transient local, so latched
 topics arrive, only if all publishers are transient local). SIGINT or SIGTERM stops the recording:
 messages already received are taken and written, then the bag is closed and counts reported.
+
+Throughput: one executor turn per message costs ~270 µs of CPU in rclpy (a wait set built each
+turn), so 2,400 messages/s of the mock driver took two thirds of a core, and a loaded machine
+left the recorder seconds behind its DDS queue. The recording thread therefore pauses
+`TAKE_PERIOD_S` between turns, and each callback takes everything its topic has queued at once
+(`take_pending`) and hands it to the writer as one batch: ~40 µs per message (measured on the
+2-core machine with the mock driver, 2026-12-15).
 """
 
 from __future__ import annotations
@@ -17,10 +24,12 @@ from pathlib import Path
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 
 from suture_planner.apps.trials.bag_types import BagError
 from suture_planner.apps.trials.bag_writer import BagWriter
@@ -41,6 +50,8 @@ from suture_planner.ros.ros_env import (
 )
 
 DRAIN_TIMEOUT_S = 2.0
+TAKE_PERIOD_S = 0.005  # the recording thread's pause between turns, while messages gather
+MAX_BATCH = 1000  # most messages of one topic taken in one callback (1 s of measured_js)
 
 
 def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
@@ -72,6 +83,7 @@ class RecorderNode(Node):
         self.record_all = record_all
         self.wanted = {self.resolve_topic_name(topic) for topic in topics}
         self._subscribed: set[str] = set()
+        self._topic_subscriptions: dict[str, Subscription] = {}
         self.latest_source_ns: dict[str, int] = {}
         """Per topic, the newest publication time (source timestamp, ns) of the messages written."""
         self._skipped: set[str] = set()
@@ -101,7 +113,7 @@ class RecorderNode(Node):
             except BagError as error:
                 self._skip(topic, str(error))
                 continue
-            self.create_subscription(
+            self._topic_subscriptions[topic] = self.create_subscription(
                 msg_class, topic, self._receiver(topic), subscription_qos(offered), raw=True
             )
             self._subscribed.add(topic)
@@ -112,12 +124,15 @@ class RecorderNode(Node):
         return {self.resolve_topic_name(topic) for topic in topics} <= self._subscribed
 
     def _receiver(self, topic: str) -> Callable[[bytes, dict[str, int]], None]:
-        """A raw-subscription callback writing to `topic`, stamped with the DDS receive time."""
+        """A raw-subscription callback writing to `topic` the message it is given and those
+        queued behind it, each stamped with its DDS receive time."""
 
         def receive(data: bytes, info: dict[str, int]) -> None:
-            stamp = info.get("received_timestamp") or self.get_clock().now().nanoseconds
-            self.writer.write_raw(topic, data, stamp)
-            source_ns = info.get("source_timestamp", 0)
+            taken = [(data, info), *take_pending(self._topic_subscriptions[topic], MAX_BATCH)]
+            now_ns = self.get_clock().now().nanoseconds
+            self.writer.write_batch(topic, [(raw, got.get("received_timestamp") or now_ns)
+                                            for raw, got in taken])
+            source_ns = max(got.get("source_timestamp", 0) for _, got in taken)
             if source_ns > self.latest_source_ns.get(topic, 0):
                 self.latest_source_ns[topic] = source_ns
 
@@ -140,7 +155,32 @@ class RecorderNode(Node):
         self.get_logger().warning(f"not recording {topic}: {reason}")
 
 
-def drain(executor: SingleThreadedExecutor, writer: BagWriter) -> None:
+def take_pending(subscription: Subscription, limit: int) -> list[tuple[bytes, dict[str, int]]]:
+    """Up to ``limit`` messages waiting in a raw subscription's queue, with their info, taken
+    as rclpy's executor takes one per turn (the binding's ``take_message``; rclpy 7 has no
+    public call for it). Without that binding, none: the executor then delivers each in turn."""
+    taken: list[tuple[bytes, dict[str, int]]] = []
+    take = getattr(subscription.handle, "take_message", None)
+    if take is None:
+        return taken
+    try:
+        with subscription.handle:
+            while len(taken) < limit and (message := take(subscription.msg_type, True)):
+                taken.append(message)
+    except InvalidHandle:  # destroyed while the recording ends
+        pass
+    return taken
+
+
+def spin_recording(executor: Executor, recording: Callable[[], bool]) -> None:
+    """Spin a recorder's executor while ``recording()``, pausing between turns so that each
+    callback finds a batch to take rather than one message."""
+    while recording():
+        executor.spin_once(timeout_sec=0.05)
+        time.sleep(TAKE_PERIOD_S)
+
+
+def drain(executor: Executor, writer: BagWriter) -> None:
     """Take and write the messages that arrived before the stop (until three idle turns)."""
     deadline = time.monotonic() + DRAIN_TIMEOUT_S
     idle_turns = 0
@@ -186,8 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                 discovery_period_s=args.discovery_period)
             executor = SingleThreadedExecutor()
             executor.add_node(node)
-            while not stop.requested:
-                executor.spin_once(timeout_sec=0.1)
+            spin_recording(executor, lambda: not stop.requested)
             drain(executor, writer)
             executor.shutdown()
             node.destroy_node()

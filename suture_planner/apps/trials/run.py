@@ -62,7 +62,7 @@ from suture_planner.apps.trials.outcome import (
     TrialOutcome,
 )
 from suture_planner.apps.trials.progress import Progress
-from suture_planner.apps.trials.recorder_node import RecorderNode, drain
+from suture_planner.apps.trials.recorder_node import RecorderNode, drain, spin_recording
 from suture_planner.apps.trials.start_timing import StartLead
 from suture_planner.apps.trials.system import NodeProcess, start_node
 from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
@@ -273,8 +273,7 @@ class TrialSession:
         self._recorder_thread.start()
 
     def _spin_recorder(self) -> None:
-        while self._recording.is_set():
-            self.recorder_executor.spin_once(timeout_sec=0.05)
+        spin_recording(self.recorder_executor, self._recording.is_set)
 
     def end_recording(self) -> dict[str, int]:
         """Write what has arrived, close the bag; returns the message count per topic."""

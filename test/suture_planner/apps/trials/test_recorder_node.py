@@ -7,6 +7,7 @@ import time
 
 import pytest
 from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from suture_msgs.msg import TrialMarker
@@ -15,6 +16,7 @@ from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.bag_writer import BagWriter
 from suture_planner.apps.trials.recorder_node import RecorderNode
 from suture_planner.apps.trials.types_qos import Storage
+from suture_planner.ros.ros_env import spin_until
 
 N = 200
 RELIABLE = QoSProfile(depth=N, reliability=ReliabilityPolicy.RELIABLE)
@@ -115,3 +117,29 @@ def test_behind_names_every_stream_not_recorded_past_a_time(ros, tmp_path):
         finally:
             ros.executor.remove_node(recorder)
             recorder.destroy_node()
+
+
+def test_a_queued_burst_is_taken_in_one_callback_in_order(ros, tmp_path):
+    """Messages waiting in the DDS queue are taken and written at one go, not one per turn."""
+    joints = ros.node.create_publisher(JointState, "/burst_js", RELIABLE)
+    with BagWriter(tmp_path / "bag") as writer:
+        recorder = RecorderNode(writer, ["/burst_js"], record_all=False, discovery_period_s=0.1,
+                                context=ros.context)
+        executor = SingleThreadedExecutor(context=ros.context)
+        executor.add_node(recorder)
+        try:
+            assert spin_until(executor, lambda: recorder.subscribed_to(["/burst_js"]), 20.0)
+            assert ros.spin_until(lambda: joints.get_subscription_count() > 0, timeout=20.0)
+            for i in range(N):
+                joints.publish(JointState(name=["a"], position=[float(i)]))
+            assert joints.wait_for_all_acked(Duration(seconds=10.0))  # all in the queue
+            assert spin_until(executor, lambda: writer.counts["/burst_js"] > 0, 10.0)
+            assert writer.counts["/burst_js"] == N  # the first callback took the whole queue
+        finally:
+            executor.shutdown()
+            recorder.destroy_node()
+    with BagReader(tmp_path / "bag") as reader:
+        burst = list(reader.messages(["/burst_js"]))
+    assert [m.message.position[0] for m in burst] == [float(i) for i in range(N)]
+    stamps = [m.timestamp_ns for m in burst]
+    assert stamps == sorted(stamps) and len(set(stamps)) > 1  # each its own receive time
