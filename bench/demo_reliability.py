@@ -4,8 +4,9 @@ Prints figures; it is not a test. Each run is ``tools/run_demo.sh`` (what ``make
 setup check, a locked ROS_DOMAIN_ID of its own, ``suture_trials --trials 8`` into a fresh
 directory, Table I) while K processes spin on the CPUs (pure Python loops, ended with this
 process: process group and parent-death signal). A run passes when the job exits 0 and its last
-line says every trial completed; otherwise the reason is its last line (or the exit status).
-Retries are counted apart: a run that needed them passes, and says so.
+lines (one for the paper case's trials, one for the wound's) say every trial completed; otherwise
+the reason is those lines (or the last line, and the exit status). Retries are counted apart: a
+run that needed them passes, and says so.
 
 Usage: ``python bench/demo_reliability.py --runs N --load K [--trials T]`` (T: trials per run,
 8 as the demo; fewer keep a shared machine free). The target on a 2-core machine: 10 of 10
@@ -54,13 +55,13 @@ def run_demo(trials: int, out: Path) -> RunResult:
                          capture_output=True, text=True)
     seconds = time.monotonic() - started
     lines = [line for line in (job.stdout + job.stderr).splitlines() if line.strip()]
-    summary = next((line for line in reversed(lines) if LAST_LINE.search(line)), "")
-    match = LAST_LINE.search(summary)
-    if job.returncode == 0 and match and match.group(1) == match.group(2):
-        return RunResult(True, summary, int(match.group(3)), seconds)
-    reason = summary or (lines[-1] if lines else "no output")
-    return RunResult(False, f"exit status {job.returncode}: {reason}",
-                     int(match.group(3)) if match else 0, seconds)
+    summaries = [line for line in lines if LAST_LINE.search(line)]  # the paper case's, the wound's
+    matches = [LAST_LINE.search(line) for line in summaries]
+    retried = sum(int(match.group(3)) for match in matches)
+    if job.returncode == 0 and matches and all(m.group(1) == m.group(2) for m in matches):
+        return RunResult(True, "; ".join(summaries), retried, seconds)
+    reason = "; ".join(summaries) or (lines[-1] if lines else "no output")
+    return RunResult(False, f"exit status {job.returncode}: {reason}", retried, seconds)
 
 
 def main() -> int:
