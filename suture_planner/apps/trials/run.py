@@ -94,6 +94,8 @@ MARKER, PLAN_REQUEST, PLAN_RESPONSE, IK_RESPONSE = (
     contract.TRIAL_MARKER_TOPIC, contract.TRIAL_PLAN_REQUEST_TOPIC,
     contract.TRIAL_PLAN_RESPONSE_TOPIC, contract.TRIAL_IK_TOPIC)
 CATCH_UP_TIMEOUT_S = 20.0  # after the END, for the recorder to write what was published before
+SETTLE_S = 0.25  # recorded after the END: the driver succeeds within goal_tolerance (0.01 rad),
+# and the arm closes the last micrometres after that (the mock: time constant 5 ms, 50 of them)
 FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to this long before
 DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by default)
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
@@ -393,7 +395,7 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         marker.event = TrialMarker.EVENT_END
         session.record(MARKER, _stamped(marker, session))
         progress.step("recording the last joint states")
-        behind = session.catch_up(session.now_ns())
+        behind = session.catch_up(session.now_ns() + round(SETTLE_S * 1e9))
         if behind:  # an overloaded machine: the bag keeps what arrived, and says so
             progress.note(f"{bag.name}: closed with the recording behind the END on " + ", ".join(
                 f"{topic} by {lag:.2f} s" for topic, lag in sorted(behind.items())))

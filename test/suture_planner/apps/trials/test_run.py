@@ -22,13 +22,21 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
+from suture_msgs.msg import TrialMarker
 
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.apps.trials.analyze import JOINT_TOPICS, analyze_bags
 from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.joint_states import JointStateDecoder
 from suture_planner.apps.trials.progress import Progress
-from suture_planner.apps.trials.run import IK_RESPONSE, PLAN_RESPONSE, TrialOptions, run_trials
+from suture_planner.apps.trials.run import (
+    IK_RESPONSE,
+    MARKER,
+    PLAN_RESPONSE,
+    SETTLE_S,
+    TrialOptions,
+    run_trials,
+)
 from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
 from suture_planner.core.model import PARAMETER_NAMES
 from test.suture_planner.apps.trials.test_faults import Runner
@@ -69,16 +77,26 @@ def bag_counts(bag) -> dict[str, int]:
         return reader.summary().counts
 
 
+def stamp_ns(message) -> int:
+    return message.header.stamp.sec * 10**9 + message.header.stamp.nanosec
+
+
 def test_arms_end_on_the_commanded_poses(ideal_trial):
+    """The bag holds each arm at rest on its commanded pose SETTLE_S after the END (the driver
+    succeeds within goal_tolerance, and the arm closes the last micrometres after that)."""
     (ik,) = recorded(ideal_trial, IK_RESPONSE)
+    (end,) = [m for m in recorded(ideal_trial, MARKER) if m.event == TrialMarker.EVENT_END]
+    settled_ns = stamp_ns(end) + round(SETTLE_S * 1e9)
     for arm_name, commanded in (("left", ik.left), ("right", ik.right)):
         arm = RavenArm(arm_name)
-        last = recorded(ideal_trial, f"/{arm_name}/measured_js")[-1]
-        order = [list(last.name).index(name) for name in arm.joint_names]
-        measured_q = np.array(last.position)[order]
-        commanded_q = np.array(commanded.points[-1].positions)
-        reached, wanted = arm.fk_base(measured_q), arm.fk_base(commanded_q)
-        assert np.linalg.norm(reached[:3, 3] - wanted[:3, 3]) < 1e-5  # 10 µm, noise off
+        states = recorded(ideal_trial, f"/{arm_name}/measured_js")
+        after = [m for m in states if stamp_ns(m) >= settled_ns]
+        assert after, f"no {arm_name} joint state published {SETTLE_S} s after the END"
+        wanted = arm.fk_base(np.array(commanded.points[-1].positions))[:3, 3]
+        for state in (after[0], states[-1]):
+            order = [list(state.name).index(name) for name in arm.joint_names]
+            reached = arm.fk_base(np.array(state.position)[order])[:3, 3]
+            assert np.linalg.norm(reached - wanted) < 1e-5  # 10 µm, noise off
 
 
 def test_trial_bag_reads_back_with_an_independent_reader(ideal_trial):
