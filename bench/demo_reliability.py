@@ -49,7 +49,7 @@ def run_demo(trials: int, out: Path) -> RunResult:
     """One run of tools/run_demo.sh with ``--trials`` overriding the demo's 8 if asked."""
     started = time.monotonic()
     env = {key: value for key, value in os.environ.items() if key != "ROS_DOMAIN_ID"}
-    env["DEMO_OUT"] = str(out)
+    env["DEMO_OUT"], env["DEMO_WOUND_OUT"] = str(out), f"{out}_wound"
     extra = [] if trials == 8 else ["--trials", str(trials)]
     job = subprocess.run(["bash", "tools/run_demo.sh", *extra], cwd=ROOT, env=env,
                          capture_output=True, text=True)
