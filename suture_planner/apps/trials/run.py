@@ -13,7 +13,8 @@ that adapts to the measured goal latency (:mod:`.start_timing`); a trial that fa
 transient reason is run once more; a driver that dies fails its trial at once and the run goes
 on. The run always ends with Table I of the trials that completed, ``OUT/run_report.md`` and a
 last line saying how many completed, were retried and failed (:mod:`.outcome`; exit status 0
-all completed, 1 some failed, 3 none completed, 2 refused to start, 130 interrupted).
+all completed, 1 some failed, 3 none completed, 2 refused to start; a run ended by SIGINT or
+SIGTERM exits 0, as every executable of the package does, and its last line says so).
 """
 
 from __future__ import annotations
@@ -617,7 +618,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.wound:
         from suture_planner.apps.trials.wound_trial import main_for_wound
         return main_for_wound(args, options, progress)
-    status = None
+    interrupted = False
     try:
         run_trials(options, args.out, progress, report, args.use_running_nodes)
     except DomainBusyError as error:
@@ -625,7 +626,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except TrialInterruptedError as error:
         print(f"suture_trials: interrupted: {error}", file=sys.stderr)
-        status = 130
+        interrupted = True
     finally:
         progress.done()
     if args.no_analysis:
@@ -633,7 +634,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         analyze_completed(report, args.out)
     print(report.summary_line())
-    return report.exit_status if status is None else status
+    return 0 if interrupted else report.exit_status
 
 
 if __name__ == "__main__":

@@ -184,7 +184,8 @@ def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
     except TrialInterruptedError as error:
         progress.done()
         print(f"suture_trials: interrupted: {error}", file=sys.stderr)
-        return 130
+        print(report.summary_line())
+        return 0  # a requested stop is a clean end
     except TrialFailedError as error:
         progress.done()
         print(f"suture_trials: {error}", file=sys.stderr)

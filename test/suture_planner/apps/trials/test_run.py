@@ -173,7 +173,7 @@ def test_sigint_leaves_a_readable_bag_and_names_the_trial_cut_short(tmp_path, st
     time.sleep(2.0)  # well into the first trial
     runner.process.send_signal(signal.SIGINT)
     status, stdout, stderr = runner.finish(timeout=60)
-    assert status == 130, stderr
+    assert status == 0, stderr  # a requested stop is a clean end
     assert "trial 0" in stderr and "cut short by SIGINT" in stderr
     counts = bag_counts(bag)
     assert counts["/trial/marker"] == 2  # START, then ABORTED
