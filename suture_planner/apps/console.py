@@ -234,14 +234,17 @@ def main(argv: list[str] | None = None) -> int:
         return print_error("suture_console", error)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     interrupt_on_sigterm()
-    node = rclpy.create_node("suture_console")
+    node = None
     try:
-        client = node.create_client(PlanSuture, args.service)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        # A signal may come while the node is still being made (it is in the graph before its
+        # parameter services are): a clean end then too, as every executable's.
         try:
+            node = rclpy.create_node("suture_console")
+            client = node.create_client(PlanSuture, args.service)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
             response, seen = ask_planner(client, request, executor, args.timeout)
-        except KeyboardInterrupt:  # SIGINT or SIGTERM: a clean end, as every executable's
+        except KeyboardInterrupt:  # SIGINT or SIGTERM
             print("suture_console: interrupted before the planner answered", file=sys.stderr)
             return 0
         if not seen:
@@ -253,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"suture_console: no answer within {args.timeout:g} s", file=sys.stderr)
             return EXIT_TIMEOUT
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
     if args.save:
         save_response(response, args.save)
