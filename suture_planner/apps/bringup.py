@@ -56,7 +56,7 @@ def run_composed(ros_arguments: Sequence[str]) -> int:
 
 def run_separate(ros_arguments: Sequence[str]) -> int:
     """Each node as its own process, stopped together on Ctrl-C or when one of them exits."""
-    from suture_planner.apps.trials.system import start_node
+    from suture_planner.apps.trials.system import start_node, stop_all
 
     processes = [start_node(name, None, extra_arguments=ros_arguments) for name in NODES]
     stop = []
@@ -66,7 +66,7 @@ def run_separate(ros_arguments: Sequence[str]) -> int:
         while not stop and all(p.running() for p in processes):
             time.sleep(0.2)
     finally:
-        codes = [p.stop() for p in processes]
+        codes = stop_all(processes)
     failed = [p.name for p, code in zip(processes, codes, strict=True) if code not in (0, -2)]
     if failed and not stop:
         print(f"suture_bringup: {', '.join(failed)} stopped; stopped the others",

@@ -65,7 +65,7 @@ from suture_planner.apps.trials.outcome import (
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.recorder_node import RecorderNode, drain, spin_recording
 from suture_planner.apps.trials.start_timing import StartLead
-from suture_planner.apps.trials.system import NodeProcess, start_node
+from suture_planner.apps.trials.system import NodeProcess, start_node, stop_all
 from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.errors import SuturePlannerError
@@ -546,8 +546,7 @@ def run_trials(options: TrialOptions, out: Path, progress: Progress,
                         "received until then") from None
         finally:
             session.close()
-            for node in nodes:
-                node.stop()
+            stop_all(nodes)
     return report.completed_bags
 
 

@@ -17,6 +17,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,15 +87,25 @@ class NodeProcess:
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT (a clean rclpy shutdown), then SIGKILL to its process group if it does not
         end in time."""
-        if self.running():
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(self.process.pid, signal.SIGKILL)
-                self.process.wait()
-        return self.process.returncode
+        return stop_all([self], timeout)[0]
+
+
+def stop_all(nodes: Sequence[NodeProcess], timeout: float = 10.0) -> list[int]:
+    """Stop nodes together: SIGINT to each at once, then SIGKILL to the process group of any
+    not ended within ``timeout``, one deadline for all (on a loaded machine slow shutdowns
+    overlap instead of adding up); their exit statuses, in order."""
+    for node in nodes:
+        if node.running():
+            node.process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for node in nodes:
+        try:
+            node.process.wait(max(deadline - time.monotonic(), 0.0))
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(node.process.pid, signal.SIGKILL)
+            node.process.wait()
+    return [node.process.returncode for node in nodes]
 
 
 def start_node(name: str, log_dir: Path | None, parameters: Mapping[str, object] | None = None,
