@@ -92,8 +92,11 @@ def interrupt_on_sigterm() -> None:
 
     ``ros2 launch`` sends SIGTERM when SIGINT has not ended a process in time, and so do
     systemd and docker: an executable then takes the same clean way out as on Ctrl-C (arms
-    held, bag closed, exit 0) instead of dying on the signal.
+    held, bag closed, exit 0) instead of dying on the signal. SIGINT is set too: a process
+    started as a background job of a script inherits SIGINT ignored, and Python then leaves it
+    ignored (rclpy's own handler, which we do not use, would take it over as well).
     """
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
 
 

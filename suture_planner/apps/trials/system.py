@@ -37,9 +37,12 @@ PARENT_DEATH_SIGNAL = signal.SIGTERM
 
 
 def end_with_parent(parent_pid: int) -> Callable[[], None]:
-    """A ``preexec_fn``: in the child, ask for PARENT_DEATH_SIGNAL when the parent ends, and end
-    at once if the parent ended before the request was made (the kernel would not send it).
-    libc is looked up here, in the parent: the child only makes two system calls."""
+    """A ``preexec_fn``: in the child, ask for PARENT_DEATH_SIGNAL when the parent ends, end
+    at once if the parent ended before the request was made (the kernel would not send it),
+    and take SIGINT back from an inherited "ignore": a launcher started as a background job of
+    a script (``cmd &``) ignores SIGINT, an ignored signal stays ignored across ``exec``, and
+    its nodes would then ignore the SIGINT that stops them. libc is looked up here, in the
+    parent: the child only makes a few system calls."""
     prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
 
     def request() -> None:
@@ -47,6 +50,7 @@ def end_with_parent(parent_pid: int) -> Callable[[], None]:
             prctl(PR_SET_PDEATHSIG, int(PARENT_DEATH_SIGNAL), 0, 0, 0)
         if os.getppid() != parent_pid:
             os._exit(1)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
 
     return request
 

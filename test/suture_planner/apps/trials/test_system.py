@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -40,3 +42,17 @@ def test_a_node_that_outlasts_the_deadline_is_killed(tmp_path):
     quick, stuck = slow_node(tmp_path, "quick", 0.0), slow_node(tmp_path, "stuck", 60.0)
     assert stop_all([quick, stuck], timeout=3.0) == [0, -9]
     assert not stuck.running()
+
+
+def test_a_child_takes_sigint_even_when_its_launcher_ignores_it(tmp_path):
+    """A launcher run as a script's background job ignores SIGINT; its nodes must not."""
+    handler = "import signal; print(signal.getsignal(signal.SIGINT))"
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ignoring = subprocess.run([sys.executable, "-c", handler], capture_output=True, text=True)
+        spawned = spawn([sys.executable, "-c", handler], stdout=subprocess.PIPE, text=True)
+        output, _ = spawned.communicate(timeout=60)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert ignoring.stdout.strip() == str(int(signal.SIG_IGN))  # what a plain child inherits
+    assert output.strip() == str(signal.default_int_handler)
