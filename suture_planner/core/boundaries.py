@@ -88,6 +88,10 @@ class _Line:
     r: np.ndarray
     a_n: np.ndarray
 
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return np.broadcast_shapes(np.shape(self.s0), np.shape(self.r), np.shape(self.a_n))
+
     def run(self, side_sign) -> np.ndarray:
         """Distance along x from C's foot to the desired point: sign -1 entry, +1 exit."""
         return 0.5 * self.tissue.entry_exit_distance + side_sign * self.s0
@@ -111,7 +115,7 @@ def _side_angle(line: _Line, side, base, phi_factor, spread, surface_factor) -> 
     else:
         cosine = (run - surface_factor * tissue.surface_length * math.cos(phi)) / line.r
         alpha = np.where(spread != 0.0, angle + spread * np.arccos(cosine), angle)
-    return _l0_of_alpha(tissue, run, line.r, np.broadcast_to(alpha, line.s0.shape))
+    return _l0_of_alpha(tissue, run, line.r, alpha)
 
 
 def _end_clearance(line: _Line, side, second) -> np.ndarray:
@@ -137,18 +141,17 @@ def _angle_sum(line: _Line, grasp) -> np.ndarray:
     tissue = line.tissue
     gamma = tissue.tissue_angle
     grasp_sum = gamma - _TWO_PI * line.a_n + 2.0 * line.constraints.min_grasp_length / line.r
-    angle_sum = np.broadcast_to(np.where(grasp, grasp_sum, gamma), line.s0.shape)
-    return _sum_root(tissue, line.s0, line.r, angle_sum)
+    return _sum_root(tissue, line.s0, line.r, np.where(grasp, grasp_sum, gamma))
 
 
 def _domain(line: _Line, high) -> np.ndarray:
     l_io = line.tissue.entry_exit_distance
-    return np.broadcast_to(np.where(high, 2.0 * l_io, -l_io), line.s0.shape)
+    return np.broadcast_to(np.where(high, 2.0 * l_io, -l_io), line.shape)
 
 
 def _depth_on_target(line: _Line) -> np.ndarray:
     tissue = line.tissue
-    return np.broadcast_to(line.r + tissue.edge_height - tissue.depth_target, line.s0.shape)
+    return np.broadcast_to(line.r + tissue.edge_height - tissue.depth_target, line.shape)
 
 
 _FAMILIES = (_domain, _side_angle, _end_clearance, _angle_sum, _depth_on_target)
@@ -170,6 +173,8 @@ _KIND_TABLE: tuple[tuple[int, tuple[float, ...]], ...] = (
     (4, ()),  # d_h on target
 )
 _KIND_FAMILY = np.array([family for family, _ in _KIND_TABLE])
+# Family of a row's kind, indexed by the kind itself; the last entry (kind -1): no root.
+_ROW_FAMILY = np.append(_KIND_FAMILY, -1)
 # Constants of every kind padded to one table: row = kind, column = family argument.
 _KIND_CONSTANTS = np.array([values + (0.0,) * (5 - len(values)) for _, values in _KIND_TABLE])
 
@@ -189,8 +194,7 @@ def _root_of_kind(kind: int, line: _Line) -> np.ndarray:
 def family_order(kind: np.ndarray) -> np.ndarray:
     """Stable order of rows of root kinds ``kind`` (``-1``: none) that puts the kinds of one
     closed form next to each other, so :func:`roots_by_row` solves them in one call."""
-    family = np.where(kind >= 0, _KIND_FAMILY[np.maximum(kind, 0)], -1)
-    return np.lexsort((kind, family))
+    return np.lexsort((kind, _ROW_FAMILY[kind]))
 
 
 def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n) -> _Line:
@@ -214,12 +218,12 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
 
     Consecutive rows whose kinds share a closed form are solved in one call, with that
     form's constants as one column per row (rows in :func:`family_order` need one call per
-    family); a per-row ``d_c`` or ``a_n`` column keeps its trigonometry on one value a row.
+    family); each input keeps its own shape, so what depends on ``s0`` or on the needle
+    only (a per-row ``d_c`` or ``a_n`` column) is computed on that shape.
     """
-    shape = np.broadcast_shapes(s0.shape, d_c.shape, a_n.shape)
+    shape = np.broadcast_shapes(np.shape(s0), np.shape(d_c), np.shape(a_n))
     l0 = np.zeros(shape)
-    s0 = np.broadcast_to(s0, shape)
-    family = np.where(kind >= 0, _KIND_FAMILY[np.maximum(kind, 0)], -1)
+    family = _ROW_FAMILY[kind]
     edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
         for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True):
@@ -228,10 +232,15 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
             which = int(family[begin])
             constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T.reshape(
                 (-1, end - begin) + (1,) * (len(shape) - 1))
-            line = _Line(tissue, constraints, s0[begin:end], 0.5 * d_c[begin:end],
-                         a_n[begin:end])
+            s0_rows, d_c_rows, a_n_rows = (_rows(v, begin, end) for v in (s0, d_c, a_n))
+            line = _Line(tissue, constraints, s0_rows, 0.5 * d_c_rows, a_n_rows)
             l0[begin:end] = _FAMILIES[which](line, *constants)
     return l0
+
+
+def _rows(values: np.ndarray, begin: int, end: int) -> np.ndarray:
+    """Rows ``begin:end`` of an input of :func:`roots_by_row` (all of a broadcast row)."""
+    return values[begin:end] if np.ndim(values) and np.shape(values)[0] > 1 else values
 
 
 def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.ndarray,

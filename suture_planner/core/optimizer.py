@@ -279,7 +279,8 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
     ``step`` holds one initial step per start and free dimension. Each iteration evaluates
     the stencils of all unconverged starts in one call, each free coordinate passed as its
     own axis (shape (starts, 2m+1) along axis 1 + j), so whatever depends on some
-    coordinates only is computed on those; returns the final (x, f).
+    coordinates only is computed on those; a start's own value is the centre of its first
+    stencil, and an infeasible start stays where it is. Returns the final (x, f).
     """
     x = x.copy()
     step = np.array(step, dtype=float)
@@ -287,12 +288,10 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
     axis, index, on_edge = _stencil(len(free), half_width)
     grid = (axis.size,) * len(free)
     low, high = lower[free_idx, None, None], upper[free_idx, None, None]
-    f = objective(tuple(x[:, dim, None] for dim in range(4)), np.arange(len(x)))[:, 0]
+    if len(x) == 0:
+        return x, np.zeros(0)
+    active, f = np.arange(len(x)), None
     for _ in range(_MAX_ITERATIONS):
-        # Run until a stencil with every step below ``tolerance`` has been evaluated.
-        active = np.flatnonzero((step.max(axis=1) * half_width > tolerance) & np.isfinite(f))
-        if active.size == 0:
-            break
         base = x[active]
         moves = base[:, free_idx].T[:, :, None] + step[active].T[:, :, None] * axis
         moves = np.minimum(np.maximum(moves, low, out=moves), high, out=moves)
@@ -302,14 +301,23 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
             columns[dim] = moves[j].reshape((*single[:1 + j], axis.size, *single[2 + j:]))
         fc = objective(tuple(columns), active)
         fc = np.broadcast_to(fc, (active.size, *grid)).reshape(active.size, -1)
+        if f is None:  # the first stencils: their centres are the starts
+            f = fc[:, fc.shape[1] // 2].copy()
+            current = np.where(np.isfinite(f), f, -np.inf)
+        else:
+            current = f[active]
         best = np.argmin(fc, axis=1)
         fbest = fc[np.arange(active.size), best]
-        better = fbest < f[active]
+        better = fbest < current
         chosen = np.take_along_axis(moves[:, better], index[:, best[better], None], axis=2)
         x[active[better, None], free_idx] = chosen[:, :, 0].T
         f[active[better]] = fbest[better]
         # Optimum inside the stencil: zoom in; beyond it: go faster.
         step[active] /= np.where(better & on_edge[best], 0.5, half_width)[:, None]
+        # Run until a stencil with every step below ``tolerance`` has been evaluated.
+        active = np.flatnonzero((step.max(axis=1) * half_width > tolerance) & np.isfinite(f))
+        if active.size == 0:
+            break
     return x, f
 
 
@@ -364,17 +372,24 @@ class _GridCounts:
 @dataclass(frozen=True)
 class _Starts:
     """Search starts: rows ``(s0, l0, d_c, a_n)``, the root each follows (``-1``: none), the
-    group (needle geometry or shape) and the initial steps of ``(s0, l0, d_c)``."""
+    group (needle geometry or shape), the initial steps of ``(s0, l0, d_c)`` and the height
+    of ``l0`` above the root followed (``l0`` itself for none), known where the start was
+    found, so the search need not solve the roots at the starts again."""
 
     x: np.ndarray
     kind: np.ndarray
     group: np.ndarray
     step: np.ndarray
+    height: np.ndarray
 
     @staticmethod
     def join(parts: list[_Starts]) -> _Starts:
         return _Starts(*(np.concatenate([getattr(p, f) for p in parts])
-                         for f in ("x", "kind", "group", "step")))
+                         for f in ("x", "kind", "group", "step", "height")))
+
+    def subset(self, rows: np.ndarray) -> _Starts:
+        return _Starts(self.x[rows], self.kind[rows], self.group[rows], self.step[rows],
+                       self.height[rows])
 
 
 def _root_rows(problem: _Problem, kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
@@ -405,9 +420,11 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
 
 
 def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tuple[int, ...],
-            tolerance: float = STEP_TOLERANCE_MM) -> tuple[np.ndarray, np.ndarray]:
+            tolerance: float = STEP_TOLERANCE_MM,
+            positions: bool = True) -> tuple[np.ndarray | None, np.ndarray]:
     """Pattern search of ``objective`` from ``starts``, each following its root; returns
-    the final rows in plain coordinates and their objective values (in the starts' order).
+    the final rows in plain coordinates (``None`` unless ``positions``: only the values
+    are wanted) and their objective values (in the starts' order).
 
     The starts are searched in :func:`~suture_planner.core.boundaries.family_order`, so
     each iteration solves each closed form of the roots once, on consecutive rows."""
@@ -419,16 +436,20 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
 
     half_width = _STENCIL[len(free)]
     x = starts.x[order]
-    x[:, 1] -= _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
+    x[:, 1] = starts.height[order]
     lower, upper = problem.lower.copy(), problem.upper.copy()
     span = upper[1] - lower[1]
     lower[1], upper[1] = -span, span  # a height above a root may be negative
     x, f = _pattern_search(_following_roots(problem, in_start_order, kind), x,
                            starts.step[order][:, list(free)] / half_width, free, lower,
                            upper, half_width, tolerance)
+    found_f = np.empty_like(f)
+    found_f[order] = f
+    if not positions:
+        return None, found_f
     x[:, 1] += _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
-    found_x, found_f = np.empty_like(x), np.empty_like(f)
-    found_x[order], found_f[order] = x, f
+    found_x = np.empty_like(x)
+    found_x[order] = x
     return found_x, found_f
 
 
@@ -439,6 +460,7 @@ class _Points:
 
     l0: np.ndarray
     kind: np.ndarray
+    height: np.ndarray  # l0 above the root of ``kind`` the point lies on (l0 if none)
     deviations: np.ndarray
     feasible: np.ndarray
 
@@ -488,12 +510,12 @@ class _Lines:
         if which not in self._evaluated:
             if which == "samples":
                 l0, usable = self.samples()
-                kind = np.full(l0.shape, -1)
+                kind, height = np.full(l0.shape, -1), l0
             else:
-                l0, kind = _extreme_candidates(problem, self)
+                l0, kind, height = _extreme_candidates(problem, self)
                 usable = True
             deviations, feasible = problem.terms(self.s0, l0, self.d_c, self.a_n)
-            self._evaluated[which] = _Points(l0, kind, np.stack(np.broadcast_arrays(
+            self._evaluated[which] = _Points(l0, kind, height, np.stack(np.broadcast_arrays(
                 *deviations)), feasible & usable)
         return self._evaluated[which]
 
@@ -530,7 +552,7 @@ def _line_starts(problem: _Problem, lines: _Lines) -> _Starts:
         rows = lines.point_rows(l0, point * (groups * per_group) + found * per_group + rest)
         rows[:, 0] *= sign
         parts.append(_Starts(rows, np.full(len(found), -1), found,
-                             np.tile(lines.steps, (len(found), 1))))
+                             np.tile(lines.steps, (len(found), 1)), rows[:, 1].copy()))
     return _Starts.join(parts)
 
 
@@ -545,7 +567,8 @@ def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
     columns = [np.broadcast_to(v, lines.shape).reshape(groups, per_line)
                for v in (lines.s0, lines.d_c, lines.a_n)]
     kind = np.moveaxis(kind.reshape(points, groups, per_line), 0, 1).reshape(groups, -1)
-    l0_flat = np.moveaxis(l0.reshape(points, groups, per_line), 0, 1).reshape(groups, -1)
+    l0_flat, height = (np.moveaxis(v.reshape(points, groups, per_line), 0, 1).reshape(groups, -1)
+                       for v in (l0, found.height))
     parts = []
     for sign, weights in _sides(problem):
         cost = problem.cost_from(deviations, feasible, weights).reshape(points, groups, -1)
@@ -555,7 +578,7 @@ def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
         rows = np.stack([sign * columns[0][group, line], l0_flat[group, at],
                          columns[1][group, line], columns[2][group, line]], axis=-1)
         parts.append(_Starts(rows, MIRRORED_ROOT[top] if sign < 0 else top, group,
-                             np.tile(lines.steps, (len(top), 1))))
+                             np.tile(lines.steps, (len(top), 1)), height[group, at]))
     return _Starts.join(parts)
 
 
@@ -605,10 +628,12 @@ def _refine(problem: _Problem, lines: _Lines, free: tuple[int, ...]
     return _best_per_group(x, problem.cost(x), np.concatenate([plain.group, curves.group]))
 
 
-def _extreme_candidates(problem: _Problem, lines: _Lines) -> tuple[np.ndarray, np.ndarray]:
+def _extreme_candidates(problem: _Problem, lines: _Lines
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where each error can be extreme on the lines: the ends of their feasible segments
-    (nudged inside) and the errors' kinks and stationary points; ``l0`` and root kind, shape
-    ``(points, *lines)``. Between these points every error is monotone or convex in ``l0``."""
+    (nudged inside) and the errors' kinks and stationary points; ``l0``, root kind and the
+    height above that root, shape ``(points, *lines)``. Between these points every error is
+    monotone or convex in ``l0``."""
     seg = lines.segments
     pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
     start, end = (np.take_along_axis(v, pick, axis=0) for v in (seg.start, seg.end))
@@ -620,10 +645,12 @@ def _extreme_candidates(problem: _Problem, lines: _Lines) -> tuple[np.ndarray, n
     kink_kinds = np.broadcast_to(
         np.arange(first_kink, len(ROOT_KINDS)).reshape((-1,) + (1,) * (kinks.ndim - 1)),
         kinks.shape)
-    l0 = np.concatenate([start + nudge, end - nudge, kinks])
+    low, high = start + nudge, end - nudge
+    l0 = np.concatenate([low, high, kinks])
     kind = np.concatenate([np.take_along_axis(seg.low_root, pick, axis=0),
                            np.take_along_axis(seg.high_root, pick, axis=0), kink_kinds])
-    return l0, kind
+    height = np.concatenate([low - start, high - end, np.zeros_like(kinks)])
+    return l0, kind, height
 
 
 def _extreme_starts(problem: _Problem, lines: _Lines
@@ -648,7 +675,8 @@ def _extreme_starts(problem: _Problem, lines: _Lines
     rows[use_mirror, 0] *= -1.0
     kinds = np.where(use_mirror, MIRRORED_ROOT[kinds], kinds)
     count = len(rows)
-    starts = _Starts(rows, kinds, np.arange(count), np.tile(lines.steps, (count, 1)))
+    starts = _Starts(rows, kinds, np.arange(count), np.tile(lines.steps, (count, 1)),
+                     found.height.reshape(-1)[index])
     return starts, signs, values
 
 
@@ -665,15 +693,16 @@ def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
     todo = np.flatnonzero(values > bound)
     f = values.copy()
     if todo.size:
-        picked = _Starts(starts.x[todo], starts.kind[todo], starts.group[todo],
-                         starts.step[todo])
+        picked = starts.subset(todo)
         one_hot = np.zeros((todo.size, 6))
         one_hot[np.arange(todo.size), which[todo]] = signs[todo]
         objective = _weighted_errors(problem, one_hot)
-        _, free_found = _search(problem, objective, picked, free, NORMALIZATION_TOLERANCE_MM)
+        _, free_found = _search(problem, objective, picked, free, NORMALIZATION_TOLERANCE_MM,
+                                positions=False)
         # Along the root: l0 is not free, so the stencil spans the other coordinates only.
         along = tuple(d for d in free if d != 1)
-        _, along_found = _search(problem, objective, picked, along, NORMALIZATION_TOLERANCE_MM)
+        _, along_found = _search(problem, objective, picked, along,
+                                 NORMALIZATION_TOLERANCE_MM, positions=False)
         f[todo] = np.fmin(free_found, along_found)
     minimum, maximum = np.empty(6), np.empty(6)
     for i, sign, value in zip(which, signs, signs * f, strict=True):
