@@ -88,10 +88,6 @@ class _Line:
     r: np.ndarray
     a_n: np.ndarray
 
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return np.broadcast_shapes(np.shape(self.s0), np.shape(self.r), np.shape(self.a_n))
-
     def run(self, side_sign) -> np.ndarray:
         """Distance along x from C's foot to the desired point: sign -1 entry, +1 exit."""
         return 0.5 * self.tissue.entry_exit_distance + side_sign * self.s0
@@ -146,12 +142,12 @@ def _angle_sum(line: _Line, grasp) -> np.ndarray:
 
 def _domain(line: _Line, high) -> np.ndarray:
     l_io = line.tissue.entry_exit_distance
-    return np.broadcast_to(np.where(high, 2.0 * l_io, -l_io), line.shape)
+    return np.where(high, 2.0 * l_io, -l_io)  # one value per row: callers broadcast it
 
 
 def _depth_on_target(line: _Line) -> np.ndarray:
     tissue = line.tissue
-    return np.broadcast_to(line.r + tissue.edge_height - tissue.depth_target, line.shape)
+    return line.r + tissue.edge_height - tissue.depth_target
 
 
 _FAMILIES = (_domain, _side_angle, _end_clearance, _angle_sum, _depth_on_target)
@@ -205,8 +201,9 @@ def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n
 def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
             s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of kind ``kind`` (index into :data:`ROOT_KINDS`); NaN if none."""
+    line = _line(tissue, constraints, s0, d_c, a_n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return _root_of_kind(kind, _line(tissue, constraints, s0, d_c, a_n))
+        return np.broadcast_to(_root_of_kind(kind, line), line.s0.shape)
 
 
 def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
@@ -221,7 +218,7 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
     family); each input keeps its own shape, so what depends on ``s0`` or on the needle
     only (a per-row ``d_c`` or ``a_n`` column) is computed on that shape.
     """
-    shape = np.broadcast_shapes(np.shape(s0), np.shape(d_c), np.shape(a_n))
+    shape = np.broadcast(s0, d_c, a_n).shape
     l0 = np.zeros(shape)
     family = _ROW_FAMILY[kind]
     edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
@@ -249,7 +246,8 @@ def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.n
     """Roots ``first`` to ``stop - 1`` of :data:`ROOT_KINDS`, shape ``(count, *broadcast)``."""
     line = _line(tissue, constraints, s0, d_c, a_n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack([_root_of_kind(k, line) for k in range(first, stop)])
+        return np.stack([np.broadcast_to(_root_of_kind(k, line), line.s0.shape)
+                         for k in range(first, stop)])
 
 
 def constraint_roots(tissue: TissueGeometry, constraints: PlanningConstraints,

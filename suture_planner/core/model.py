@@ -450,7 +450,7 @@ def deviations_and_feasibility(
     delta = l0 * k.cos_phi - run * k.sin_phi
     # asin of the clipped ratio: unchanged where the circle meets the surface, and it avoids
     # numpy's slow NaN path elsewhere (those candidates are infeasible by reach anyway).
-    alpha = np.arcsin(np.clip(delta / r, -1.0, 1.0))
+    alpha = np.arcsin(np.minimum(np.maximum(delta / r, -1.0), 1.0))
     with np.errstate(invalid="ignore"):
         half_chord = np.sqrt(r * r - delta * delta)
     offset = run * k.cos_phi + l0 * k.sin_phi - half_chord
