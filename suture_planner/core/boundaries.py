@@ -298,9 +298,8 @@ def line_segments(tissue: TissueGeometry, constraints: PlanningConstraints,
     ends = np.take_along_axis(kinds, order, axis=0)
     start, end = cuts[:-1], cuts[1:]
     middle = 0.5 * (start + end)
-    s0b, d_cb, a_nb = (np.broadcast_to(v, middle.shape) for v in
-                       np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n))))
-    ev = evaluate(tissue, constraints, s0b, middle, d_cb, a_nb)
+    # The line columns keep their own shapes: what depends on them only is computed once.
+    ev = evaluate(tissue, constraints, s0, middle, d_c, a_n)
     # A NaN margin comes from a circle that misses a surface: that is the reach constraint's
     # failure, not the others'.
     violated = {name: ev.margins[name] < 0.0 for name in CONSTRAINT_NAMES}
