@@ -256,7 +256,8 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
         total = np.zeros(feasible.shape)
         for i, factor in zip(used, factors, strict=True):
             total += factor * deviations[i]
-        return np.where(feasible, total, np.inf)
+        total[~feasible] = np.inf
+        return total
 
     return objective
 
@@ -288,6 +289,7 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
     axis, index, on_edge = _stencil(len(free), half_width)
     grid = (axis.size,) * len(free)
     low, high = lower[free_idx, None, None], upper[free_idx, None, None]
+    dims = np.arange(len(free))[:, None]
     if len(x) == 0:
         return x, np.zeros(0)
     active, f = np.arange(len(x)), None
@@ -309,8 +311,9 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
         best = np.argmin(fc, axis=1)
         fbest = fc[np.arange(active.size), best]
         better = fbest < current
-        chosen = np.take_along_axis(moves[:, better], index[:, best[better], None], axis=2)
-        x[active[better, None], free_idx] = chosen[:, :, 0].T
+        moved = np.flatnonzero(better)
+        chosen = moves[dims, moved, index[:, best[moved]]]  # (free, moved): their best points
+        x[active[moved, None], free_idx] = chosen.T
         f[active[better]] = fbest[better]
         # Optimum inside the stencil: zoom in; beyond it: go faster.
         step[active] /= np.where(better & on_edge[best], 0.5, half_width)[:, None]
