@@ -492,13 +492,22 @@ class _Lines:
     def shape(self) -> tuple[int, ...]:
         return self.segments.start.shape[1:]
 
+    def first_feasible(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The first :data:`_SEGMENTS_SAMPLED` feasible segments of each line (infeasible
+        ones after them where a line has fewer): their indices, starts and ends; computed
+        once (the samples and the extreme candidates both start from them)."""
+        if "first_feasible" not in self._evaluated:
+            seg = self.segments
+            pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
+            self._evaluated["first_feasible"] = (pick, *(np.take_along_axis(v, pick, axis=0)
+                                                         for v in (seg.start, seg.end)))
+        return self._evaluated["first_feasible"]
+
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """Points spread over the first :data:`_SEGMENTS_SAMPLED` feasible segments of each
         line, ends nudged inside: ``l0``, shape ``(points, *lines)``, and which are usable."""
-        seg = self.segments
-        pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
-        start, end = (np.take_along_axis(v, pick, axis=0) for v in (seg.start, seg.end))
-        usable = np.take_along_axis(seg.feasible, pick, axis=0)
+        pick, start, end = self.first_feasible()
+        usable = np.take_along_axis(self.segments.feasible, pick, axis=0)
         width = end - start
         nudge = np.minimum(_NUDGE_MM, 0.5 * width)
         frac = _SAMPLE_FRACTIONS.reshape((-1,) + (1,) * width.ndim)
@@ -638,8 +647,7 @@ def _extreme_candidates(problem: _Problem, lines: _Lines
     height above that root, shape ``(points, *lines)``. Between these points every error is
     monotone or convex in ``l0``."""
     seg = lines.segments
-    pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
-    start, end = (np.take_along_axis(v, pick, axis=0) for v in (seg.start, seg.end))
+    pick, start, end = lines.first_feasible()
     nudge = np.minimum(_NUDGE_MM, 0.5 * (end - start))
     first_kink = len(CONSTRAINT_ROOTS)
     kinks = all_roots(problem.tissue, problem.constraints, lines.s0, lines.d_c, lines.a_n,
