@@ -412,10 +412,11 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
     ``d_c`` slide along that curve; plain ``l0`` where ``kind < 0``. Centres outside the
     ``l0`` domain cost +inf."""
     low, high = problem.lower[1], problem.upper[1]
+    follows = bool((kind >= 0).any())  # plain starts only: the height is l0 itself
 
     def shifted(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         s0, height, d_c, a_n = columns
-        l0 = height + _root_rows(problem, kind[rows], s0, d_c, a_n)
+        l0 = height + _root_rows(problem, kind[rows], s0, d_c, a_n) if follows else height
         value = objective((s0, l0, d_c, a_n), rows)
         return np.where((l0 >= low) & (l0 <= high), value, np.inf)
 
