@@ -2,22 +2,29 @@
 
 Runs ``suture_trials --inject-errors`` twice on the paper's case, nominal and ``--robust``
 (the same seed, so both see the same tissue measurements, grasps and joint errors), analyses
-both and writes the page with its figure. Needs the installed environment (``. ./env.sh``)
-and a ROS_DOMAIN_ID of its own.
+both, replays ``--replay`` trials per side through the kinematics without ROS, and writes the
+page with its figures. Needs the installed environment (``. ./env.sh``) and a ROS_DOMAIN_ID of
+its own. suture_trials runs a trial that failed for a transient reason once more and goes on
+after a failure: the page lists every retried or failed trial (from each run's
+``run_report.md``) and every trial or bag the analysis skipped. A run that refuses to start
+(``OUT/nominal`` exists: use ``--reuse`` or another ``--out``) or is interrupted stops the
+script. A mock trial takes about half a minute, so 32 per side take over half an hour.
 
-Usage: python docs/make_uncertainty_report.py [--trials 32] [--out trials/uncertainty]
-       [--reuse] [--page docs/uncertainty.md]
+Usage: python docs/make_uncertainty_report.py [--trials 32] [--replay 32] [--seed 1]
+       [--out trials/uncertainty] [--reuse] [--page docs/uncertainty.md]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import shlex
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import chi2
 
 from suture_planner.apps.trials.analyze import (
     AnalysisError,
@@ -29,6 +36,7 @@ from suture_planner.apps.trials.calibration import Calibration, calibrate, plot_
 from suture_planner.apps.trials.replay_calibration import replay_trial
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.model import PARAMETER_NAMES
+from suture_planner.ros.command_line import EXIT_INTERRUPTED, EXIT_USAGE
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = (("nominal", []), ("robust", ["--robust"]))
@@ -40,20 +48,41 @@ def run_trials(trials: int, out: Path, seed: int, reuse: bool) -> dict[str, list
     for label, flags in RUNS:
         directory = out / label
         if not (reuse and any(directory.glob("trial_*"))):
-            # A trial that fails (e.g. a time-out on an overloaded machine) ends the run; the
-            # trials recorded until then are analysed, and the page says how many there were.
-            subprocess.run(["suture_trials", "--trials", str(trials), "--inject-errors",
-                            "--seed", str(seed), "--no-analysis", "--out", str(directory),
-                            *flags], check=False)
+            print(f"{label}: {trials} mock trials into {directory}", flush=True)
+            # suture_trials runs a trial that failed for a transient reason once more and goes
+            # on after a failure; its run_report.md lists every trial's outcome (run_outcomes).
+            status = subprocess.run(["suture_trials", "--trials", str(trials), "--inject-errors",
+                                     "--seed", str(seed), "--no-analysis", "--out",
+                                     str(directory), *flags], check=False).returncode
+            if status in (EXIT_USAGE, EXIT_INTERRUPTED):
+                raise SystemExit(f"suture_trials {label}: exit status {status} (refused to "
+                                 "start or interrupted); nothing analysed")
         bags[label] = sorted(directory.glob("trial_*"))
     return bags
+
+
+def run_outcomes(directory: Path) -> list[str]:
+    """What run_report.md of a recorded run says: its summary line, then every trial that was
+    retried or did not complete, with the reasons."""
+    report = directory / "run_report.md"
+    if not report.exists():
+        return [f"no run report in {directory.name}/ (the run was cut short)"]
+    lines = [line.removeprefix("- ") for line in report.read_text().splitlines()]
+    unusual = [line for line in lines if line.startswith("trial ")
+               and not line.endswith(": completed")]
+    summary = [line.removeprefix("suture_trials: ") for line in lines
+               if line.startswith("suture_trials:")]
+    return [*summary, *unusual]
 
 
 def calibrate_run(label: str, bags: list[Path]) -> tuple[Calibration | None, list[str]]:
     """The calibration of one recorded run (None if no trial could be measured)."""
     records, skipped = [], []
     for bag in bags:
-        found, missed = read_trials(bag)
+        try:
+            found, missed = read_trials(bag)
+        except AnalysisError as error:  # an unreadable bag is listed, the others analysed
+            found, missed = [], [str(error)]
         records += found
         skipped += missed
     try:
@@ -73,16 +102,36 @@ def replay_run(label: str, robust: bool, trials: int, seed: int) -> Calibration:
                      [r.margins for r in replayed], [r.cost for r in replayed])
 
 
+def _ratio_band(trials: int) -> tuple[float, float]:
+    """The 95 % range of measured/predicted std over ``trials`` Gaussian samples when the
+    predicted std is right (sample std, ddof = 1: a chi distribution with trials - 1 dof)."""
+    dof = trials - 1
+    return tuple(math.sqrt(chi2.ppf(q, dof) / dof) for q in (0.025, 0.975))
+
+
+def _agreement(c: Calibration) -> list[str]:
+    """How one run's measurement compares with its prediction, against the sampling error."""
+    ratio = c.measured_std / c.predicted_std
+    outside = [f"{n} ({r:.2f})" for n, r in zip(PARAMETER_NAMES, ratio, strict=True)
+               if not 0.7 <= r <= 1.4]
+    low, high = _ratio_band(c.trials)
+    lines = [f"* {c.label}: measured std within a factor [0.7, 1.4] of the predicted for "
+             f"{6 - len(outside)} of 6 parameters"
+             + (f"; outside: {', '.join(outside)}" if outside else "")
+             + f" (with {c.trials} trials a right prediction gives a ratio in "
+             f"[{low:.2f}, {high:.2f}] 95 % of the time)"]
+    p = c.predicted_success
+    error = math.sqrt(p * (1.0 - p) / c.trials)
+    gap = c.measured_success - p
+    within = ("within" if abs(gap) <= 2.0 * error else "NOT within")
+    lines.append(f"* {c.label}: P(success) predicted {p:.3f}, measured "
+                 f"{c.measured_success:.3f} of {c.trials} trials ({gap:+.3f}; the binomial "
+                 f"standard error at the predicted rate is {error:.3f}: {within} two of them)")
+    return lines
+
+
 def _checks(nominal: Calibration, robust: Calibration) -> list[str]:
-    lines = []
-    for c in (nominal, robust):
-        ratio = c.measured_std / c.predicted_std
-        inside = [n for n, r in zip(PARAMETER_NAMES, ratio, strict=True) if 0.7 <= r <= 1.4]
-        outside = [f"{n} ({r:.2f})" for n, r in zip(PARAMETER_NAMES, ratio, strict=True)
-                   if not 0.7 <= r <= 1.4]
-        lines.append(f"* {c.label}: measured std within a factor [0.7, 1.4] of the predicted "
-                     f"for {len(inside)} of 6 parameters"
-                     + (f"; outside: {', '.join(outside)}" if outside else ""))
+    lines = [*_agreement(nominal), *_agreement(robust)]
     v_nominal = nominal.measured_violation["grasp_switching"]
     v_robust = robust.measured_violation["grasp_switching"]
     met = (not math.isnan(v_nominal) and not math.isnan(v_robust)
@@ -92,7 +141,7 @@ def _checks(nominal: Calibration, robust: Calibration) -> list[str]:
                  f"{'met' if met else 'NOT met'})")
     increase = robust.mean_cost - nominal.mean_cost
     lines.append(f"* what it costs: mean planned cost {nominal.mean_cost:.4f} (nominal) against "
-                 f"{robust.mean_cost:.4f} (robust), +{increase:.4f} "
+                 f"{robust.mean_cost:.4f} (robust), {increase:+.4f} "
                  f"({100.0 * increase / nominal.mean_cost:+.1f} %)")
     return lines
 
@@ -111,8 +160,13 @@ def _defaults_table() -> list[str]:
 
 
 def _section(title: str, intro: list[str], pair: list[Calibration] | None,
-             figure: str | None) -> list[str]:
+             figure: str | None, outcomes: dict[str, list[str]] | None = None) -> list[str]:
+    """One calibration's subsection; ``outcomes``: how each recorded run's trials ended."""
     lines = [f"### {title}", "", *intro, ""]
+    for label, (summary, *unusual) in (outcomes or {}).items():
+        lines += [f"* {label} run: {summary}", *(f"  * {line}" for line in unusual)]
+    if outcomes:
+        lines.append("")
     if pair is None:
         return [*lines, "No trial of this kind could be measured in this run.", ""]
     nominal, robust = pair
@@ -170,13 +224,16 @@ LIMITS_SECTION = [
 ]
 
 
-def page(sections: list[list[str]], trials: int, replayed: int, seed: int,
+def page(sections: list[list[str]], command: str, reused: bool, seed: int,
          skipped: list[str]) -> str:
+    """The page; ``command``: the one that records and writes it (``reused``: the page was
+    made again from the bags that command recorded)."""
+    again = ("; the mock trials were recorded by that command and this page was made again "
+             "from their bags with `--reuse`" if reused else "")
     text = [
         "# Uncertainty: predicted spread, P(success) and the robust choice",
         "",
-        "Produced by `python docs/make_uncertainty_report.py --trials "
-        f"{trials} --replay {replayed}` (seed {seed}); do not edit by hand.",
+        f"Produced by `{command}` (seed {seed}){again}; do not edit by hand.",
         "",
         "The paper's optimum lies on a constraint: for the paper's case the Ethicon CTX is placed",
         "with `l_g = l_ins` (`grasp_switching` active), so about half of all real stitches would",
@@ -232,7 +289,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "trials" / "uncertainty")
     parser.add_argument("--page", type=Path, default=ROOT / "docs" / "uncertainty.md")
     parser.add_argument("--reuse", action="store_true", help="analyse runs already recorded")
+    argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(argv)
+    command = shlex.join(["python", "docs/make_uncertainty_report.py",
+                          *(a for a in argv if a != "--reuse")])
     images = args.page.parent / "img"
     images.mkdir(parents=True, exist_ok=True)
     sections, skipped = [], []
@@ -247,15 +307,16 @@ def main(argv: list[str] | None = None) -> int:
         figure = images / "uncertainty_mock.png"
         if mock:
             plot_spread(mock, figure)
+        outcomes = {label: run_outcomes(args.out / label) for label, _ in RUNS}
         sections.append(_section(f"Mock Raven II, {args.trials} trials per side", MOCK_INTRO,
-                                 mock, f"img/{figure.name}" if mock else None))
+                                 mock, f"img/{figure.name}" if mock else None, outcomes))
     if args.replay > 0:
         pair = [replay_run(label, bool(flags), args.replay, args.seed) for label, flags in RUNS]
         figure = images / "uncertainty_replay.png"
         plot_spread(pair, figure)
         sections.append(_section(f"Replayed through the kinematics, {args.replay} trials per "
                                  "side", REPLAY_INTRO, pair, f"img/{figure.name}"))
-    args.page.write_text(page(sections, args.trials, args.replay, args.seed, skipped))
+    args.page.write_text(page(sections, command, args.reuse, args.seed, skipped))
     print(f"wrote {args.page}")
     return 0
 
