@@ -6,9 +6,10 @@ both, replays ``--replay`` trials per side through the kinematics without ROS, a
 page with its figures. Needs the installed environment (``. ./env.sh``) and a ROS_DOMAIN_ID of
 its own. suture_trials runs a trial that failed for a transient reason once more and goes on
 after a failure: the page lists every retried or failed trial (from each run's
-``run_report.md``) and every trial or bag the analysis skipped. A run that refuses to start
-(``OUT/nominal`` exists: use ``--reuse`` or another ``--out``) or is interrupted stops the
-script. A mock trial takes about half a minute, so 32 per side take over half an hour.
+``run_report.md``, which also names a trial cut short by a signal) and every trial or bag
+the analysis skipped. A run that refuses to start (``OUT/nominal`` exists: use ``--reuse`` or
+another ``--out``) stops the script. A mock trial takes about half a minute, so 32 per side
+take over half an hour.
 
 Usage: python docs/make_uncertainty_report.py [--trials 32] [--replay 32] [--seed 1]
        [--out trials/uncertainty] [--reuse] [--page docs/uncertainty.md]
@@ -36,7 +37,7 @@ from suture_planner.apps.trials.calibration import Calibration, calibrate, plot_
 from suture_planner.apps.trials.replay_calibration import replay_trial
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.model import PARAMETER_NAMES
-from suture_planner.ros.command_line import EXIT_INTERRUPTED, EXIT_USAGE
+from suture_planner.ros.command_line import EXIT_USAGE
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = (("nominal", []), ("robust", ["--robust"]))
@@ -54,9 +55,9 @@ def run_trials(trials: int, out: Path, seed: int, reuse: bool) -> dict[str, list
             status = subprocess.run(["suture_trials", "--trials", str(trials), "--inject-errors",
                                      "--seed", str(seed), "--no-analysis", "--out",
                                      str(directory), *flags], check=False).returncode
-            if status in (EXIT_USAGE, EXIT_INTERRUPTED):
-                raise SystemExit(f"suture_trials {label}: exit status {status} (refused to "
-                                 "start or interrupted); nothing analysed")
+            if status == EXIT_USAGE:  # (an interrupted run ends 0: its report says so)
+                raise SystemExit(f"suture_trials {label} refused to start (exit status "
+                                 f"{status}); nothing analysed")
         bags[label] = sorted(directory.glob("trial_*"))
     return bags
 
