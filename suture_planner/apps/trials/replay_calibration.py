@@ -1,8 +1,9 @@
 """Calibration trials without ROS: the trials' errors replayed through the Raven II kinematics.
 
 Each trial draws what ``suture_trials --inject-errors`` draws (tissue measurement and grasp,
-:mod:`.injected_errors`) and what the mock driver injects (a constant offset per joint and
-sensor noise per sample, :mod:`raven_bridge.robot.joint_errors`), plans on the measured tissue,
+:mod:`.injected_errors`) and what the mock driver injects (the same constant offset per joint
+as the mock driver of that trial, and sensor noise per sample of the same std,
+:mod:`raven_bridge.robot.joint_errors`), plans on the measured tissue,
 solves the driving arm's IK along the plan, and measures the needle carried by the forward
 kinematics of the erroneous joints, in the true wound frame, as ``suture_analyze`` does. It
 leaves out the driver's tracking dynamics and latency; it is fast where the mock trials are
@@ -16,6 +17,7 @@ from functools import cache
 
 import numpy as np
 
+from raven_bridge.robot.joint_errors import trial_joint_offsets
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.apps.trials.calibration import (
     PredictedTrial,
@@ -63,8 +65,8 @@ def replay_trial(trial: int, seed: int, robust: bool, model: ErrorModel,
     needle_planned = errors.measured_wound_pose @ to_m_transform(trajectory.needle_poses[held])
     robot = _arm(arm)
     q = robot.ik_trajectory(robot.to_arm_frame(grasp), frame=GRASP_FRAME).q
+    offset = trial_joint_offsets(seed, trial, model.joint_offset_std)[arm]  # the mock's own
     rng = np.random.default_rng([seed, trial, 16])
-    offset = rng.standard_normal(7) * np.asarray(model.joint_offset_std)
     noise = rng.standard_normal(q.shape) * np.asarray(model.joint_noise_std)
     measured_grasp = robot.fk_base(q + offset + noise, GRASP_FRAME)
     grasp_to_needle = np.linalg.inv(grasp[0]) @ needle_planned[0]

@@ -41,7 +41,11 @@ from suture_msgs.msg import TrialMarker
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory
 
-from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
+from raven_bridge.robot.joint_errors import (
+    JOINT_NOISE_STD,
+    JOINT_OFFSET_STD,
+    trial_joint_offsets,
+)
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
@@ -137,14 +141,14 @@ class TrialOptions:
 
     def driver_parameters(self, trial: int) -> dict[str, object]:
         """The mock driver's parameters for one trial: its seed and constant joint errors."""
-        rng = np.random.default_rng([self.seed, trial])
         scale = 1.0 if self.noise else 0.0
         parameters: dict[str, object] = {
             "seed": self.seed * 1000 + trial,
             "time_constant": self.time_constant,
             "noise_std": [scale * s for s in self.noise_std],
         }
-        offsets = {arm: scale * rng.normal(0.0, self.joint_offset_std) for arm in ARMS}
+        offsets = {arm: scale * offset for arm, offset in
+                   trial_joint_offsets(self.seed, trial, self.joint_offset_std).items()}
         for arm, offset in offsets.items():
             parameters[f"{arm}.joint_offset"] = list(offset)
         # The driver checks tracking on the measured joints, which carry the constant error:
