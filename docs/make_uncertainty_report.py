@@ -13,6 +13,7 @@ take over half an hour.
 
 Usage: python docs/make_uncertainty_report.py [--trials 32] [--replay 32] [--seed 1]
        [--out trials/uncertainty] [--reuse] [--page docs/uncertainty.md]
+       [--other-seeds 2 3 4 5]
 """
 
 from __future__ import annotations
@@ -116,11 +117,13 @@ def _agreement(c: Calibration) -> list[str]:
     outside = [f"{n} ({r:.2f})" for n, r in zip(PARAMETER_NAMES, ratio, strict=True)
                if not 0.7 <= r <= 1.4]
     low, high = _ratio_band(c.trials)
+    off_band = [n for n, r in zip(PARAMETER_NAMES, ratio, strict=True) if not low <= r <= high]
     lines = [f"* {c.label}: measured std within a factor [0.7, 1.4] of the predicted for "
              f"{6 - len(outside)} of 6 parameters"
              + (f"; outside: {', '.join(outside)}" if outside else "")
-             + f" (with {c.trials} trials a right prediction gives a ratio in "
-             f"[{low:.2f}, {high:.2f}] 95 % of the time)"]
+             + f" (ratios {min(ratio):.2f} to {max(ratio):.2f}; with {c.trials} trials a right "
+             f"prediction gives a ratio in [{low:.2f}, {high:.2f}] 95 % of the time"
+             + (f", outside it: {', '.join(off_band)})" if off_band else ")")]
     p = c.predicted_success
     error = math.sqrt(p * (1.0 - p) / c.trials)
     gap = c.measured_success - p
@@ -129,6 +132,22 @@ def _agreement(c: Calibration) -> list[str]:
                  f"{c.measured_success:.3f} of {c.trials} trials ({gap:+.3f}; the binomial "
                  f"standard error at the predicted rate is {error:.3f}: {within} two of them)")
     return lines
+
+
+def other_seeds_section(seeds: list[int], trials: int) -> list[str]:
+    """Std ratios of nominal replays with other seeds: how far one seed's ratios scatter."""
+    names = " | ".join(PARAMETER_NAMES)
+    lines = [f"### Replayed with other seeds (nominal, {trials} trials each)", "",
+             "The std ratios of one set of draws scatter about 1 even when the prediction is",
+             "right; these replays of other seeds show by how much.", "",
+             f"| seed | {names} | P(success) predicted | measured |",
+             "|---" * 9 + "|"]
+    for seed in seeds:
+        c = replay_run("nominal", False, trials, seed)
+        ratios = " | ".join(f"{r:.2f}" for r in c.measured_std / c.predicted_std)
+        lines.append(f"| {seed} | {ratios} | {c.predicted_success:.3f} | "
+                     f"{c.measured_success:.3f} |")
+    return [*lines, ""]
 
 
 def _checks(nominal: Calibration, robust: Calibration) -> list[str]:
@@ -219,8 +238,9 @@ LIMITS_SECTION = [
     "  its `s_n` std is that of the signed `s0`, which differs from the folded `|s0|` near 0.",
     "* The trials re-plan on every measurement, while a prediction holds one plan fixed;",
     "  the calibration above compares the two as the issue asks.",
-    "* Mock trials take about half a minute each; on a loaded machine the recorder falls",
-    "  behind and trials time out, and the section above says how many could be measured.",
+    "* Mock trials take about half a minute each; on a loaded machine the recorder can fall",
+    "  behind and trials time out. suture_trials runs such a trial once more, and each run's",
+    "  line above says how many trials completed, were retried and failed, and why.",
     "",
 ]
 
@@ -257,6 +277,9 @@ def page(sections: list[list[str]], command: str, reused: bool, seed: int,
         "",
         "Nominal against robust plans, each trial on a perturbed measurement of the true",
         "tissue with the needle seated by a drawn slide and turn. Measured std uses ddof = 1.",
+        "Trial k of both runs sees the same draws (tissue, grasp and the mock driver's joint",
+        "offsets), so the two runs' std ratios are not independent: a set of draws that",
+        "spreads less than its distribution lowers the ratios of both.",
         "",
         *[line for section in sections for line in section],
         "Measured violation rates are of what the recorded motion shows (the entry/exit on",
@@ -275,10 +298,12 @@ MOCK_INTRO = [
     "and noise as before.",
 ]
 REPLAY_INTRO = [
-    "The same draws, and the mock driver's joint offsets and sensor noise, replayed through",
-    "the Raven II kinematics without ROS (`suture_planner/apps/trials/replay_calibration.py`):",
-    "IK of the driving arm along the plan, forward kinematics of the erroneous joints, the",
-    "analysis' measurement. No tracking dynamics or latency.",
+    "The same draws, with each trial's mock driver's joint offsets and sensor noise of the",
+    "same std, replayed through the Raven II kinematics without ROS",
+    "(`suture_planner/apps/trials/replay_calibration.py`): IK of the driving arm along the",
+    "plan, forward kinematics of the erroneous joints, the analysis' measurement. No",
+    "tracking dynamics, latency or recording: where this section and the mock's agree, the",
+    "mock's spread is that of the draws, not of its dynamics.",
 ]
 
 
@@ -290,6 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "trials" / "uncertainty")
     parser.add_argument("--page", type=Path, default=ROOT / "docs" / "uncertainty.md")
     parser.add_argument("--reuse", action="store_true", help="analyse runs already recorded")
+    parser.add_argument("--other-seeds", type=int, nargs="*", default=[2, 3, 4, 5],
+                        help="seeds of the nominal replays beside the calibration's seed")
     argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(argv)
     command = shlex.join(["python", "docs/make_uncertainty_report.py",
@@ -317,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
         plot_spread(pair, figure)
         sections.append(_section(f"Replayed through the kinematics, {args.replay} trials per "
                                  "side", REPLAY_INTRO, pair, f"img/{figure.name}"))
+        sections.append(other_seeds_section(args.other_seeds, args.replay))
     args.page.write_text(page(sections, command, args.reuse, args.seed, skipped))
     print(f"wrote {args.page}")
     return 0

@@ -37,10 +37,12 @@ def test_an_unreadable_bag_is_listed_as_skipped(tmp_path):
 
 def test_the_page_header_names_the_command_that_made_it(tmp_path: Path):
     page = tmp_path / "uncertainty.md"
-    assert main(["--trials", "0", "--replay", "2", "--page", str(page)]) == 0
+    assert main(["--trials", "0", "--replay", "2", "--page", str(page), "--other-seeds",
+                 "3"]) == 0
     text = page.read_text()
     assert (f"Produced by `python docs/make_uncertainty_report.py --trials 0 --replay 2 "
-            f"--page {page}` (seed 1)") in text
+            f"--page {page} --other-seeds 3` (seed 1)") in text
     assert "### Replayed through the kinematics, 2 trials per side" in text
+    assert "\n| 3 | " in text  # the other seed's row
     assert "P(success) predicted" in text
     assert (tmp_path / "img" / "uncertainty_replay.png").stat().st_size > 0
