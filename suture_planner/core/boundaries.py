@@ -111,7 +111,7 @@ def _side_angle(line: _Line, side, base, phi_factor, spread, surface_factor) -> 
     else:
         cosine = (run - surface_factor * tissue.surface_length * math.cos(phi)) / line.r
         alpha = np.where(spread != 0.0, angle + spread * np.arccos(cosine), angle)
-    return _l0_of_alpha(tissue, run, line.r, np.broadcast_to(alpha, line.s0.shape))
+    return _l0_of_alpha(tissue, run, line.r, alpha)
 
 
 def _end_clearance(line: _Line, side, second) -> np.ndarray:
@@ -137,18 +137,17 @@ def _angle_sum(line: _Line, grasp) -> np.ndarray:
     tissue = line.tissue
     gamma = tissue.tissue_angle
     grasp_sum = gamma - _TWO_PI * line.a_n + 2.0 * line.constraints.min_grasp_length / line.r
-    angle_sum = np.broadcast_to(np.where(grasp, grasp_sum, gamma), line.s0.shape)
-    return _sum_root(tissue, line.s0, line.r, angle_sum)
+    return _sum_root(tissue, line.s0, line.r, np.where(grasp, grasp_sum, gamma))
 
 
 def _domain(line: _Line, high) -> np.ndarray:
     l_io = line.tissue.entry_exit_distance
-    return np.broadcast_to(np.where(high, 2.0 * l_io, -l_io), line.s0.shape)
+    return np.where(high, 2.0 * l_io, -l_io)  # one value per row: callers broadcast it
 
 
 def _depth_on_target(line: _Line) -> np.ndarray:
     tissue = line.tissue
-    return np.broadcast_to(line.r + tissue.edge_height - tissue.depth_target, line.s0.shape)
+    return line.r + tissue.edge_height - tissue.depth_target
 
 
 _FAMILIES = (_domain, _side_angle, _end_clearance, _angle_sum, _depth_on_target)
@@ -170,6 +169,8 @@ _KIND_TABLE: tuple[tuple[int, tuple[float, ...]], ...] = (
     (4, ()),  # d_h on target
 )
 _KIND_FAMILY = np.array([family for family, _ in _KIND_TABLE])
+# Family of a row's kind, indexed by the kind itself; the last entry (kind -1): no root.
+_ROW_FAMILY = np.append(_KIND_FAMILY, -1)
 # Constants of every kind padded to one table: row = kind, column = family argument.
 _KIND_CONSTANTS = np.array([values + (0.0,) * (5 - len(values)) for _, values in _KIND_TABLE])
 
@@ -189,8 +190,7 @@ def _root_of_kind(kind: int, line: _Line) -> np.ndarray:
 def family_order(kind: np.ndarray) -> np.ndarray:
     """Stable order of rows of root kinds ``kind`` (``-1``: none) that puts the kinds of one
     closed form next to each other, so :func:`roots_by_row` solves them in one call."""
-    family = np.where(kind >= 0, _KIND_FAMILY[np.maximum(kind, 0)], -1)
-    return np.lexsort((kind, family))
+    return np.lexsort((kind, _ROW_FAMILY[kind]))
 
 
 def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n) -> _Line:
@@ -201,8 +201,9 @@ def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n
 def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
             s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of kind ``kind`` (index into :data:`ROOT_KINDS`); NaN if none."""
+    line = _line(tissue, constraints, s0, d_c, a_n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return _root_of_kind(kind, _line(tissue, constraints, s0, d_c, a_n))
+        return np.broadcast_to(_root_of_kind(kind, line), line.s0.shape)
 
 
 def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
@@ -214,12 +215,12 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
 
     Consecutive rows whose kinds share a closed form are solved in one call, with that
     form's constants as one column per row (rows in :func:`family_order` need one call per
-    family); a per-row ``d_c`` or ``a_n`` column keeps its trigonometry on one value a row.
+    family); each input keeps its own shape, so what depends on ``s0`` or on the needle
+    only (a per-row ``d_c`` or ``a_n`` column) is computed on that shape.
     """
-    shape = np.broadcast_shapes(s0.shape, d_c.shape, a_n.shape)
+    shape = np.broadcast(s0, d_c, a_n).shape
     l0 = np.zeros(shape)
-    s0 = np.broadcast_to(s0, shape)
-    family = np.where(kind >= 0, _KIND_FAMILY[np.maximum(kind, 0)], -1)
+    family = _ROW_FAMILY[kind]
     edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
         for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True):
@@ -228,10 +229,15 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
             which = int(family[begin])
             constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T.reshape(
                 (-1, end - begin) + (1,) * (len(shape) - 1))
-            line = _Line(tissue, constraints, s0[begin:end], 0.5 * d_c[begin:end],
-                         a_n[begin:end])
+            s0_rows, d_c_rows, a_n_rows = (_rows(v, begin, end) for v in (s0, d_c, a_n))
+            line = _Line(tissue, constraints, s0_rows, 0.5 * d_c_rows, a_n_rows)
             l0[begin:end] = _FAMILIES[which](line, *constants)
     return l0
+
+
+def _rows(values: np.ndarray, begin: int, end: int) -> np.ndarray:
+    """Rows ``begin:end`` of an input of :func:`roots_by_row` (all of a broadcast row)."""
+    return values[begin:end] if np.ndim(values) and np.shape(values)[0] > 1 else values
 
 
 def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.ndarray,
@@ -240,7 +246,8 @@ def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.n
     """Roots ``first`` to ``stop - 1`` of :data:`ROOT_KINDS`, shape ``(count, *broadcast)``."""
     line = _line(tissue, constraints, s0, d_c, a_n)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack([_root_of_kind(k, line) for k in range(first, stop)])
+        return np.stack([np.broadcast_to(_root_of_kind(k, line), line.s0.shape)
+                         for k in range(first, stop)])
 
 
 def constraint_roots(tissue: TissueGeometry, constraints: PlanningConstraints,
@@ -291,9 +298,8 @@ def line_segments(tissue: TissueGeometry, constraints: PlanningConstraints,
     ends = np.take_along_axis(kinds, order, axis=0)
     start, end = cuts[:-1], cuts[1:]
     middle = 0.5 * (start + end)
-    s0b, d_cb, a_nb = (np.broadcast_to(v, middle.shape) for v in
-                       np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n))))
-    ev = evaluate(tissue, constraints, s0b, middle, d_cb, a_nb)
+    # The line columns keep their own shapes: what depends on them only is computed once.
+    ev = evaluate(tissue, constraints, s0, middle, d_c, a_n)
     # A NaN margin comes from a circle that misses a surface: that is the reach constraint's
     # failure, not the others'.
     violated = {name: ev.margins[name] < 0.0 for name in CONSTRAINT_NAMES}
