@@ -9,12 +9,14 @@ fixtures look at the domain first (discovery takes a moment on loopback, so they
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 #: Node names used by the executables of this package (a recorder adds a suffix).
 PACKAGE_NODES = ("planner_node", "raven_ik_node", "mock_raven_node", "suture_trials",
                  "suture_console", "suture_recorder", "suture_replay", "suture_trials_recorder")
-DISCOVERY_WAIT_S = 3.0  # a new participant on a loaded machine can take over 1.5 s to see the rest
+#: Longer than Fast DDS's 3 s participant announcement period: a starved peer that missed our
+#: first announcements is still seen at its next periodic one (3 s missed one under load).
+DISCOVERY_WAIT_S = 4.0
 
 
 def package_nodes(names: Iterable[str]) -> list[str]:
@@ -23,18 +25,21 @@ def package_nodes(names: Iterable[str]) -> list[str]:
                   if name.rsplit("/", 1)[-1].startswith(PACKAGE_NODES))
 
 
-def nodes_seen(node, wait_s: float = DISCOVERY_WAIT_S) -> list[str]:
-    """Every other node that ``node`` discovers within ``wait_s`` (``/namespace/name``)."""
+def nodes_seen(node, wait_s: float = DISCOVERY_WAIT_S,
+               enough: Callable[[set[str]], bool] | None = None) -> list[str]:
+    """Every other node that ``node`` discovers within ``wait_s`` (``/namespace/name``), or
+    sooner, once the names seen so far are ``enough``."""
     own = _full_name(node.get_name(), node.get_namespace())
     seen: set[str] = set()
     deadline = time.monotonic() + wait_s
     while True:
         seen |= {_full_name(name, namespace)
                  for name, namespace in node.get_node_names_and_namespaces()}
-        if time.monotonic() >= deadline:
+        seen.discard(own)
+        if time.monotonic() >= deadline or (enough is not None and enough(seen)):
             break
         time.sleep(0.1)
-    return sorted(seen - {own})
+    return sorted(seen)
 
 
 def package_nodes_on_domain(domain_id: int, wait_s: float = DISCOVERY_WAIT_S) -> list[str]:

@@ -104,6 +104,8 @@ SETTLE_S = 0.25  # recorded after the END: the driver succeeds within goal_toler
 FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to this long before
 DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by default)
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
+#: With --use-running-nodes, how long the runner looks for them before starting its own.
+USE_RUNNING_WAIT_S = 15.0
 
 
 class TrialInterruptedError(Exception):
@@ -472,10 +474,18 @@ def _stamped(marker: TrialMarker, session: TrialSession) -> TrialMarker:
     return marker
 
 
+def _has_planner_and_ik(names: set[str]) -> bool:
+    return {"planner_node", "raven_ik_node"} <= {name.rsplit("/", 1)[-1] for name in names}
+
+
 def check_domain(session: TrialSession, use_running: bool) -> set[str]:
     """The server nodes already on the domain that this run uses (with ``use_running``);
     raises DomainBusyError naming them otherwise, or when another runner is there."""
-    found = [name for name in nodes_seen(session.node)
+    if use_running:  # they are expected: look longer, until the planner and IK are seen
+        seen = nodes_seen(session.node, USE_RUNNING_WAIT_S, enough=_has_planner_and_ik)
+    else:
+        seen = nodes_seen(session.node)
+    found = [name for name in seen
              if name.rsplit("/", 1)[-1] in SERVER_NODES
              or name.rsplit("/", 1)[-1].startswith("suture_trials")]
     bases = {name.rsplit("/", 1)[-1] for name in found}
