@@ -1,16 +1,17 @@
-"""The mock driver's ExecuteTrajectory action servers, one per arm.
+"""The mock driver's ExecuteTrajectory action servers, one per arm (in the parent process).
 
 A goal is checked and converted in the goal callback (:func:`~raven_bridge.nodes.driver_goals.
-prepare_goal`, outside the 1 kHz loop and its lock) and rejected there, with the reason on
-``/diagnostics`` and in the log, when it fails or the arm is busy, e-stopped or faulted. An
-accepted goal starts as a pointer swap under the lock, unless an e-stop came after its check
-(ESTOPPED: a goal sent before an e-stop never runs) or the arm moved since; then feedback
-follows at ``feedback_rate`` until the simulation reports the outcome.
+prepare_goal`), in this process, which does not run the 1 kHz loop, and rejected there, with
+the reason on ``/diagnostics`` and in the log, when it fails or the arm is busy, e-stopped or
+faulted. An accepted goal's path goes to the real-time process as numpy arrays in shared memory
+(:func:`~raven_bridge.nodes.driver_ipc.share_path`); that process starts it as a pointer swap
+under its lock, unless an e-stop came after the check (ESTOPPED: a goal sent before an e-stop
+never runs) or the arm moved since. Feedback, read from the shared state, follows at
+``feedback_rate`` until the real-time process reports the outcome.
 """
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass
 
@@ -18,15 +19,12 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from suture_msgs.action import ExecuteTrajectory
 
-from raven_bridge.nodes.driver_goals import (
-    BIG_GOAL_POINTS,
-    PreparedGoal,
-    moved_since_check,
-    prepare_goal,
-)
-from raven_bridge.nodes.driver_loop import ControlLoop, DriverArm, stamp
-from raven_bridge.nodes.driver_status import DriverStatus
-from raven_bridge.robot.trajectory_checks import ErrorCode, TrajectoryRejectedError
+from raven_bridge.nodes.driver_goals import BIG_GOAL_POINTS, PreparedGoal, prepare_goal
+from raven_bridge.nodes.driver_ipc import share_path
+from raven_bridge.nodes.driver_loop import stamp
+from raven_bridge.nodes.driver_process import RealtimeProcess, RealtimeProcessError
+from raven_bridge.nodes.driver_status import Diagnostics
+from raven_bridge.robot.trajectory_checks import ErrorCode, JointLimits, TrajectoryRejectedError
 
 ACTION = "execute_trajectory"
 """Per arm, relative: ``<arm>/execute_trajectory``."""
@@ -34,12 +32,10 @@ ACTION = "execute_trajectory"
 
 @dataclass
 class GoalSettings:
-    """What goal handling reads under the driver's lock; the node updates it live."""
+    """Live settings of goal handling; the node updates them on a parameter change."""
 
     start_tolerance: float
     max_goal_points: int
-    estopped_at: float = 0.0
-    """System time (s) of the last e-stop or reset: goals checked before it never start."""
     release_memory_in: int = 0
     """Status ticks until the memory of a big goal's message is released (0 = nothing due)."""
 
@@ -47,113 +43,121 @@ class GoalSettings:
 class TrajectoryActions:
     """ExecuteTrajectory for every arm of the driver."""
 
-    def __init__(self, node, loop: ControlLoop, lock: threading.Lock, status: DriverStatus,
+    def __init__(self, node, realtime: RealtimeProcess, status: Diagnostics,
                  settings: GoalSettings, feedback_period: float, release_ticks: int) -> None:
-        self._node, self._loop, self._lock, self._status = node, loop, lock, status
+        self._node, self._realtime, self._status = node, realtime, status
         self.settings = settings
         self._feedback_period = feedback_period
         self._release_ticks = release_ticks
-        self._prepared: dict[int, tuple[object, PreparedGoal]] = {}
+        self._prepared: dict[int, PreparedGoal] = {}
+        self._reserved: set[str] = set()
+        """Arms with a goal from its acceptance until its execution ends (one goal per arm)."""
 
-    def serve(self, arm: DriverArm, callback_group) -> ActionServer:
+    def serve(self, arm: str, limits: JointLimits, callback_group) -> ActionServer:
         return ActionServer(
-            self._node, ExecuteTrajectory, f"{arm.name}/{ACTION}",
-            execute_callback=lambda goal: self._execute(arm, goal),
-            goal_callback=lambda request: self._on_goal(arm, request),
+            self._node, ExecuteTrajectory, f"{arm}/{ACTION}",
+            execute_callback=lambda goal: self._execute(arm, limits, goal),
+            goal_callback=lambda request: self._on_goal(arm, limits, request),
             cancel_callback=lambda _goal: CancelResponse.ACCEPT,
             callback_group=callback_group,
         )
 
-    def _on_goal(self, arm: DriverArm, request) -> GoalResponse:
-        """Check and convert a goal here, outside the loop; reject it with its reason."""
+    def _on_goal(self, arm: str, limits: JointLimits, request) -> GoalResponse:
+        """Check and convert a goal here, away from the loop; reject it with its reason."""
         if len(request.trajectory.points) >= BIG_GOAL_POINTS:
             self.settings.release_memory_in = self._release_ticks
         try:
-            with self._lock:
-                self._check_arm_free(arm)
-                setpoint = arm.sim.setpoint.copy()
-                tolerance = self.settings.start_tolerance
-                max_points = self.settings.max_goal_points
-            prepared = prepare_goal(request.trajectory, arm.limits, setpoint, tolerance,
-                                    max_points)
-            with self._lock:
-                self._check_arm_free(arm)
-                arm.goal_reserved = True
+            self._check_arm_free(arm)
+            setpoint = self._realtime.states.read(arm).setpoint
+            prepared = prepare_goal(request.trajectory, limits, setpoint,
+                                    self.settings.start_tolerance, self.settings.max_goal_points)
+            self._check_arm_free(arm)
+            self._reserved.add(arm)
         except TrajectoryRejectedError as error:
-            self._status.refuse(arm.name, ACTION, error.code.name, str(error))
+            self._status.refuse(arm, ACTION, error.code.name, str(error))
             return GoalResponse.REJECT
         except Exception as error:  # a malformed goal must not kill the driver
-            self._status.refuse(arm.name, ACTION, "INVALID_GOAL", f"malformed goal: {error}")
+            self._status.refuse(arm, ACTION, "INVALID_GOAL", f"malformed goal: {error}")
             return GoalResponse.REJECT
         # rclpy keeps the request with the goal handle long after the goal ends: keep only
         # the checked arrays.
         request.trajectory.points = []
-        self._prepared[id(request)] = (request, prepared)
+        self._prepared[id(request)] = prepared
         return GoalResponse.ACCEPT
 
-    def _check_arm_free(self, arm: DriverArm) -> None:
-        """Raise unless the arm may take a goal now (call under the lock)."""
-        if self._loop.failure:
-            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
-                                          "driver fault: the control loop stopped")
-        if arm.sim.estopped:
+    def _check_arm_free(self, arm: str) -> None:
+        """Raise unless the arm may take a goal now."""
+        states = self._realtime.states
+        if states.flag("fault") or not self._realtime.ready():
+            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL, (
+                "driver fault: the control loop stopped" if states.flag("fault")
+                else "the driver's control loop is not running yet"))
+        if states.flag("estopped"):
             raise TrajectoryRejectedError(ErrorCode.ESTOPPED,
                                           "e-stop is active; call estop_reset first")
-        if arm.goal_reserved:
+        if arm in self._reserved:
             raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
-                                          f"arm {arm.name} is already executing a goal")
+                                          f"arm {arm} is already executing a goal")
 
-    def _execute(self, arm: DriverArm, goal: ServerGoalHandle) -> ExecuteTrajectory.Result:
+    def _execute(self, arm: str, limits: JointLimits,
+                 goal: ServerGoalHandle) -> ExecuteTrajectory.Result:
         """Run one accepted goal; every failure ends it with a reason."""
-        _, prepared = self._prepared.pop(id(goal.request))
+        prepared = self._prepared.pop(id(goal.request))
         try:
-            code, message = self._start(arm, prepared)
+            code, message, token = self._start(arm, prepared)
             if code is ErrorCode.SUCCESSFUL:
-                code, message = self._follow(arm, goal)
+                code, message = self._follow(arm, limits, goal, token)
+        except RealtimeProcessError as error:
+            code, message = ErrorCode.ESTOPPED, f"driver fault: {error}"
         finally:
-            with self._lock:
-                arm.goal_reserved = False
+            self._reserved.discard(arm)
         if code is ErrorCode.SUCCESSFUL:
             goal.succeed()
         elif code is ErrorCode.CANCELED:
             goal.canceled()
         else:
             goal.abort()
-            self._status.refuse(arm.name, ACTION, code.name, f"goal aborted: {message}")
+            self._status.refuse(arm, ACTION, code.name, f"goal aborted: {message}")
         return ExecuteTrajectory.Result(error_code=int(code), error_string=message)
 
-    def _start(self, arm: DriverArm, prepared: PreparedGoal) -> tuple[ErrorCode, str]:
-        """Hand the prepared path to the simulation, unless an e-stop or a move came between."""
-        with self._lock:
-            if arm.sim.estopped or prepared.accepted_at < self.settings.estopped_at:
-                return ErrorCode.ESTOPPED, "an e-stop came after the goal was accepted"
-            moved = moved_since_check(prepared, arm.sim.setpoint, self.settings.start_tolerance)
-            if moved:
-                return ErrorCode.INVALID_GOAL, moved
-            arm.sim.start_path(prepared.path, prepared.delay(time.time()))
-        return ErrorCode.SUCCESSFUL, ""
-
-    def _follow(self, arm: DriverArm, goal: ServerGoalHandle) -> tuple[ErrorCode, str]:
-        """Publish feedback until the trajectory ends; turn a cancel request into a hold."""
-        feedback = ExecuteTrajectory.Feedback(joint_names=list(arm.limits.names))
+    def _start(self, arm: str, prepared: PreparedGoal) -> tuple[ErrorCode, str, int]:
+        """Hand the path to the real-time process; (SUCCESSFUL, "", token) once it runs."""
+        shared, memory = share_path(prepared.path)
+        try:
+            token = self._realtime.send(
+                "start", arm, shared, prepared.start_time, prepared.accepted_at,
+                prepared.start_setpoint.tolist(), self.settings.start_tolerance)
+            answer = self._realtime.answer(token, None, ("started", "ended"))
+        finally:
+            memory.unlink()  # the child maps it now (or refused it): freed when it lets go
+        if answer[0] == "ended":
+            return ErrorCode(answer[1]), answer[2], token
+        return ErrorCode.SUCCESSFUL, "", token
+    def _follow(self, arm: str, limits: JointLimits, goal: ServerGoalHandle,
+                token: int) -> tuple[ErrorCode, str]:
+        """Publish feedback until the goal ends; turn a cancel request into a hold."""
+        feedback = ExecuteTrajectory.Feedback(joint_names=list(limits.names))
+        cancel_sent = False
         while True:
-            time.sleep(self._feedback_period)
-            with self._lock:
-                sim = arm.sim
-                if sim.outcome is None and goal.is_cancel_requested:
-                    sim.stop(ErrorCode.CANCELED, "canceled by the client; holding position")
-                if sim.outcome is not None:
-                    return sim.outcome.code, sim.outcome.message
-                desired, desired_velocity = sim.setpoint.copy(), sim.setpoint_velocity.copy()
-                actual, actual_velocity = sim.measured.copy(), sim.measured_velocity.copy()
-                elapsed = max(sim.trajectory_time, 0.0)
-            stamp(feedback.header.stamp, time.time_ns())
-            sec, nanosec = divmod(round(elapsed * 1e9), 1_000_000_000)
-            for point, positions, velocities in (
-                (feedback.desired, desired, desired_velocity),
-                (feedback.actual, actual, actual_velocity),
-                (feedback.error, desired - actual, desired_velocity - actual_velocity),
-            ):
-                point.positions, point.velocities = positions.tolist(), velocities.tolist()
-                point.time_from_start.sec, point.time_from_start.nanosec = sec, nanosec
-            goal.publish_feedback(feedback)
+            answer = self._realtime.answer(token, self._feedback_period, ("ended",))
+            if answer is not None:
+                return ErrorCode(answer[1]), answer[2]
+            if goal.is_cancel_requested and not cancel_sent:
+                cancel_sent = True
+                self._realtime.request("stop", arm, token, int(ErrorCode.CANCELED),
+                                       "canceled by the client; holding position")
+            self._publish_feedback(goal, feedback, arm)
+
+    def _publish_feedback(self, goal: ServerGoalHandle, feedback, arm: str) -> None:
+        state = self._realtime.states.read(arm)
+        stamp(feedback.header.stamp, time.time_ns())
+        sec, nanosec = divmod(round(max(state.trajectory_time, 0.0) * 1e9), 1_000_000_000)
+        for point, positions, velocities in (
+            (feedback.desired, state.setpoint, state.setpoint_velocity),
+            (feedback.actual, state.measured, state.measured_velocity),
+            (feedback.error, state.setpoint - state.measured,
+             state.setpoint_velocity - state.measured_velocity),
+        ):
+            point.positions, point.velocities = positions.tolist(), velocities.tolist()
+            point.time_from_start.sec, point.time_from_start.nanosec = sec, nanosec
+        goal.publish_feedback(feedback)

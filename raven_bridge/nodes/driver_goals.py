@@ -5,7 +5,8 @@ loop, and without the loop's lock): it bounds the goal's size, reads the header 
 the points into arrays once and checks them (:func:`raven_bridge.robot.trajectory_checks.
 check_trajectory`) against a copy of the arm's setpoint. A goal that fails is rejected there,
 with a :class:`TrajectoryRejectedError` saying why. What the loop then receives is a ready
-:class:`~raven_bridge.robot.simulation.JointPath`: starting it is a pointer swap under the lock.
+:class:`~raven_bridge.robot.simulation.JointPath` (in shared memory, :mod:`raven_bridge.nodes.
+driver_ipc`): starting it is a pointer swap under the loop's lock.
 """
 
 from __future__ import annotations
@@ -96,9 +97,10 @@ def prepare_goal(trajectory: JointTrajectory, limits: JointLimits, setpoint: np.
                         accepted_at=now, start_setpoint=np.array(setpoint))
 
 
-def moved_since_check(goal: PreparedGoal, setpoint: np.ndarray, tolerance: float) -> str:
-    """Why the goal can no longer start from ``setpoint`` ("" when it still can)."""
-    gap = np.abs(setpoint - goal.start_setpoint)
+def moved_since_check(start_setpoint: np.ndarray, setpoint: np.ndarray, tolerance: float) -> str:
+    """Why a goal checked at ``start_setpoint`` can no longer start from ``setpoint`` ("" when
+    it still can)."""
+    gap = np.abs(setpoint - start_setpoint)
     if np.all(gap <= tolerance):
         return ""
     return (f"the arm moved {gap.max():.6g} since the goal was checked (start_tolerance "

@@ -1,5 +1,8 @@
 """The mock driver's real-time part: one thread stepping every arm at ``sim_rate`` (1 kHz).
 
+It runs in the driver's real-time process (:mod:`raven_bridge.nodes.driver_realtime`), apart
+from goal handling.
+
 The loop sleeps to absolute deadlines and catches up (several steps in one wake-up, at most
 :data:`MAX_CATCH_UP`) after a late wake-up, so that simulated time keeps pace with the wall
 clock under load. Under the lock it only steps the simulations and copies their state into
@@ -16,6 +19,7 @@ import threading
 import time
 import traceback
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,8 +63,6 @@ class DriverArm:
     measured: tuple[JointState, np.ndarray, np.ndarray]
     setpoint: tuple[JointState, np.ndarray, np.ndarray]
     pose: PoseStamped = field(default_factory=PoseStamped)
-    goal_reserved: bool = False
-    """True from a goal's acceptance until its execution ends (one goal per arm)."""
     publishers: dict = field(default_factory=dict)
 
 
@@ -68,8 +70,11 @@ class ControlLoop:
     """Steps the arms on absolute deadlines in a thread of its own and publishes their state."""
 
     def __init__(self, arms: dict[str, DriverArm], lock: threading.Lock, sim_rate: float,
-                 publish_every: int, state_every: int, joint_states_publisher) -> None:
+                 publish_every: int, state_every: int, joint_states_publisher,
+                 after_step: Callable[[], None] = lambda: None) -> None:
         self.arms = arms
+        self._after_step = after_step
+        """Called under the lock after every iteration's steps (shares the new state)."""
         self._lock = lock
         self._period = round(1e9 / sim_rate)
         self._publish_every = publish_every
@@ -151,6 +156,7 @@ class ControlLoop:
             if arm.sim.watchdog_tripped:
                 arm.sim.watchdog_tripped = False
                 self.watchdog_trips.append(arm.name)
+        self._after_step()
         return publish, state
 
     def _publish_state(self, now: int) -> None:

@@ -6,6 +6,10 @@
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): one WARN status per refused command or
   goal, with the arm, the source (servo_jp, execute_trajectory), the rule and the reason, and
   an ERROR status when the control loop fails.
+
+The driver's two processes both report: goal refusals come from goal handling
+(:class:`Diagnostics`), the rest from the real-time process (:class:`DriverStatus`), both
+under the driver's node name.
 """
 
 from __future__ import annotations
@@ -32,18 +36,42 @@ def _stamp(header, ns: int) -> None:
     header.stamp.sec, header.stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
-class DriverStatus:
-    """Publishers of the driver's state; publish only on change, report every rejection."""
+class Diagnostics:
+    """Every refusal on /diagnostics under the driver's name, and in the log (rate-limited)."""
 
-    def __init__(self, node, arms: list[str]) -> None:
-        self._node = node
+    def __init__(self, node, driver_name: str) -> None:
+        self._node, self._driver_name = node, driver_name
+        self._diagnostics = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 100)
+
+    def report(self, arm: str, source: str, rule: str, reason: str,
+               level: bytes = DiagnosticStatus.WARN) -> None:
+        """One status on /diagnostics: ``mock_raven_node: <arm>/<source>``, the rule, why."""
+        status = DiagnosticStatus(
+            level=level, name=f"{self._driver_name}: {arm}/{source}", message=reason,
+            hardware_id=arm, values=[KeyValue(key="rule", value=rule)],
+        )
+        array = DiagnosticArray(status=[status])
+        _stamp(array.header, time.time_ns())
+        self._diagnostics.publish(array)
+
+    def refuse(self, arm: str, source: str, rule: str, reason: str) -> None:
+        """A refusal: every one on /diagnostics, and in the log (rate-limited there)."""
+        self.report(arm, source, rule, reason)
+        self._node.get_logger().warning(f"{arm}/{source} refused ({rule}): {reason}",
+                                        throttle_duration_sec=1.0)
+
+
+class DriverStatus(Diagnostics):
+    """Publishers of the driver's state (only on change), and its refusals."""
+
+    def __init__(self, node, arms: list[str], driver_name: str) -> None:
+        super().__init__(node, driver_name)
         self._state_publishers = {
             arm: node.create_publisher(OperatingState, arm_topic(arm, OPERATING_STATE_TOPIC),
                                      LATCHED)
             for arm in arms
         }
         self._estop_publisher = node.create_publisher(Bool, ESTOP_STATE_TOPIC, LATCHED)
-        self._diagnostics = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 100)
         self._last_state: dict[str, tuple] = {}
         self._last_estop: bool | None = None
 
@@ -62,21 +90,3 @@ class DriverStatus:
         if engaged != self._last_estop:
             self._last_estop = engaged
             self._estop_publisher.publish(Bool(data=engaged))
-
-    def report(self, arm: str, source: str, rule: str, reason: str,
-               level: bytes = DiagnosticStatus.WARN) -> None:
-        """One status on /diagnostics: ``mock_raven_node: <arm>/<source>``, the rule, why."""
-        status = DiagnosticStatus(
-            level=level, name=f"{self._node.get_name()}: {arm}/{source}", message=reason,
-            hardware_id=arm, values=[KeyValue(key="rule", value=rule)],
-        )
-        array = DiagnosticArray(status=[status])
-        _stamp(array.header, time.time_ns())
-        self._diagnostics.publish(array)
-
-    def refuse(self, arm: str, source: str, rule: str, reason: str) -> None:
-        """A refusal: every one on /diagnostics, and in the log (rate-limited there)."""
-        self.report(arm, source, rule, reason)
-        self._node.get_logger().warning(f"{arm}/{source} refused ({rule}): {reason}",
-                                        throttle_duration_sec=1.0)
-

@@ -41,33 +41,21 @@ import os
 import signal
 import sys
 import threading
-import time
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
-from suture_msgs.msg import OperatingState
 
 from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
 from raven_bridge.nodes.driver_goals import release_memory
-from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
-from raven_bridge.nodes.driver_status import DriverStatus
+from raven_bridge.nodes.driver_process import RealtimeProcess
+from raven_bridge.nodes.driver_status import Diagnostics
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
-from raven_bridge.robot.servo_safety import (
-    ServoCommand,
-    ServoLimits,
-    ServoRejectedError,
-    check_servo_command,
-)
-from raven_bridge.robot.simulation import ArmSimulation, SimConfig
+from raven_bridge.robot.servo_safety import ServoLimits
 from raven_bridge.robot.trajectory_checks import JointLimits
 from suture_planner.ros import contract
 from suture_planner.ros.ros_env import (
@@ -77,15 +65,8 @@ from suture_planner.ros.ros_env import (
     parse_node_arguments,
 )
 
-JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, PoseStamped),
-                        strict=True))
-"""Per-arm state topics: ``/<arm>/<topic>``."""
-SERVO_TOPIC = contract.SERVO_TOPIC
-ESTOP_SERVICE, ESTOP_RESET_SERVICE = contract.ESTOP_SERVICE, contract.ESTOP_RESET_SERVICE
-JOINT_STATES_TOPIC = contract.JOINT_STATES_TOPIC
-STATE_QOS_DEPTH = contract.STATE_QOS_DEPTH
 STATUS_RATE = 10.0
-"""How often (Hz) the operating state is compared with the last one published."""
+"""How often (Hz) the node checks on the real-time process and on memory to release."""
 RELEASE_DELAY_TICKS = 5
 """Status ticks (0.5 s) from a big goal's arrival to releasing the memory its message used."""
 
@@ -124,167 +105,75 @@ def _validated(values: dict) -> dict:
     return values
 
 
-def _sim_config(p: dict, offset: list[float]) -> SimConfig:
-    return SimConfig(
-        dt=1.0 / p["sim_rate"], dynamics=p["dynamics"], time_constant=p["time_constant"],
-        bandwidth=p["bandwidth"], damping_ratio=p["damping_ratio"], latency=p["latency"],
-        noise_std=tuple(p["noise_std"]), joint_offset=tuple(offset),
-        path_tolerance=tuple(p["path_tolerance"]), goal_tolerance=tuple(p["goal_tolerance"]),
-        goal_time_tolerance=p["goal_time_tolerance"], servo_timeout=p["servo_timeout"],
-    )
+def _joint_limits(arm: str) -> JointLimits:
+    kinematics = RavenArm(arm)
+    return JointLimits(kinematics.joint_names, kinematics.lower, kinematics.upper,
+                       kinematics.velocity_limit)
 
 
 class MockRavenNode(Node):
-    """The driver's ROS interface around :class:`ControlLoop` and one simulation per arm."""
+    """The driver's parameters and goal handling, around its real-time process."""
 
-    def __init__(self) -> None:
+    def __init__(self, ros_args: list[str] | None = None) -> None:
         super().__init__("mock_raven_node")
+        self._realtime: RealtimeProcess | None = None
         p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
-        self._lock = threading.Lock()
-        self._group = ReentrantCallbackGroup()
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
-        """Live settings; ``estopped_at`` also bounds the stamps of servo_jp commands."""
-        self._estopped = False
-        self._fault_reported = False
-        self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
-        self.status = DriverStatus(self, list(self.arms))
-        self.loop = ControlLoop(
-            self.arms, self._lock, p["sim_rate"],
-            max(round(p["sim_rate"] / p["publish_rate"]), 1),
-            max(round(p["sim_rate"] / p["state_rate"]), 1),
-            self.create_publisher(JointState, JOINT_STATES_TOPIC, STATE_QOS_DEPTH),
-        )
-        self.actions = TrajectoryActions(self, self.loop, self._lock, self.status, self.settings,
-                                         1.0 / p["feedback_rate"], RELEASE_DELAY_TICKS)
-        for arm in self.arms.values():
-            self.actions.serve(arm, self._group)
-        self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
-        self.create_service(Trigger, ESTOP_RESET_SERVICE, self._on_estop_reset)
-        self.create_timer(1.0 / STATUS_RATE, self._update_status)
-        self._update_status()
+        self.realtime = RealtimeProcess(dict(p), self.get_name(), self.get_namespace(),
+                                        list(sys.argv if ros_args is None else ros_args))
+        self._realtime = self.realtime
+        self.child_failed = threading.Event()
+        """Set when the real-time process ended while this node still ran."""
+        self.actions = TrajectoryActions(self, self.realtime, Diagnostics(self, self.get_name()),
+                                         self.settings, 1.0 / p["feedback_rate"],
+                                         RELEASE_DELAY_TICKS)
+        group = ReentrantCallbackGroup()
+        for arm in p["arms"]:
+            self.actions.serve(arm, _joint_limits(arm), group)
+        self.create_timer(1.0 / STATUS_RATE, self._update)
         self.get_logger().info(
-            f"mock Raven II: arms {list(self.arms)}, sim {p['sim_rate']:.0f} Hz, "
-            f"{p['dynamics']}, seed {p['seed']}, servo step limit {p['servo_step_limit']}, "
-            f"servo_timeout {p['servo_timeout']} s, max_goal_points {p['max_goal_points']}"
+            f"mock Raven II: arms {list(p['arms'])}, sim {p['sim_rate']:.0f} Hz in process "
+            f"{self.realtime.process.pid}, {p['dynamics']}, seed {p['seed']}, servo step limit "
+            f"{p['servo_step_limit']}, servo_timeout {p['servo_timeout']} s, max_goal_points "
+            f"{p['max_goal_points']}"
         )
 
-    # ------------------------------------------------------------------ parameters
     def _apply(self, values: dict) -> None:
-        """Apply the live parameters of a checked configuration to every arm."""
-        limits = ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
-        with self._lock:
-            self.settings.start_tolerance = values["start_tolerance"]
-            self.settings.max_goal_points = values["max_goal_points"]
-            for arm in self.arms.values():
-                arm.servo_limits = limits
-                arm.sim.set_servo_timeout(limits.timeout)
+        """Apply the live parameters of a checked configuration (the servo limits in the
+        real-time process, which confirms)."""
+        if self._realtime is not None:
+            self._realtime.request("limits", list(values["servo_step_limit"]),
+                                   values["servo_timeout"])
+        self.settings.start_tolerance = values["start_tolerance"]
+        self.settings.max_goal_points = values["max_goal_points"]
 
-    # ------------------------------------------------------------------ setup
-    def _make_arm(self, name: str, p: dict) -> DriverArm:
-        kinematics = RavenArm(name)
-        limits = JointLimits(kinematics.joint_names, kinematics.lower, kinematics.upper,
-                             kinematics.velocity_limit)
-        rng = np.random.default_rng([p["seed"], ARMS.index(name)])
-        names = list(kinematics.joint_names)
-        arm = DriverArm(
-            name=name, kinematics=kinematics, limits=limits,
-            sim=ArmSimulation(limits, kinematics.home,
-                              _sim_config(p, p[f"{name}.joint_offset"]), rng),
-            servo_limits=ServoLimits(np.asarray(p["servo_step_limit"]), p["servo_timeout"]),
-            measured=joint_state(names), setpoint=joint_state(names),
-        )
-        arm.pose.header.frame_id = f"{name}_base"
-        arm.publishers = {topic: self.create_publisher(kind, f"{name}/{topic}", STATE_QOS_DEPTH)
-                          for topic, kind in JOINT_TOPICS.items()}
-        self.create_subscription(JointState, f"{name}/{SERVO_TOPIC}",
-                                 lambda msg, a=arm: self._on_servo(a, msg), 100)
-        return arm
-
-    def start(self) -> None:
-        self.loop.start()
-
-    def stop(self) -> None:
-        self.loop.stop()
-
-    # ------------------------------------------------------------------ state
-    def _arm_state(self, arm: DriverArm) -> str:
-        if self.loop.failure:
-            return OperatingState.FAULT
-        return OperatingState.DISABLED if arm.sim.estopped else OperatingState.ENABLED
-
-    def _update_status(self) -> None:
-        """Publish changed operating states; report watchdog halts and a loop failure."""
-        with self._lock:
-            states = {name: (self._arm_state(arm), arm.sim.busy)
-                      for name, arm in self.arms.items()}
-            estopped = self._estopped
-        for name, (state, busy) in states.items():
-            self.status.update_arm(name, state, True, busy)
-        self.status.update_estop(estopped)
-        while self.loop.watchdog_trips:
-            name = self.loop.watchdog_trips.popleft()
-            reason = (f"no servo_jp for {self.arms[name].servo_limits.timeout:g} s, holding "
-                      "position")
-            self.get_logger().warning(f"{name}/{SERVO_TOPIC}: {reason}")
-            self.status.report(name, SERVO_TOPIC, "watchdog", reason)
+    def _update(self) -> None:
+        """Notice a dead real-time process; release a big goal's memory when due."""
+        if not self.realtime.alive() and not self.child_failed.is_set():
+            self.get_logger().error(
+                f"the real-time process ended (exit {self.realtime.process.exitcode}); "
+                "stopping the driver")
+            self.child_failed.set()
         if self.settings.release_memory_in:
             self.settings.release_memory_in -= 1
             if not self.settings.release_memory_in:
                 release_memory()
-        if self.loop.failure and not self._fault_reported:
-            self._fault_reported = True
-            self.get_logger().error(f"control loop failed, arms held:\n{self.loop.failure}")
-            for name in self.arms:
-                self.status.report(name, "control_loop", "fault", self.loop.failure,
-                                   DiagnosticStatus.ERROR)
 
-    # ------------------------------------------------------------------ servo, e-stop
-    def _on_servo(self, arm: DriverArm, msg: JointState) -> None:
-        command = ServoCommand(list(msg.name), msg.position, msg.velocity, msg.effort,
-                               msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-        try:
-            with self._lock:
-                if self.loop.failure:
-                    raise ServoRejectedError("fault", "driver fault: the control loop stopped")
-                if arm.sim.estopped or arm.sim.busy:
-                    raise ServoRejectedError(
-                        "estop" if arm.sim.estopped else "busy",
-                        "arm is e-stopped" if arm.sim.estopped else "arm executes a trajectory")
-                target = check_servo_command(command, arm.limits, arm.servo_limits,
-                                             arm.sim.setpoint, time.time(),
-                                             self.settings.estopped_at)
-                arm.sim.servo(target)
-        except ServoRejectedError as error:
-            self.status.refuse(arm.name, SERVO_TOPIC, error.rule, str(error))
+    def start(self) -> None:
+        """Wait until the real-time process runs its loop; RealtimeProcessError if it does not."""
+        self.realtime.wait_ready()
 
-    def _on_estop(self, _request: Trigger.Request, response: Trigger.Response):
-        with self._lock:
-            self._estopped, self.settings.estopped_at = True, time.time()
-            for arm in self.arms.values():
-                arm.sim.estop()
-        self._update_status()
-        self.get_logger().error("E-STOP: all arms halted; call estop_reset to move again")
-        response.success = True
-        response.message = f"e-stop engaged, halted {', '.join(self.arms)}"
-        return response
+    def stop(self) -> None:
+        """Stop the real-time process (its loop halts and logs) and free the shared state."""
+        self.realtime.close()
 
-    def _on_estop_reset(self, _request: Trigger.Request, response: Trigger.Response):
-        with self._lock:
-            self._estopped, self.settings.estopped_at = False, time.time()
-            for arm in self.arms.values():
-                arm.sim.reset_estop()
-        self._update_status()
-        self.get_logger().info("e-stop reset: arms hold until a new command within one step")
-        response.success = True
-        response.message = "e-stop reset; arms hold until a new command within one step"
-        return response
 
 def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
     """Spin in short turns until Ctrl-C or SIGTERM; then the loop stops before the context."""
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
     try:
-        while rclpy.ok() and not stopping.is_set():
+        while rclpy.ok() and not stopping.is_set() and not node.child_failed.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -318,31 +207,26 @@ def main(argv: list[str] | None = None) -> int:
     )
     parse_node_arguments(parser, argv)
     ensure_localhost_discovery()
-    # Let the simulation thread take the GIL back quickly after its sleep (default 5 ms).
-    sys.setswitchinterval(2e-4)
-    # No rclpy signal handler: on SIGINT the simulation thread stops before the context goes.
+    # No rclpy signal handler: on SIGINT the real-time process stops before the context goes.
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = MultiThreadedExecutor(num_threads=4)
     try:
-        node = MockRavenNode()
+        node = MockRavenNode(sys.argv if argv is None else argv)
     except ValueError as error:
         print(f"mock_raven_node: invalid parameter {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor.add_node(node)
-    node.start()
     try:
+        node.start()
         _spin(node, executor)
     finally:
         node.stop()
-        node.get_logger().info(
-            f"loop: {node.loop.iterations} iterations, {node.loop.late_iterations} late "
-            f"(> {LATE_FACTOR} periods)")
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 1 if node.child_failed.is_set() else 0
 
 
 if __name__ == "__main__":

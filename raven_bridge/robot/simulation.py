@@ -49,26 +49,27 @@ class SimConfig:
     servo_timeout: float = 0.1
 
 
+PATH_ARRAYS = ("times", "coefficients", "final", "final_velocity")
+"""The arrays that define a :class:`JointPath` (see :meth:`JointPath.arrays`)."""
+
+
 class JointPath:
     """Interpolation of a :class:`CheckedTrajectory`: cubic Hermite with velocities, else linear.
 
     Each segment is stored as a cubic in s = (t − t_i)/h_i (linear: the cubic and square terms
     are 0), and :meth:`sample` keeps a segment cursor, so sampling at increasing times is O(1).
+    A path is nothing but the numpy arrays of :data:`PATH_ARRAYS`, so it can be rebuilt without
+    a copy on memory another process filled (:meth:`from_arrays`).
     """
 
     def __init__(self, trajectory: CheckedTrajectory) -> None:
-        self.times = trajectory.times
-        self.duration = trajectory.duration
-        self.final = trajectory.positions[-1].copy()
-        self._final_velocity = (
-            np.zeros_like(self.final)
+        final_velocity = (
+            np.zeros_like(trajectory.positions[-1])
             if trajectory.velocities is None
             else trajectory.velocities[-1].copy()
         )
         q0, q1 = trajectory.positions[:-1], trajectory.positions[1:]
-        h = np.diff(self.times)[:, None]
-        self._h = h[:, 0].tolist()
-        self._times = self.times.tolist()
+        h = np.diff(trajectory.times)[:, None]
         if trajectory.velocities is None:
             cubic = square = np.zeros_like(q0)
             slope = q1 - q0
@@ -76,8 +77,29 @@ class JointPath:
             slope, m1 = trajectory.velocities[:-1] * h, trajectory.velocities[1:] * h
             cubic = 2.0 * (q0 - q1) + slope + m1
             square = 3.0 * (q1 - q0) - 2.0 * slope - m1
-        self._coefficients = np.stack((cubic, square, slope, q0), axis=1)  # (N-1, 4, J)
+        self._set(trajectory.times, np.stack((cubic, square, slope, q0), axis=1),  # (N-1, 4, J)
+                  trajectory.positions[-1].copy(), final_velocity)
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> JointPath:
+        """The path defined by ``arrays`` (as :meth:`arrays` gives them), used as they are."""
+        path = cls.__new__(cls)
+        path._set(*(arrays[name] for name in PATH_ARRAYS))
+        return path
+
+    def _set(self, times: np.ndarray, coefficients: np.ndarray, final: np.ndarray,
+             final_velocity: np.ndarray) -> None:
+        self.times = times
+        self.duration = float(times[-1])
+        self.final = final
+        self._final_velocity = final_velocity
+        self._coefficients = coefficients
         self._segment = 0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of :data:`PATH_ARRAYS` that define this path."""
+        return dict(zip(PATH_ARRAYS, (self.times, self._coefficients, self.final,
+                                      self._final_velocity), strict=True))
 
     def sample(self, t: float, position: np.ndarray, velocity: np.ndarray) -> None:
         """Write the desired position and velocity at time ``t`` (s) into the given arrays."""
@@ -86,13 +108,15 @@ class JointPath:
             velocity[:] = self._final_velocity
             return
         t = max(t, 0.0)
-        while self._times[self._segment + 1] <= t:
+        times = self.times
+        while times[self._segment + 1] <= t:
             self._segment += 1
-        while self._segment > 0 and self._times[self._segment] > t:
+        while self._segment > 0 and times[self._segment] > t:
             self._segment -= 1
         i = self._segment
-        h = self._h[i]
-        s = (t - self._times[i]) / h
+        start = float(times[i])
+        h = float(times[i + 1]) - start
+        s = (t - start) / h
         coefficients = self._coefficients[i]
         np.dot(np.array((s * s * s, s * s, s, 1.0)), coefficients, out=position)
         np.dot(np.array((3.0 * s * s / h, 2.0 * s / h, 1.0 / h, 0.0)), coefficients, out=velocity)
