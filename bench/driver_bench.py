@@ -10,14 +10,18 @@ warm-up, and reports:
   (``--goal-count`` times, 2 s apart)
   (the driver rejects it above ``max_goal_points``, pass ``-p max_goal_points:=200000`` to have
   it accepted), its response time and the largest measured_js gap (stamps) while it is handled;
-* the driver's resident memory (``/proc/<pid>/status`` VmRSS) once a second: first, last, peak
-  and the least-squares slope, before and after the goal; with ``--stream`` while this process
-  streams servo_jp at 1 kHz (holding the current position).
+* the driver's resident memory once a second: VmRSS (``/proc/<pid>/status``) summed over the
+  node's process and its descendants (the real-time process, multiprocessing's resource
+  tracker), and the real-time process's alone: first, last, peak, the least-squares slope and
+  the growth it gives over the run, before and after the goal; with ``--stream`` while this
+  process streams servo_jp at 1 kHz (holding the current position). ``--minutes 10`` gives
+  the 10-minute flatness run.
 
 A period longer than ``--late`` periods (default 1.5) counts as missed. Targets: 1 kHz with
 <= 1 % missed; a gap <= 5 ms while a 100,000-point goal is handled; memory within 5 MB of the
 baseline after a big goal and <= 2 MB growth over 10 minutes. Usage:
-``python bench/driver_bench.py [--seconds 10] [--goal-points 100000] [--stream] [-p name:=value]``.
+``python bench/driver_bench.py [--seconds 10 | --minutes 10] [--goal-points 100000] [--stream]
+[-p name:=value]``.
 """
 
 from __future__ import annotations
@@ -52,9 +56,31 @@ def _summary(name: str, times_ns: np.ndarray, late: float) -> tuple[str, float]:
 
 
 def rss_kb(pid: int) -> int:
-    """Resident set size of a process, kB."""
-    with open(f"/proc/{pid}/status") as status:
-        return int(re.search(r"VmRSS:\s+(\d+)", status.read()).group(1))
+    """Resident set size of a process, kB (0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            return int(re.search(r"VmRSS:\s+(\d+)", status.read()).group(1))
+    except (OSError, AttributeError):
+        return 0
+
+
+def descendants(pid: int) -> list[int]:
+    """The process ids of ``pid``'s children, their children, and so on."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as children:
+            direct = [int(child) for child in children.read().split()]
+    except OSError:
+        return []
+    return direct + [grandchild for child in direct for grandchild in descendants(child)]
+
+
+def driver_memory_kb(pid: int) -> tuple[int, int]:
+    """(RSS of the node's process and all its descendants, RSS of the real-time process), kB.
+
+    The real-time process is the descendant with the largest RSS (the resource tracker is a
+    bare interpreter)."""
+    children = [rss_kb(child) for child in descendants(pid)]
+    return rss_kb(pid) + sum(children), max(children, default=0)
 
 
 @dataclass
@@ -65,8 +91,8 @@ class Recording:
     stamps: np.ndarray = field(init=False)
     received: np.ndarray = field(init=False)
     count: int = 0
-    memory: list[tuple[float, int]] = field(default_factory=list)
-    """(monotonic s, RSS kB) samples."""
+    memory: list[tuple[float, int, int]] = field(default_factory=list)
+    """(monotonic s, total RSS kB, real-time process RSS kB) samples."""
 
     def __post_init__(self) -> None:
         self.stamps = np.zeros(self.capacity, dtype=np.int64)
@@ -98,13 +124,16 @@ def big_goal(points: int):
     return ExecuteTrajectory.Goal(trajectory=trajectory)
 
 
-def _memory_line(name: str, samples: list[tuple[float, int]]) -> str:
+def _memory_line(name: str, samples: list[tuple[float, int, int]], column: int = 1) -> str:
     if len(samples) < 2:
         return f"{name:<22} (too few samples)"
-    t, kb = np.array(samples, dtype=float).T
+    array = np.array(samples, dtype=float)
+    t, kb = array[:, 0], array[:, column]
     slope = np.polyfit(t - t[0], kb, 1)[0]
+    growth = slope * (t[-1] - t[0]) / 1024
     return (f"{name:<22} first {kb[0] / 1024:7.1f}  last {kb[-1] / 1024:7.1f}  peak "
-            f"{kb.max() / 1024:7.1f} MB  slope {slope:+7.2f} kB/s over {t[-1] - t[0]:.0f} s")
+            f"{kb.max() / 1024:7.1f} MB  slope {slope:+7.2f} kB/s = {growth:+.2f} MB over "
+            f"{t[-1] - t[0]:.0f} s (target <= 2 MB over 10 min)")
 
 
 class Bench:
@@ -122,8 +151,10 @@ class Bench:
         self.node = rclpy.create_node("driver_bench")
         self.pid, self.args = pid, args
         self.recording = Recording(int((args.seconds + args.warmup + 60.0) * TARGET_RATE * 1.2))
+        # Deep enough for 30 s of messages: building and sending a big goal stalls this process,
+        # and its missed samples must not look like gaps of the driver.
         self.node.create_subscription(JointState, "left/measured_js",
-                                      self.recording.on_message, QoSProfile(depth=1000))
+                                      self.recording.on_message, QoSProfile(depth=30000))
         self.action = ActionClient(self.node, ExecuteTrajectory, "left/execute_trajectory")
         self.servo = self.node.create_publisher(JointState, "left/servo_jp", 100)
         self.executor = SingleThreadedExecutor()
@@ -149,7 +180,7 @@ class Bench:
             self.executor.spin_once(timeout_sec=0.02)
             now = time.monotonic()
             if not self.recording.memory or now - self.recording.memory[-1][0] >= 1.0:
-                self.recording.memory.append((now, rss_kb(self.pid)))
+                self.recording.memory.append((now, *driver_memory_kb(self.pid)))
 
     def send_big_goal(self) -> tuple[float, bool, int, int]:
         """(response s, accepted, stamp-window start ns, end ns) of one big goal."""
@@ -193,27 +224,45 @@ def _measure(bench: Bench) -> dict:
         for _ in range(args.goal_count - 1):  # the same again: is memory kept per goal?
             bench.spin_for(2.0)
             bench.send_big_goal()
-        bench.spin_for(args.seconds * 2 / 3)
+        bench.spin_for(5.0)  # the goal ends (canceled) and its memory is released
+        report["after_goal"] = len(bench.recording.memory)
+        bench.spin_for(max(args.seconds * 2 / 3 - 5.0, 5.0))
     else:
         bench.spin_for(args.seconds)
     report["range"] = (first, bench.recording.count, memory_start)
+    if "goal" in report:
+        start = bench.recording.stamps[first]
+        print(f"goal sent at {(report['goal'][2] - start) * 1e-9:.1f} s, answered at "
+              f"{(report['goal'][3] - start) * 1e-9:.1f} s")
     return report
+
+
+def _largest_gap(stamps: np.ndarray, inside: np.ndarray) -> tuple[float, float]:
+    """(largest gap between consecutive stamps inside the mask, largest outside it), ms."""
+    gaps = np.diff(stamps) * 1e-6
+    inside = inside[1:] & inside[:-1]
+    return (gaps[inside].max() if inside.any() else float("nan"),
+            gaps[~inside].max() if (~inside).any() else float("nan"))
 
 
 def _print_goal(recording: Recording, report: dict, points: int) -> None:
     seconds, accepted, start_ns, end_ns = report["goal"]
     first, last, _ = report["range"]
     stamps = recording.stamps[first:last]
-    window = stamps[(stamps >= start_ns - 100_000_000) & (stamps <= end_ns + 1_000_000_000)]
-    gap = np.diff(window).max() * 1e-6 if len(window) > 1 else float("nan")
+    gap, elsewhere = _largest_gap(stamps, (stamps >= start_ns - 100_000_000)
+                                  & (stamps <= end_ns + 1_000_000_000))
     print(f"goal of {points} points: {'accepted' if accepted else 'rejected'} after "
           f"{seconds:.3f} s; largest measured_js gap while handled {gap:.3f} ms "
-          f"(target <= {MAX_GAP_MS:.0f} ms): {'PASS' if gap <= MAX_GAP_MS else 'FAIL'}")
+          f"(target <= {MAX_GAP_MS:.0f} ms): {'PASS' if gap <= MAX_GAP_MS else 'FAIL'}; "
+          f"largest gap in the rest of the run {elsewhere:.3f} ms")
     memory = recording.memory
     before, after = memory[report["before_goal"] - 1][1], memory[-1][1]
-    peak = max(kb for _, kb in memory)
-    print(f"driver RSS before the goal {before / 1024:.1f} MB, peak {peak / 1024:.1f} MB, at the "
-          f"end {after / 1024:.1f} MB ({(after - before) / 1024:+.1f} MB; target within 5 MB)")
+    peak = max(sample[1] for sample in memory)
+    verdict = "PASS" if after - before <= 5 * 1024 else "FAIL"
+    print(f"driver RSS (all processes) before the goal {before / 1024:.1f} MB, peak "
+          f"{peak / 1024:.1f} MB, at the end {after / 1024:.1f} MB "
+          f"({(after - before) / 1024:+.1f} MB; target within 5 MB): {verdict}")
+    print(_memory_line("driver RSS after goal", memory[report["after_goal"]:]))
 
 
 def _report(bench: Bench, report: dict, log_text: str) -> int:
@@ -230,7 +279,12 @@ def _report(bench: Bench, report: dict, log_text: str) -> int:
     print(delivery)
     print(f"{'stamp -> receipt':<22} p50 {np.percentile(latency, 50):6.3f}  "
           f"p99 {np.percentile(latency, 99):6.3f}  max {latency.max():7.3f} ms")
+    gaps = np.diff(sent) * 1e-6
+    worst = np.argsort(gaps)[-3:][::-1]
+    print("largest gaps (stamps)  " + ", ".join(
+        f"{gaps[i]:.1f} ms at {(sent[i] - sent[0]) * 1e-9:.1f} s" for i in worst))
     print(_memory_line("driver RSS", recording.memory[memory_start:]))
+    print(_memory_line("real-time process RSS", recording.memory[memory_start:], column=2))
     if "goal" in report:
         _print_goal(recording, report, args.goal_points)
     loop = re.findall(r"loop: .*", log_text)
@@ -247,6 +301,8 @@ def _arguments():
 
     parser = argument_parser("driver_bench", __doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring time (s)")
+    parser.add_argument("--minutes", type=float, default=0.0,
+                        help="measuring time (min), instead of --seconds: the flatness run")
     parser.add_argument("--warmup", type=float, default=3.0, help="ignored start (s)")
     parser.add_argument("--domain-id", type=int, default=157, help="ROS_DOMAIN_ID for the run")
     parser.add_argument("--late", type=float, default=1.5, help="missed: period > late × 1 ms")
@@ -259,6 +315,8 @@ def _arguments():
 
 def main() -> int:
     args, node_args = _arguments()
+    if args.minutes:
+        args.seconds = 60.0 * args.minutes
     os.environ["ROS_DOMAIN_ID"] = str(args.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     from ament_index_python.packages import get_package_prefix

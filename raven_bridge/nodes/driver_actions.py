@@ -64,8 +64,7 @@ class TrajectoryActions:
 
     def _on_goal(self, arm: str, limits: JointLimits, request) -> GoalResponse:
         """Check and convert a goal here, away from the loop; reject it with its reason."""
-        if len(request.trajectory.points) >= BIG_GOAL_POINTS:
-            self.settings.release_memory_in = self._release_ticks
+        big = len(request.trajectory.points) >= BIG_GOAL_POINTS
         try:
             self._check_arm_free(arm)
             setpoint = self._realtime.states.read(arm).setpoint
@@ -79,11 +78,19 @@ class TrajectoryActions:
         except Exception as error:  # a malformed goal must not kill the driver
             self._status.refuse(arm, ACTION, "INVALID_GOAL", f"malformed goal: {error}")
             return GoalResponse.REJECT
+        finally:
+            if big:  # its message's objects go when this returns (or, accepted, just below)
+                self._release_memory_soon()
         # rclpy keeps the request with the goal handle long after the goal ends: keep only
         # the checked arrays.
         request.trajectory.points = []
         self._prepared[id(request)] = prepared
         return GoalResponse.ACCEPT
+
+    def _release_memory_soon(self) -> None:
+        """Have the node hand freed memory back to the system in a moment (see
+        :func:`~raven_bridge.nodes.driver_goals.release_memory`)."""
+        self.settings.release_memory_in = self._release_ticks
 
     def _check_arm_free(self, arm: str) -> None:
         """Raise unless the arm may take a goal now."""
@@ -103,14 +110,18 @@ class TrajectoryActions:
                  goal: ServerGoalHandle) -> ExecuteTrajectory.Result:
         """Run one accepted goal; every failure ends it with a reason."""
         prepared = self._prepared.pop(id(goal.request))
+        big = len(prepared.trajectory.times) >= BIG_GOAL_POINTS
         try:
             code, message, token = self._start(arm, prepared)
+            del prepared  # the real-time process has the path now: free the arrays here
             if code is ErrorCode.SUCCESSFUL:
                 code, message = self._follow(arm, limits, goal, token)
         except RealtimeProcessError as error:
             code, message = ErrorCode.ESTOPPED, f"driver fault: {error}"
         finally:
             self._reserved.discard(arm)
+            if big:
+                self._release_memory_soon()
         if code is ErrorCode.SUCCESSFUL:
             goal.succeed()
         elif code is ErrorCode.CANCELED:

@@ -34,13 +34,13 @@ class RealtimeProcess:
     """The child that runs the 1 kHz loop; the methods are safe from any thread."""
 
     def __init__(self, parameters: dict, node_name: str, namespace: str,
-                 ros_args: list[str]) -> None:
+                 ros_args: list[str], parent_only_environment: tuple[str, ...] = ()) -> None:
         self._memory = SharedMemory(create=True, size=STATE_BYTES)
         self.states = SharedArmStates(self._memory.buf)
         context = multiprocessing.get_context("spawn")
         self._connection, child_end = context.Pipe(duplex=True)
         config = RealtimeConfig(parameters, node_name, namespace, list(ros_args),
-                                self._memory.name, os.getpid())
+                                self._memory.name, os.getpid(), parent_only_environment)
         self.process = context.Process(target=run, args=(config, child_end),
                                        name=f"{node_name}_loop", daemon=True)
         self._send_lock = threading.Lock()

@@ -19,6 +19,7 @@ SIGINT, which the parent handles for both.
 from __future__ import annotations
 
 import ctypes
+import gc
 import os
 import signal
 import sys
@@ -60,6 +61,10 @@ SERVO_TOPIC = contract.SERVO_TOPIC
 STATUS_RATE = 10.0
 """How often (Hz) the operating state is compared with the last one published."""
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+NICENESS = -10
+"""The loop process's scheduling niceness when permitted (a real driver's loop runs at a
+real-time priority): on a loaded host it then wakes on time instead of sharing the CPU evenly
+with every busy process. A nice process only yields CPU time, it cannot take it all."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,9 @@ class RealtimeConfig:
     state_segment: str
     """Name of the shared-memory segment of :class:`SharedArmStates`."""
     parent_pid: int
+    parent_only_environment: tuple[str, ...] = ()
+    """Variables set for the parent's goal handling that this process must not inherit (the
+    DDS profile for big goals): removed before rclpy starts."""
 
 
 def _sim_config(p: dict, offset: list[float]) -> SimConfig:
@@ -300,9 +308,22 @@ def _end_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
+def _raise_priority() -> str:
+    """Ask for :data:`NICENESS` (before any thread starts, so that all inherit it); what was
+    granted. Without the privilege the process keeps its niceness."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, NICENESS)
+    except OSError as error:
+        return f"niceness {os.getpriority(os.PRIO_PROCESS, 0)} ({NICENESS} refused: {error})"
+    return f"niceness {os.getpriority(os.PRIO_PROCESS, 0)}"
+
+
 def run(config: RealtimeConfig, connection) -> None:
     """The child's main: spin until the parent shuts it down, ends, or SIGTERM comes."""
     _end_with_parent(config.parent_pid)
+    for name in config.parent_only_environment:
+        os.environ.pop(name, None)
+    priority = _raise_priority()
     stopping = threading.Event()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
@@ -310,6 +331,10 @@ def run(config: RealtimeConfig, connection) -> None:
     sys.setswitchinterval(2e-4)
     rclpy.init(args=config.ros_args, signal_handler_options=SignalHandlerOptions.NO)
     node = RealtimeNode(config, connection, stopping)
+    node.get_logger().info(f"real-time process {os.getpid()}: {priority}")
+    # Everything made so far lives as long as the process: keep it out of the collector's
+    # full passes, which would otherwise stop the loop for tens of ms on a loaded host.
+    gc.freeze()
     executor = MultiThreadedExecutor(num_threads=2)
     executor.add_node(node)
     node.start()

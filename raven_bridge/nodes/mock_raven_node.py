@@ -67,8 +67,11 @@ from suture_planner.ros.ros_env import (
 
 STATUS_RATE = 10.0
 """How often (Hz) the node checks on the real-time process and on memory to release."""
-RELEASE_DELAY_TICKS = 5
-"""Status ticks (0.5 s) from a big goal's arrival to releasing the memory its message used."""
+RELEASE_WINDOW_TICKS = 50
+"""Status ticks (5 s) after a big goal during which freed memory is handed back, at ..."""
+RELEASE_TICKS = (45, 30, 0)
+"""... these remaining ticks: 0.5 s, 2 s and 5 s after it, as rclpy lets go of the message's
+objects in its own time."""
 
 PARAMETERS = contract.MOCK_RAVEN_PARAMETERS
 """The node's parameters (documented in config/mock_raven.yaml); read-only unless they are
@@ -120,13 +123,14 @@ class MockRavenNode(Node):
         p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
         self.realtime = RealtimeProcess(dict(p), self.get_name(), self.get_namespace(),
-                                        list(sys.argv if ros_args is None else ros_args))
+                                        list(sys.argv if ros_args is None else ros_args),
+                                        _own_dds_profile())
         self._realtime = self.realtime
         self.child_failed = threading.Event()
         """Set when the real-time process ended while this node still ran."""
         self.actions = TrajectoryActions(self, self.realtime, Diagnostics(self, self.get_name()),
                                          self.settings, 1.0 / p["feedback_rate"],
-                                         RELEASE_DELAY_TICKS)
+                                         RELEASE_WINDOW_TICKS)
         group = ReentrantCallbackGroup()
         for arm in p["arms"]:
             self.actions.serve(arm, _joint_limits(arm), group)
@@ -156,7 +160,7 @@ class MockRavenNode(Node):
             self.child_failed.set()
         if self.settings.release_memory_in:
             self.settings.release_memory_in -= 1
-            if not self.settings.release_memory_in:
+            if self.settings.release_memory_in in RELEASE_TICKS:
                 release_memory()
 
     def start(self) -> None:
@@ -179,25 +183,61 @@ def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
         pass
 
 
-def _use_c_allocator() -> None:
-    """Run this process with Python's C-allocator mode (``PYTHONMALLOC=malloc``).
+FASTDDS_PROFILE = "fastdds_driver.xml"
+"""In the package's config/: Fast DDS readers that free a sample's buffer once it is taken."""
 
-    rclpy turns a goal into one small Python object per point; with the default small-object
-    allocator the pages of a 100,000-point goal (~60 MB) stay with the process after the goal
-    is gone, whereas with malloc they go back to the system (:func:`release_memory`). The mode
-    can only be chosen at start-up, so the process re-executes itself once, with the same
-    arguments, unless PYTHONMALLOC is already set (set it to ``pymalloc`` to opt out).
+
+def _memory_environment() -> dict[str, str]:
+    """The settings that let the driver give a big goal's memory back (docs/driver.md):
+
+    * ``PYTHONMALLOC=malloc``: rclpy turns a goal into one small Python object per point; with
+      the default small-object allocator the pages of a 100,000-point goal (~60 MB) stay with
+      the process after the goal is gone, with malloc they go back (:func:`release_memory`);
+    * ``MALLOC_MMAP_THRESHOLD_`` fixed at 128 kB: glibc would raise it after a big array is
+      freed, so that the next goal's arrays fragment the heap instead of being unmapped;
+    * with Fast DDS, a profile whose readers free each sample (the default pool keeps a buffer
+      as big as the largest goal ever received: 8 MB for 100,000 points).
     """
+    environment = {"PYTHONMALLOC": "malloc", "MALLOC_MMAP_THRESHOLD_": str(128 * 1024)}
+    fastdds = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") == "rmw_fastrtps_cpp"
+    own_profile = any(os.environ.get(name) for name in (
+        "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"))
+    if fastdds and not own_profile:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            profile = os.path.join(get_package_share_directory("suture_planner"), "config",
+                                   FASTDDS_PROFILE)
+        except PackageNotFoundError:
+            profile = ""
+        if os.path.isfile(profile):
+            environment.update(FASTRTPS_DEFAULT_PROFILES_FILE=profile,
+                               RMW_FASTRTPS_USE_QOS_FROM_XML="1")
+    return environment
+
+
+def _own_dds_profile() -> tuple[str, ...]:
+    """The variables that select :data:`FASTDDS_PROFILE`, if this process set them: the
+    real-time process keeps rmw's own QoS choices (its samples are small)."""
+    if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "").endswith(FASTDDS_PROFILE):
+        return "FASTRTPS_DEFAULT_PROFILES_FILE", "RMW_FASTRTPS_USE_QOS_FROM_XML"
+    return ()
+
+
+def _reexecute_for_memory() -> None:
+    """Re-execute this process once, with the same arguments, under :func:`_memory_environment`
+    (these settings can only be chosen at start-up); not when PYTHONMALLOC is already set (set
+    it to ``pymalloc`` to opt out)."""
     if os.environ.get("PYTHONMALLOC") or not sys.argv or not os.path.isfile(sys.argv[0]):
         return
-    os.environ["PYTHONMALLOC"] = "malloc"
+    os.environ.update(_memory_environment())
     os.execv(sys.executable, [sys.executable, *sys.argv])  # the same command line
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``mock_raven_node``: exit 0 on SIGINT / SIGTERM, 2 on a bad parameter."""
     if argv is None:
-        _use_c_allocator()
+        _reexecute_for_memory()
     parser = argument_parser(
         "mock_raven_node",
         "Mock Raven II driver: simulated arms at 1 kHz behind ExecuteTrajectory actions, "
