@@ -206,9 +206,9 @@ class Bench:
 def _measure(bench: Bench) -> dict:
     """Warm up, then measure; send the big goal a third of the way in."""
     args = bench.args
-    bench.spin_for(30.0, until=lambda: bench.recording.count > 0)
+    bench.spin_for(60.0, until=lambda: bench.recording.count > 0)
     if bench.recording.count == 0:
-        raise RuntimeError("no measured_js within 30 s")
+        raise RuntimeError("no measured_js within 60 s")
     from raven_bridge.robot import joints
 
     bench.last_position = [float(v) for v in joints.HOME]

@@ -31,24 +31,33 @@ class RealtimeProcessError(RuntimeError):
 
 
 class RealtimeProcess:
-    """The child that runs the 1 kHz loop; the methods are safe from any thread."""
+    """The child that runs the 1 kHz loop; the methods are safe from any thread.
 
-    def __init__(self, parameters: dict, node_name: str, namespace: str,
-                 ros_args: list[str], parent_only_environment: tuple[str, ...] = ()) -> None:
-        self._memory = SharedMemory(create=True, size=STATE_BYTES)
-        self.states = SharedArmStates(self._memory.buf)
-        context = multiprocessing.get_context("spawn")
+    Started with ``"fork"`` only while this process has no threads (before ``rclpy.init``):
+    the child then has every module already imported and is up at once; otherwise with
+    ``"spawn"``, a fresh interpreter that imports them again. It waits for :meth:`configure`.
+    """
+
+    def __init__(self, start_method: str = "spawn") -> None:
+        context = multiprocessing.get_context(start_method)
         self._connection, child_end = context.Pipe(duplex=True)
-        config = RealtimeConfig(parameters, node_name, namespace, list(ros_args),
-                                self._memory.name, os.getpid(), parent_only_environment)
-        self.process = context.Process(target=run, args=(config, child_end),
-                                       name=f"{node_name}_loop", daemon=True)
+        self.process = context.Process(target=run, args=(child_end, os.getpid()),
+                                       name="mock_raven_loop", daemon=True)
         self._send_lock = threading.Lock()
         self._answers: dict[int, tuple] = {}
         self._answered = threading.Condition()
         self._tokens = itertools.count(1)
+        self._memory: SharedMemory | None = None
         self.process.start()
         child_end.close()
+
+    def configure(self, parameters: dict, node_name: str, namespace: str,
+                  ros_args: list[str], parent_only_environment: tuple[str, ...] = ()) -> None:
+        """Share the state block and have the child build its node and start the loop."""
+        self._memory = SharedMemory(create=True, size=STATE_BYTES)
+        self.states = SharedArmStates(self._memory.buf)
+        self._connection.send(RealtimeConfig(parameters, node_name, namespace, list(ros_args),
+                                             self._memory.name, parent_only_environment))
         self._receiver = threading.Thread(target=self._receive, name="raven_answers",
                                           daemon=True)
         self._receiver.start()
@@ -121,6 +130,7 @@ class RealtimeProcess:
                 self.process.terminate()
                 self.process.join(timeout=5.0)
         self._connection.close()
-        del self.states
-        self._memory.close()
-        self._memory.unlink()
+        if self._memory is not None:
+            del self.states
+            self._memory.close()
+            self._memory.unlink()

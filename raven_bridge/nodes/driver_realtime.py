@@ -79,7 +79,6 @@ class RealtimeConfig:
     """The parent's command line: global remaps and the log level apply here too."""
     state_segment: str
     """Name of the shared-memory segment of :class:`SharedArmStates`."""
-    parent_pid: int
     parent_only_environment: tuple[str, ...] = ()
     """Variables set for the parent's goal handling that this process must not inherit (the
     DDS profile for big goals): removed before rclpy starts."""
@@ -318,15 +317,22 @@ def _raise_priority() -> str:
     return f"niceness {os.getpriority(os.PRIO_PROCESS, 0)}"
 
 
-def run(config: RealtimeConfig, connection) -> None:
-    """The child's main: spin until the parent shuts it down, ends, or SIGTERM comes."""
-    _end_with_parent(config.parent_pid)
-    for name in config.parent_only_environment:
-        os.environ.pop(name, None)
-    priority = _raise_priority()
+def run(connection, parent_pid: int) -> None:
+    """The child's main: take the configuration from the pipe, then spin until the parent
+    shuts it down, ends, or SIGTERM comes."""
+    _end_with_parent(parent_pid)
     stopping = threading.Event()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    try:
+        config = connection.recv()
+    except (EOFError, OSError):  # the parent ended before it configured this process
+        return
+    if not isinstance(config, RealtimeConfig):  # shut down before configured (bad parameter)
+        return
+    for name in config.parent_only_environment:
+        os.environ.pop(name, None)
+    priority = _raise_priority()
     # Let the loop thread take the GIL back quickly after its sleep (default 5 ms).
     sys.setswitchinterval(2e-4)
     rclpy.init(args=config.ros_args, signal_handler_options=SignalHandlerOptions.NO)

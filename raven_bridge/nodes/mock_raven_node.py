@@ -117,14 +117,23 @@ def _joint_limits(arm: str) -> JointLimits:
 class MockRavenNode(Node):
     """The driver's parameters and goal handling, around its real-time process."""
 
-    def __init__(self, ros_args: list[str] | None = None) -> None:
+    def __init__(self, ros_args: list[str] | None = None,
+                 realtime: RealtimeProcess | None = None) -> None:
+        """``realtime``: the real-time process, started before rclpy (else it is spawned
+        here); it is shut down if a parameter is bad."""
         super().__init__("mock_raven_node")
         self._realtime: RealtimeProcess | None = None
-        p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
+        try:
+            p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
+        except ValueError:
+            if realtime is not None:
+                realtime.close()
+            raise
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
-        self.realtime = RealtimeProcess(dict(p), self.get_name(), self.get_namespace(),
-                                        list(sys.argv if ros_args is None else ros_args),
-                                        _own_dds_profile())
+        self.realtime = realtime or RealtimeProcess()
+        self.realtime.configure(dict(p), self.get_name(), self.get_namespace(),
+                                list(sys.argv if ros_args is None else ros_args),
+                                _own_dds_profile())
         self._realtime = self.realtime
         self.child_failed = threading.Event()
         """Set when the real-time process ended while this node still ran."""
@@ -247,12 +256,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parse_node_arguments(parser, argv)
     ensure_localhost_discovery()
+    # Forked now, while this process has no threads: the loop's process starts at once.
+    realtime = RealtimeProcess("fork")
     # No rclpy signal handler: on SIGINT the real-time process stops before the context goes.
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = MultiThreadedExecutor(num_threads=4)
     try:
-        node = MockRavenNode(sys.argv if argv is None else argv)
+        node = MockRavenNode(sys.argv if argv is None else argv, realtime)
     except ValueError as error:
         print(f"mock_raven_node: invalid parameter {error}", file=sys.stderr)
         rclpy.try_shutdown()

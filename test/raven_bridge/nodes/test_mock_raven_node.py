@@ -467,3 +467,43 @@ def test_sigterm_ends_the_driver_cleanly(ros, start_process) -> None:
     driver.process.process.send_signal(signal.SIGTERM)
     assert driver.process.process.wait(timeout=TIMEOUT) == 0, driver.process.output()
     assert "loop:" in driver.process.output()  # the loop stopped and reported, then shutdown
+
+
+def _real_time_process(driver_pid: int) -> int:
+    """The driver's real-time child (multiprocessing's resource tracker is its other child)."""
+    from pathlib import Path
+
+    children = Path(f"/proc/{driver_pid}/task/{driver_pid}/children").read_text().split()
+    loops = [int(pid) for pid in children
+             if b"resource_tracker" not in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(loops) == 1, children
+    return loops[0]
+
+
+def _gone(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    with open(f"/proc/{pid}/stat") as stat:  # a zombie waiting for its (new) parent counts
+        return stat.read().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def test_the_loop_runs_in_a_child_that_ends_with_the_driver_even_when_it_is_killed(
+        ros, start_process) -> None:
+    import signal
+
+    driver = Driver(ros, _start(start_process))
+    loop = _real_time_process(driver.process.process.pid)
+    assert ros.spin_until(lambda: "mock_raven_node_loop" in ros.node.get_node_names(), TIMEOUT)
+    driver.process.process.send_signal(signal.SIGKILL)  # no chance to shut its child down
+    assert driver.process.process.wait(timeout=TIMEOUT) == -signal.SIGKILL
+    deadline = time.monotonic() + TIMEOUT
+    while not _gone(loop) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _gone(loop), f"real-time process {loop} outlived the driver"
+    count = len(driver.measured)
+    driver.spin(0.5)
+    assert len(driver.measured) - count < 50  # at most what was still on its way
