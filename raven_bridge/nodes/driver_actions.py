@@ -94,11 +94,13 @@ class TrajectoryActions:
 
     def _check_arm_free(self, arm: str) -> None:
         """Raise unless the arm may take a goal now."""
+        if not self._realtime.ready():
+            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
+                                          "the driver's control loop is not running")
         states = self._realtime.states
-        if states.flag("fault") or not self._realtime.ready():
-            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL, (
-                "driver fault: the control loop stopped" if states.flag("fault")
-                else "the driver's control loop is not running yet"))
+        if states.flag("fault"):
+            raise TrajectoryRejectedError(ErrorCode.INVALID_GOAL,
+                                          "driver fault: the control loop stopped")
         if states.flag("estopped"):
             raise TrajectoryRejectedError(ErrorCode.ESTOPPED,
                                           "e-stop is active; call estop_reset first")

@@ -14,14 +14,11 @@ import itertools
 import multiprocessing
 import os
 import threading
-import time
 from multiprocessing.shared_memory import SharedMemory
 
 from raven_bridge.nodes.driver_ipc import STATE_BYTES, SharedArmStates
 from raven_bridge.nodes.driver_realtime import RealtimeConfig, run
 
-START_TIMEOUT = 60.0
-"""Seconds the child may take to come up (it imports rclpy and Pinocchio, on a loaded host)."""
 ANSWER_TIMEOUT = 5.0
 """Seconds to wait for the child's answer to a command."""
 
@@ -77,16 +74,8 @@ class RealtimeProcess:
         return self.process.is_alive()
 
     def ready(self) -> bool:
-        return bool(self.states.flag("ready")) and self.alive()
-
-    def wait_ready(self, timeout: float = START_TIMEOUT) -> None:
-        """Wait until the loop runs; RealtimeProcessError if the child ends or takes too long."""
-        deadline = time.monotonic() + timeout
-        while not self.ready():
-            if not self.alive() or time.monotonic() > deadline:
-                raise RealtimeProcessError(
-                    f"the real-time process did not start (exit {self.process.exitcode})")
-            time.sleep(0.02)
+        """Configured, and the loop runs (it may have failed since: see the fault flag)."""
+        return self._memory is not None and bool(self.states.flag("ready")) and self.alive()
 
     def send(self, kind: str, *arguments) -> int:
         """Send a command; its token, under which its answers arrive."""

@@ -130,11 +130,9 @@ class MockRavenNode(Node):
                 realtime.close()
             raise
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
+        self._parameters = dict(p)
+        self._ros_args = list(sys.argv if ros_args is None else ros_args)
         self.realtime = realtime or RealtimeProcess()
-        self.realtime.configure(dict(p), self.get_name(), self.get_namespace(),
-                                list(sys.argv if ros_args is None else ros_args),
-                                _own_dds_profile())
-        self._realtime = self.realtime
         self.child_failed = threading.Event()
         """Set when the real-time process ended while this node still ran."""
         self.actions = TrajectoryActions(self, self.realtime, Diagnostics(self, self.get_name()),
@@ -154,7 +152,9 @@ class MockRavenNode(Node):
     def _apply(self, values: dict) -> None:
         """Apply the live parameters of a checked configuration (the servo limits in the
         real-time process, which confirms)."""
-        if self._realtime is not None:
+        if self._realtime is None:
+            self._parameters = dict(values)  # the loop starts with them
+        else:
             self._realtime.request("limits", list(values["servo_step_limit"]),
                                    values["servo_timeout"])
         self.settings.start_tolerance = values["start_tolerance"]
@@ -173,8 +173,11 @@ class MockRavenNode(Node):
                 release_memory()
 
     def start(self) -> None:
-        """Wait until the real-time process runs its loop; RealtimeProcessError if it does not."""
-        self.realtime.wait_ready()
+        """Have the real-time process build its node and start the loop (goals are refused as
+        "not running yet" until it runs)."""
+        self.realtime.configure(self._parameters, self.get_name(), self.get_namespace(),
+                                self._ros_args, _own_dds_profile())
+        self._realtime = self.realtime
 
     def stop(self) -> None:
         """Stop the real-time process (its loop halts and logs) and free the shared state."""
