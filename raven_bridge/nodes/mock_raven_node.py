@@ -130,7 +130,7 @@ class MockRavenNode(Node):
                 realtime.close()
             raise
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
-        self._parameters = dict(p)
+        self._loop_parameters = dict(p)
         self._ros_args = list(sys.argv if ros_args is None else ros_args)
         self.realtime = realtime or RealtimeProcess()
         self.child_failed = threading.Event()
@@ -153,7 +153,7 @@ class MockRavenNode(Node):
         """Apply the live parameters of a checked configuration (the servo limits in the
         real-time process, which confirms)."""
         if self._realtime is None:
-            self._parameters = dict(values)  # the loop starts with them
+            self._loop_parameters = dict(values)  # the loop starts with them
         else:
             self._realtime.request("limits", list(values["servo_step_limit"]),
                                    values["servo_timeout"])
@@ -175,7 +175,7 @@ class MockRavenNode(Node):
     def start(self) -> None:
         """Have the real-time process build its node and start the loop (goals are refused as
         "not running yet" until it runs)."""
-        self.realtime.configure(self._parameters, self.get_name(), self.get_namespace(),
+        self.realtime.configure(self._loop_parameters, self.get_name(), self.get_namespace(),
                                 self._ros_args, _own_dds_profile())
         self._realtime = self.realtime
 
