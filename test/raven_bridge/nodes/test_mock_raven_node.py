@@ -504,6 +504,7 @@ def test_the_loop_runs_in_a_child_that_ends_with_the_driver_even_when_it_is_kill
     while not _gone(loop) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _gone(loop), f"real-time process {loop} outlived the driver"
-    count = len(driver.measured)
-    driver.spin(0.5)
-    assert len(driver.measured) - count < 50  # at most what was still on its way
+    gone_ns = time.time_ns()
+    driver.spin(0.5)  # what was still on its way arrives; nothing newer
+    last = driver.measured[-1].header.stamp
+    assert last.sec * 1_000_000_000 + last.nanosec < gone_ns
