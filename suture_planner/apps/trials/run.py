@@ -13,7 +13,8 @@ that adapts to the measured goal latency (:mod:`.start_timing`); a trial that fa
 transient reason is run once more; a driver that dies fails its trial at once and the run goes
 on. The run always ends with Table I of the trials that completed, ``OUT/run_report.md`` and a
 last line saying how many completed, were retried and failed (:mod:`.outcome`; exit status 0
-all completed, 1 some failed, 3 none completed, 2 refused to start, 130 interrupted).
+all completed, 1 some failed, 3 none completed, 2 refused to start; a run ended by SIGINT or
+SIGTERM exits 0, as every executable of the package does, and its last line says so).
 """
 
 from __future__ import annotations
@@ -41,7 +42,11 @@ from suture_msgs.msg import TrialMarker
 from suture_msgs.srv import PlanSuture, SolveTrajectoryIK
 from trajectory_msgs.msg import JointTrajectory
 
-from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
+from raven_bridge.robot.joint_errors import (
+    JOINT_NOISE_STD,
+    JOINT_OFFSET_STD,
+    trial_joint_offsets,
+)
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
@@ -137,14 +142,14 @@ class TrialOptions:
 
     def driver_parameters(self, trial: int) -> dict[str, object]:
         """The mock driver's parameters for one trial: its seed and constant joint errors."""
-        rng = np.random.default_rng([self.seed, trial])
         scale = 1.0 if self.noise else 0.0
         parameters: dict[str, object] = {
             "seed": self.seed * 1000 + trial,
             "time_constant": self.time_constant,
             "noise_std": [scale * s for s in self.noise_std],
         }
-        offsets = {arm: scale * rng.normal(0.0, self.joint_offset_std) for arm in ARMS}
+        offsets = {arm: scale * offset for arm, offset in
+                   trial_joint_offsets(self.seed, trial, self.joint_offset_std).items()}
         for arm, offset in offsets.items():
             parameters[f"{arm}.joint_offset"] = list(offset)
         # The driver checks tracking on the measured joints, which carry the constant error:
@@ -617,7 +622,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.wound:
         from suture_planner.apps.trials.wound_trial import main_for_wound
         return main_for_wound(args, options, progress)
-    status = None
+    interrupted = False
     try:
         run_trials(options, args.out, progress, report, args.use_running_nodes)
     except DomainBusyError as error:
@@ -625,7 +630,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except TrialInterruptedError as error:
         print(f"suture_trials: interrupted: {error}", file=sys.stderr)
-        status = 130
+        interrupted = True
     finally:
         progress.done()
     if args.no_analysis:
@@ -633,7 +638,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         analyze_completed(report, args.out)
     print(report.summary_line())
-    return report.exit_status if status is None else status
+    return 0 if interrupted else report.exit_status
 
 
 if __name__ == "__main__":
