@@ -12,6 +12,7 @@ never runs) or the arm moved since. Feedback, read from the shared state, follow
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
@@ -50,6 +51,7 @@ class TrajectoryActions:
         self._feedback_period = feedback_period
         self._release_ticks = release_ticks
         self._prepared: dict[int, PreparedGoal] = {}
+        self._reserving = threading.Lock()
         self._reserved: set[str] = set()
         """Arms with a goal from its acceptance until its execution ends (one goal per arm)."""
 
@@ -70,8 +72,9 @@ class TrajectoryActions:
             setpoint = self._realtime.states.read(arm).setpoint
             prepared = prepare_goal(request.trajectory, limits, setpoint,
                                     self.settings.start_tolerance, self.settings.max_goal_points)
-            self._check_arm_free(arm)
-            self._reserved.add(arm)
+            with self._reserving:  # two goals for one arm may be checked at once
+                self._check_arm_free(arm)
+                self._reserved.add(arm)
         except TrajectoryRejectedError as error:
             self._status.refuse(arm, ACTION, error.code.name, str(error))
             return GoalResponse.REJECT

@@ -1,11 +1,13 @@
 """Mock Raven II driver: a simulated robot behind the driver's ROS interface.
 
-This module is the thin ROS interface; the pieces behind it are the simulation
-(:mod:`raven_bridge.robot.simulation`), the safety rules of streamed commands
-(:mod:`raven_bridge.robot.servo_safety`) and of goals
-(:mod:`raven_bridge.robot.trajectory_checks`), the 1 kHz loop
-(:mod:`raven_bridge.nodes.driver_loop`), goal preparation (:mod:`raven_bridge.nodes.driver_goals`)
-and the published state (:mod:`raven_bridge.nodes.driver_status`).
+This module is the thin ROS interface: parameters and the ExecuteTrajectory servers
+(:mod:`raven_bridge.nodes.driver_actions`, goal preparation in
+:mod:`raven_bridge.nodes.driver_goals`). The 1 kHz loop (:mod:`raven_bridge.nodes.driver_loop`),
+the simulation (:mod:`raven_bridge.robot.simulation`), servo_jp with its safety rules
+(:mod:`raven_bridge.robot.servo_safety`), the e-stop and the published state
+(:mod:`raven_bridge.nodes.driver_status`) run in a child process
+(:mod:`raven_bridge.nodes.driver_realtime`), so that rclpy's conversion of a big goal, which
+holds this process's GIL for seconds, never stalls the loop (docs/driver.md, Two processes).
 
 Per arm ``<arm>`` ("left", "right"; parameter ``arms``), names relative to the node namespace:
 
