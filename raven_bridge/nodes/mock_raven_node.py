@@ -1,11 +1,13 @@
 """Mock Raven II driver: a simulated robot behind the driver's ROS interface.
 
-This module is the thin ROS interface; the pieces behind it are the simulation
-(:mod:`raven_bridge.robot.simulation`), the safety rules of streamed commands
-(:mod:`raven_bridge.robot.servo_safety`) and of goals
-(:mod:`raven_bridge.robot.trajectory_checks`), the 1 kHz loop
-(:mod:`raven_bridge.nodes.driver_loop`), goal preparation (:mod:`raven_bridge.nodes.driver_goals`)
-and the published state (:mod:`raven_bridge.nodes.driver_status`).
+This module is the thin ROS interface: parameters and the ExecuteTrajectory servers
+(:mod:`raven_bridge.nodes.driver_actions`, goal preparation in
+:mod:`raven_bridge.nodes.driver_goals`). The 1 kHz loop (:mod:`raven_bridge.nodes.driver_loop`),
+the simulation (:mod:`raven_bridge.robot.simulation`), servo_jp with its safety rules
+(:mod:`raven_bridge.robot.servo_safety`), the e-stop and the published state
+(:mod:`raven_bridge.nodes.driver_status`) run in a child process
+(:mod:`raven_bridge.nodes.driver_realtime`), so that rclpy's conversion of a big goal, which
+holds this process's GIL for seconds, never stalls the loop (docs/driver.md, Two processes).
 
 Per arm ``<arm>`` ("left", "right"; parameter ``arms``), names relative to the node namespace:
 
@@ -41,33 +43,21 @@ import os
 import signal
 import sys
 import threading
-import time
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
-from suture_msgs.msg import OperatingState
 
 from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
 from raven_bridge.nodes.driver_goals import release_memory
-from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
-from raven_bridge.nodes.driver_status import DriverStatus
+from raven_bridge.nodes.driver_process import RealtimeProcess
+from raven_bridge.nodes.driver_status import Diagnostics
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
-from raven_bridge.robot.servo_safety import (
-    ServoCommand,
-    ServoLimits,
-    ServoRejectedError,
-    check_servo_command,
-)
-from raven_bridge.robot.simulation import ArmSimulation, SimConfig
+from raven_bridge.robot.servo_safety import ServoLimits
 from raven_bridge.robot.trajectory_checks import JointLimits
 from suture_planner.ros import contract
 from suture_planner.ros.ros_env import (
@@ -77,17 +67,13 @@ from suture_planner.ros.ros_env import (
     parse_node_arguments,
 )
 
-JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, PoseStamped),
-                        strict=True))
-"""Per-arm state topics: ``/<arm>/<topic>``."""
-SERVO_TOPIC = contract.SERVO_TOPIC
-ESTOP_SERVICE, ESTOP_RESET_SERVICE = contract.ESTOP_SERVICE, contract.ESTOP_RESET_SERVICE
-JOINT_STATES_TOPIC = contract.JOINT_STATES_TOPIC
-STATE_QOS_DEPTH = contract.STATE_QOS_DEPTH
 STATUS_RATE = 10.0
-"""How often (Hz) the operating state is compared with the last one published."""
-RELEASE_DELAY_TICKS = 5
-"""Status ticks (0.5 s) from a big goal's arrival to releasing the memory its message used."""
+"""How often (Hz) the node checks on the real-time process and on memory to release."""
+RELEASE_WINDOW_TICKS = 50
+"""Status ticks (5 s) after a big goal during which freed memory is handed back, at ..."""
+RELEASE_TICKS = (45, 30, 0)
+"""... these remaining ticks: 0.5 s, 2 s and 5 s after it, as rclpy lets go of the message's
+objects in its own time."""
 
 PARAMETERS = contract.MOCK_RAVEN_PARAMETERS
 """The node's parameters (documented in config/mock_raven.yaml); read-only unless they are
@@ -124,191 +110,148 @@ def _validated(values: dict) -> dict:
     return values
 
 
-def _sim_config(p: dict, offset: list[float]) -> SimConfig:
-    return SimConfig(
-        dt=1.0 / p["sim_rate"], dynamics=p["dynamics"], time_constant=p["time_constant"],
-        bandwidth=p["bandwidth"], damping_ratio=p["damping_ratio"], latency=p["latency"],
-        noise_std=tuple(p["noise_std"]), joint_offset=tuple(offset),
-        path_tolerance=tuple(p["path_tolerance"]), goal_tolerance=tuple(p["goal_tolerance"]),
-        goal_time_tolerance=p["goal_time_tolerance"], servo_timeout=p["servo_timeout"],
-    )
+def _joint_limits(arm: str) -> JointLimits:
+    kinematics = RavenArm(arm)
+    return JointLimits(kinematics.joint_names, kinematics.lower, kinematics.upper,
+                       kinematics.velocity_limit)
 
 
 class MockRavenNode(Node):
-    """The driver's ROS interface around :class:`ControlLoop` and one simulation per arm."""
+    """The driver's parameters and goal handling, around its real-time process."""
 
-    def __init__(self) -> None:
+    def __init__(self, ros_args: list[str] | None = None,
+                 realtime: RealtimeProcess | None = None) -> None:
+        """``realtime``: the real-time process, started before rclpy (else it is spawned
+        here); it is shut down if a parameter is bad."""
         super().__init__("mock_raven_node")
-        p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
-        self._lock = threading.Lock()
-        self._group = ReentrantCallbackGroup()
+        self._realtime: RealtimeProcess | None = None
+        try:
+            p = declare_validated_parameters(self, PARAMETERS, _validated, self._apply)
+        except ValueError:
+            if realtime is not None:
+                realtime.close()
+            raise
         self.settings = GoalSettings(p["start_tolerance"], p["max_goal_points"])
-        """Live settings; ``estopped_at`` also bounds the stamps of servo_jp commands."""
-        self._estopped = False
-        self._fault_reported = False
-        self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
-        self.status = DriverStatus(self, list(self.arms))
-        self.loop = ControlLoop(
-            self.arms, self._lock, p["sim_rate"],
-            max(round(p["sim_rate"] / p["publish_rate"]), 1),
-            max(round(p["sim_rate"] / p["state_rate"]), 1),
-            self.create_publisher(JointState, JOINT_STATES_TOPIC, STATE_QOS_DEPTH),
-        )
-        self.actions = TrajectoryActions(self, self.loop, self._lock, self.status, self.settings,
-                                         1.0 / p["feedback_rate"], RELEASE_DELAY_TICKS)
-        for arm in self.arms.values():
-            self.actions.serve(arm, self._group)
-        self.create_service(Trigger, ESTOP_SERVICE, self._on_estop)
-        self.create_service(Trigger, ESTOP_RESET_SERVICE, self._on_estop_reset)
-        self.create_timer(1.0 / STATUS_RATE, self._update_status)
-        self._update_status()
+        self._loop_parameters = dict(p)
+        self._ros_args = list(sys.argv if ros_args is None else ros_args)
+        self.realtime = realtime or RealtimeProcess()
+        self.child_failed = threading.Event()
+        """Set when the real-time process ended while this node still ran."""
+        self.actions = TrajectoryActions(self, self.realtime, Diagnostics(self, self.get_name()),
+                                         self.settings, 1.0 / p["feedback_rate"],
+                                         RELEASE_WINDOW_TICKS)
+        group = ReentrantCallbackGroup()
+        for arm in p["arms"]:
+            self.actions.serve(arm, _joint_limits(arm), group)
+        self.create_timer(1.0 / STATUS_RATE, self._update)
         self.get_logger().info(
-            f"mock Raven II: arms {list(self.arms)}, sim {p['sim_rate']:.0f} Hz, "
-            f"{p['dynamics']}, seed {p['seed']}, servo step limit {p['servo_step_limit']}, "
-            f"servo_timeout {p['servo_timeout']} s, max_goal_points {p['max_goal_points']}"
+            f"mock Raven II: arms {list(p['arms'])}, sim {p['sim_rate']:.0f} Hz in process "
+            f"{self.realtime.process.pid}, {p['dynamics']}, seed {p['seed']}, servo step limit "
+            f"{p['servo_step_limit']}, servo_timeout {p['servo_timeout']} s, max_goal_points "
+            f"{p['max_goal_points']}"
         )
 
-    # ------------------------------------------------------------------ parameters
     def _apply(self, values: dict) -> None:
-        """Apply the live parameters of a checked configuration to every arm."""
-        limits = ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
-        with self._lock:
-            self.settings.start_tolerance = values["start_tolerance"]
-            self.settings.max_goal_points = values["max_goal_points"]
-            for arm in self.arms.values():
-                arm.servo_limits = limits
-                arm.sim.set_servo_timeout(limits.timeout)
+        """Apply the live parameters of a checked configuration (the servo limits in the
+        real-time process, which confirms)."""
+        if self._realtime is None:
+            self._loop_parameters = dict(values)  # the loop starts with them
+        else:
+            self._realtime.request("limits", list(values["servo_step_limit"]),
+                                   values["servo_timeout"])
+        self.settings.start_tolerance = values["start_tolerance"]
+        self.settings.max_goal_points = values["max_goal_points"]
 
-    # ------------------------------------------------------------------ setup
-    def _make_arm(self, name: str, p: dict) -> DriverArm:
-        kinematics = RavenArm(name)
-        limits = JointLimits(kinematics.joint_names, kinematics.lower, kinematics.upper,
-                             kinematics.velocity_limit)
-        rng = np.random.default_rng([p["seed"], ARMS.index(name)])
-        names = list(kinematics.joint_names)
-        arm = DriverArm(
-            name=name, kinematics=kinematics, limits=limits,
-            sim=ArmSimulation(limits, kinematics.home,
-                              _sim_config(p, p[f"{name}.joint_offset"]), rng),
-            servo_limits=ServoLimits(np.asarray(p["servo_step_limit"]), p["servo_timeout"]),
-            measured=joint_state(names), setpoint=joint_state(names),
-        )
-        arm.pose.header.frame_id = f"{name}_base"
-        arm.publishers = {topic: self.create_publisher(kind, f"{name}/{topic}", STATE_QOS_DEPTH)
-                          for topic, kind in JOINT_TOPICS.items()}
-        self.create_subscription(JointState, f"{name}/{SERVO_TOPIC}",
-                                 lambda msg, a=arm: self._on_servo(a, msg), 100)
-        return arm
-
-    def start(self) -> None:
-        self.loop.start()
-
-    def stop(self) -> None:
-        self.loop.stop()
-
-    # ------------------------------------------------------------------ state
-    def _arm_state(self, arm: DriverArm) -> str:
-        if self.loop.failure:
-            return OperatingState.FAULT
-        return OperatingState.DISABLED if arm.sim.estopped else OperatingState.ENABLED
-
-    def _update_status(self) -> None:
-        """Publish changed operating states; report watchdog halts and a loop failure."""
-        with self._lock:
-            states = {name: (self._arm_state(arm), arm.sim.busy)
-                      for name, arm in self.arms.items()}
-            estopped = self._estopped
-        for name, (state, busy) in states.items():
-            self.status.update_arm(name, state, True, busy)
-        self.status.update_estop(estopped)
-        while self.loop.watchdog_trips:
-            name = self.loop.watchdog_trips.popleft()
-            reason = (f"no servo_jp for {self.arms[name].servo_limits.timeout:g} s, holding "
-                      "position")
-            self.get_logger().warning(f"{name}/{SERVO_TOPIC}: {reason}")
-            self.status.report(name, SERVO_TOPIC, "watchdog", reason)
+    def _update(self) -> None:
+        """Notice a dead real-time process; release a big goal's memory when due."""
+        if not self.realtime.alive() and not self.child_failed.is_set():
+            self.get_logger().error(
+                f"the real-time process ended (exit {self.realtime.process.exitcode}); "
+                "stopping the driver")
+            self.child_failed.set()
         if self.settings.release_memory_in:
             self.settings.release_memory_in -= 1
-            if not self.settings.release_memory_in:
+            if self.settings.release_memory_in in RELEASE_TICKS:
                 release_memory()
-        if self.loop.failure and not self._fault_reported:
-            self._fault_reported = True
-            self.get_logger().error(f"control loop failed, arms held:\n{self.loop.failure}")
-            for name in self.arms:
-                self.status.report(name, "control_loop", "fault", self.loop.failure,
-                                   DiagnosticStatus.ERROR)
 
-    # ------------------------------------------------------------------ servo, e-stop
-    def _on_servo(self, arm: DriverArm, msg: JointState) -> None:
-        command = ServoCommand(list(msg.name), msg.position, msg.velocity, msg.effort,
-                               msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-        try:
-            with self._lock:
-                if self.loop.failure:
-                    raise ServoRejectedError("fault", "driver fault: the control loop stopped")
-                if arm.sim.estopped or arm.sim.busy:
-                    raise ServoRejectedError(
-                        "estop" if arm.sim.estopped else "busy",
-                        "arm is e-stopped" if arm.sim.estopped else "arm executes a trajectory")
-                target = check_servo_command(command, arm.limits, arm.servo_limits,
-                                             arm.sim.setpoint, time.time(),
-                                             self.settings.estopped_at)
-                arm.sim.servo(target)
-        except ServoRejectedError as error:
-            self.status.refuse(arm.name, SERVO_TOPIC, error.rule, str(error))
+    def start(self) -> None:
+        """Have the real-time process build its node and start the loop (goals are refused as
+        "not running yet" until it runs)."""
+        self.realtime.configure(self._loop_parameters, self.get_name(), self.get_namespace(),
+                                self._ros_args, _own_dds_profile())
+        self._realtime = self.realtime
 
-    def _on_estop(self, _request: Trigger.Request, response: Trigger.Response):
-        with self._lock:
-            self._estopped, self.settings.estopped_at = True, time.time()
-            for arm in self.arms.values():
-                arm.sim.estop()
-        self._update_status()
-        self.get_logger().error("E-STOP: all arms halted; call estop_reset to move again")
-        response.success = True
-        response.message = f"e-stop engaged, halted {', '.join(self.arms)}"
-        return response
+    def stop(self) -> None:
+        """Stop the real-time process (its loop halts and logs) and free the shared state."""
+        self.realtime.close()
 
-    def _on_estop_reset(self, _request: Trigger.Request, response: Trigger.Response):
-        with self._lock:
-            self._estopped, self.settings.estopped_at = False, time.time()
-            for arm in self.arms.values():
-                arm.sim.reset_estop()
-        self._update_status()
-        self.get_logger().info("e-stop reset: arms hold until a new command within one step")
-        response.success = True
-        response.message = "e-stop reset; arms hold until a new command within one step"
-        return response
 
 def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
     """Spin in short turns until Ctrl-C or SIGTERM; then the loop stops before the context."""
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
     try:
-        while rclpy.ok() and not stopping.is_set():
+        while rclpy.ok() and not stopping.is_set() and not node.child_failed.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
 
 
-def _use_c_allocator() -> None:
-    """Run this process with Python's C-allocator mode (``PYTHONMALLOC=malloc``).
+FASTDDS_PROFILE = "fastdds_driver.xml"
+"""In the package's config/: Fast DDS readers that free a sample's buffer once it is taken."""
 
-    rclpy turns a goal into one small Python object per point; with the default small-object
-    allocator the pages of a 100,000-point goal (~60 MB) stay with the process after the goal
-    is gone, whereas with malloc they go back to the system (:func:`release_memory`). The mode
-    can only be chosen at start-up, so the process re-executes itself once, with the same
-    arguments, unless PYTHONMALLOC is already set (set it to ``pymalloc`` to opt out).
+
+def _memory_environment() -> dict[str, str]:
+    """The settings that let the driver give a big goal's memory back (docs/driver.md):
+
+    * ``PYTHONMALLOC=malloc``: rclpy turns a goal into one small Python object per point; with
+      the default small-object allocator the pages of a 100,000-point goal (~60 MB) stay with
+      the process after the goal is gone, with malloc they go back (:func:`release_memory`);
+    * ``MALLOC_MMAP_THRESHOLD_`` fixed at 128 kB: glibc would raise it after a big array is
+      freed, so that the next goal's arrays fragment the heap instead of being unmapped;
+    * with Fast DDS, a profile whose readers free each sample (the default pool keeps a buffer
+      as big as the largest goal ever received: 8 MB for 100,000 points).
     """
+    environment = {"PYTHONMALLOC": "malloc", "MALLOC_MMAP_THRESHOLD_": str(128 * 1024)}
+    fastdds = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") == "rmw_fastrtps_cpp"
+    own_profile = any(os.environ.get(name) for name in (
+        "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"))
+    if fastdds and not own_profile:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            profile = os.path.join(get_package_share_directory("suture_planner"), "config",
+                                   FASTDDS_PROFILE)
+        except PackageNotFoundError:
+            profile = ""
+        if os.path.isfile(profile):
+            environment.update(FASTRTPS_DEFAULT_PROFILES_FILE=profile,
+                               RMW_FASTRTPS_USE_QOS_FROM_XML="1")
+    return environment
+
+
+def _own_dds_profile() -> tuple[str, ...]:
+    """The variables that select :data:`FASTDDS_PROFILE`, if this process set them: the
+    real-time process keeps rmw's own QoS choices (its samples are small)."""
+    if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "").endswith(FASTDDS_PROFILE):
+        return "FASTRTPS_DEFAULT_PROFILES_FILE", "RMW_FASTRTPS_USE_QOS_FROM_XML"
+    return ()
+
+
+def _reexecute_for_memory() -> None:
+    """Re-execute this process once, with the same arguments, under :func:`_memory_environment`
+    (these settings can only be chosen at start-up); not when PYTHONMALLOC is already set (set
+    it to ``pymalloc`` to opt out)."""
     if os.environ.get("PYTHONMALLOC") or not sys.argv or not os.path.isfile(sys.argv[0]):
         return
-    os.environ["PYTHONMALLOC"] = "malloc"
+    os.environ.update(_memory_environment())
     os.execv(sys.executable, [sys.executable, *sys.argv])  # the same command line
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``mock_raven_node``: exit 0 on SIGINT / SIGTERM, 2 on a bad parameter."""
     if argv is None:
-        _use_c_allocator()
+        _reexecute_for_memory()
     parser = argument_parser(
         "mock_raven_node",
         "Mock Raven II driver: simulated arms at 1 kHz behind ExecuteTrajectory actions, "
@@ -318,31 +261,28 @@ def main(argv: list[str] | None = None) -> int:
     )
     parse_node_arguments(parser, argv)
     ensure_localhost_discovery()
-    # Let the simulation thread take the GIL back quickly after its sleep (default 5 ms).
-    sys.setswitchinterval(2e-4)
-    # No rclpy signal handler: on SIGINT the simulation thread stops before the context goes.
+    # Forked now, while this process has no threads: the loop's process starts at once.
+    realtime = RealtimeProcess("fork")
+    # No rclpy signal handler: on SIGINT the real-time process stops before the context goes.
     rclpy.init(args=sys.argv if argv is None else argv,
                signal_handler_options=SignalHandlerOptions.NO)
     executor = MultiThreadedExecutor(num_threads=4)
     try:
-        node = MockRavenNode()
+        node = MockRavenNode(sys.argv if argv is None else argv, realtime)
     except ValueError as error:
         print(f"mock_raven_node: invalid parameter {error}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
     executor.add_node(node)
-    node.start()
     try:
+        node.start()
         _spin(node, executor)
     finally:
         node.stop()
-        node.get_logger().info(
-            f"loop: {node.loop.iterations} iterations, {node.loop.late_iterations} late "
-            f"(> {LATE_FACTOR} periods)")
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return 1 if node.child_failed.is_set() else 0
 
 
 if __name__ == "__main__":
