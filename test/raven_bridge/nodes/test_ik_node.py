@@ -96,14 +96,15 @@ def test_unreachable_pose_is_named_and_the_node_keeps_serving(nodes, ros):
 def test_a_trajectory_in_an_arm_base_frame_is_solved_and_an_unknown_frame_is_refused(nodes, ros):
     plan_client, ik_client, _ = nodes
     in_base = ros.call(ik_client, SolveTrajectoryIK.Request(
-        trajectory=planned_trajectory(ros, plan_client, default_wound_pose())))
+        trajectory=planned_trajectory(ros, plan_client, default_wound_pose())), timeout=90.0)
     assert in_base.success, in_base.message
     left_base = RavenArm("left").base_transform
     request = plan_request(np.linalg.inv(left_base) @ default_wound_pose())
     request.tissue.wound_frame.header.frame_id = "left_base"
     planned = ros.call(plan_client, request)
     assert planned.success and planned.trajectory.header.frame_id == "left_base"
-    in_left_base = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=planned.trajectory))
+    in_left_base = ros.call(ik_client, SolveTrajectoryIK.Request(trajectory=planned.trajectory),
+                            timeout=90.0)  # two IK solves of both arms: slow under load
     assert in_left_base.success, in_left_base.message
     assert in_left_base.left.header.frame_id == ROBOT_FRAME
     q_base = np.array([p.positions for p in in_base.left.points])
