@@ -435,15 +435,20 @@ def analyze(trials: Iterable[TrialRecord], skipped: Sequence[str] = (),
     return Analysis(results, tuple(skipped), table)
 
 
-def analyze_bags(bags: Iterable[Path | str], kinematics: Kinematics | None = None) -> Analysis:
-    """Read every trial of every bag and analyse them into Table I."""
+def read_records(bags: Iterable[Path | str]) -> tuple[list[TrialRecord], list[str]]:
+    """Every complete trial (or stitch) of every bag, and the notes of those skipped."""
     records: list[TrialRecord] = []
     skipped: list[str] = []
     for bag in bags:
-        bag_trials, bag_skipped = read_trials(bag)
-        records += bag_trials
+        bag_records, bag_skipped = read_trials(bag)
+        records += bag_records
         skipped += bag_skipped
-    return analyze(records, skipped, kinematics)
+    return records, skipped
+
+
+def analyze_bags(bags: Iterable[Path | str], kinematics: Kinematics | None = None) -> Analysis:
+    """Read every trial of every bag and analyse them into Table I."""
+    return analyze(*read_records(bags), kinematics)
 
 
 def write_outputs(analysis: Analysis, directory: Path | str) -> dict[str, Path]:
@@ -484,11 +489,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="output directory: table1.md/.csv/.json and figures")
     args = parser.parse_args(argv)
     # A wound's bags hold several stitches: Table I per stitch and over all of them.
-    from suture_planner.apps.trials.wound_analysis import (
-        WoundAnalysis,
-        analyze_records,
-        read_records,
-    )
+    from suture_planner.apps.trials.wound_analysis import WoundAnalysis, analyze_records
     try:
         for bag in args.bags:
             input_path(bag, "bag")

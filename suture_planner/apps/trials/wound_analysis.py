@@ -19,7 +19,6 @@ from suture_planner.apps.trials.analyze import (
     Kinematics,
     TrialRecord,
     analyze,
-    read_trials,
 )
 from suture_planner.apps.trials.table import TableI
 
@@ -101,17 +100,6 @@ def analyze_wound(records: Sequence[TrialRecord], skipped: Sequence[str] = (),
         pooled = TableI.from_trials(reference.tissue, reference.simulation,
                                     [m for _, m in measured], [label for label, _ in measured])
     return WoundAnalysis(stitches, pooled, (*skipped, *notes))
-
-
-def read_records(bags: Iterable[Path | str]) -> tuple[list[TrialRecord], list[str]]:
-    """Every complete trial (or stitch) of every bag, and the notes of those skipped."""
-    records: list[TrialRecord] = []
-    skipped: list[str] = []
-    for bag in bags:
-        bag_records, bag_skipped = read_trials(bag)
-        records += bag_records
-        skipped += bag_skipped
-    return records, skipped
 
 
 def analyze_records(records: Sequence[TrialRecord], skipped: Sequence[str] = (),

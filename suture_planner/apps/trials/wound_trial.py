@@ -167,12 +167,8 @@ def run_wound_trials(options: TrialOptions, wound: Wound, out: Path, progress: P
 
 def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
     """``suture_trials --wound``: run, then Table I per stitch and over all stitches."""
-    from suture_planner.apps.trials.analyze import AnalysisError, write_outputs
-    from suture_planner.apps.trials.wound_analysis import (
-        WoundAnalysis,
-        analyze_records,
-        read_records,
-    )
+    from suture_planner.apps.trials.analyze import AnalysisError, read_records, write_outputs
+    from suture_planner.apps.trials.wound_analysis import WoundAnalysis, analyze_records
     from suture_planner.apps.wound_report import load_wound_file
     from suture_planner.core.errors import InvalidInputError
 

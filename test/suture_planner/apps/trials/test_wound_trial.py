@@ -12,14 +12,11 @@ from pathlib import Path
 
 import pytest
 
+from suture_planner.apps.trials.analyze import read_records
 from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.run import MARKER, TrialOptions
-from suture_planner.apps.trials.wound_analysis import (
-    WoundAnalysis,
-    analyze_records,
-    read_records,
-)
+from suture_planner.apps.trials.wound_analysis import WoundAnalysis, analyze_records
 from suture_planner.apps.trials.wound_trial import WOUND_RESPONSE, run_wound_trials
 from suture_planner.apps.wound_report import load_wound_file
 from suture_planner.core.model import PARAMETER_NAMES
