@@ -300,10 +300,12 @@ class TrialSession:
             self.writer = None
         return counts
 
-    def catch_up(self, until_ns: int, timeout: float = CATCH_UP_TIMEOUT_S) -> dict[str, float]:
-        """Wait until the recorder has written all the driver published up to ``until_ns``, on
-        every stream (at 1 kHz one topic's queue can lag another's by a second under load);
-        returns the streams still behind after ``timeout`` and by how much (s), if any."""
+    def catch_up(self, timeout: float = CATCH_UP_TIMEOUT_S) -> dict[str, float]:
+        """After an END: wait until the recorder has written all the driver publishes up to
+        SETTLE_S from now, on every stream (at 1 kHz one topic's queue can lag another's by a
+        second under load); returns the streams still behind after ``timeout`` and by how much
+        (s), if any."""
+        until_ns = self.now_ns() + round(SETTLE_S * 1e9)
         self.spin_while_waiting(lambda: not self.recorder.behind(DRIVER_STREAMS, until_ns),
                                 timeout, "recording the joint states published up to the end")
         return self.recorder.behind(DRIVER_STREAMS, until_ns)
@@ -402,7 +404,7 @@ def run_trial(session: TrialSession, options: TrialOptions, trial: int, bag: Pat
         marker.event = TrialMarker.EVENT_END
         session.record(MARKER, _stamped(marker, session))
         progress.step("recording the last joint states")
-        behind = session.catch_up(session.now_ns() + round(SETTLE_S * 1e9))
+        behind = session.catch_up()
         if behind:  # an overloaded machine: the bag keeps what arrived, and says so
             progress.note(f"{bag.name}: closed with the recording behind the END on " + ", ".join(
                 f"{topic} by {lag:.2f} s" for topic, lag in sorted(behind.items())))

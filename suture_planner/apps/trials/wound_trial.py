@@ -30,7 +30,6 @@ from suture_planner.apps.trials.run import (
     MARKER,
     PLAN_REQUEST,
     PLAN_RESPONSE,
-    SETTLE_S,
     RunReport,
     TrialFailedError,
     TrialInterruptedError,
@@ -146,8 +145,7 @@ def _run_stitch(session: TrialSession, single: PlanSuture.Request, answer: PlanS
     # The next stitch waits until this one's joint states are recorded: on a loaded machine
     # the recorder's queues fall behind, and a wound takes many stitches' time.
     progress.step(f"{what}: recording its joint states")
-    behind = session.catch_up(session.now_ns() + round(SETTLE_S * 1e9),
-                              timeout=STITCH_CATCH_UP_TIMEOUT_S)
+    behind = session.catch_up(timeout=STITCH_CATCH_UP_TIMEOUT_S)
     if behind:
         progress.note(f"{what}: the recording is behind its END on " + ", ".join(
             f"{topic} by {lag:.2f} s" for topic, lag in sorted(behind.items())))
