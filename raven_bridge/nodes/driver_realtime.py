@@ -18,7 +18,6 @@ SIGINT, which the parent handles for both.
 
 from __future__ import annotations
 
-import ctypes
 import gc
 import os
 import signal
@@ -53,6 +52,7 @@ from raven_bridge.robot.servo_safety import (
 from raven_bridge.robot.simulation import ArmSimulation, SimConfig
 from raven_bridge.robot.trajectory_checks import ErrorCode, JointLimits
 from suture_planner.ros import contract
+from suture_planner.ros.parent_death import parent_death_request
 
 JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, PoseStamped),
                         strict=True))
@@ -60,7 +60,6 @@ JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, Pose
 SERVO_TOPIC = contract.SERVO_TOPIC
 STATUS_RATE = 10.0
 """How often (Hz) the operating state is compared with the last one published."""
-PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 NICENESS = -10
 """The loop process's scheduling niceness when permitted (a real driver's loop runs at a
 real-time priority): on a loaded host it then wakes on time instead of sharing the CPU evenly
@@ -299,14 +298,6 @@ class RealtimeNode(Node):
         return response
 
 
-def _end_with_parent(parent_pid: int) -> None:
-    """Get SIGTERM when the parent ends (Linux), and end now if it already has."""
-    if sys.platform.startswith("linux"):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
-    if os.getppid() != parent_pid:
-        os._exit(1)
-
-
 def _raise_priority() -> str:
     """Ask for :data:`NICENESS` (before any thread starts, so that all inherit it); what was
     granted. Without the privilege the process keeps its niceness."""
@@ -320,7 +311,7 @@ def _raise_priority() -> str:
 def run(connection, parent_pid: int) -> None:
     """The child's main: take the configuration from the pipe, then spin until the parent
     shuts it down, ends, or SIGTERM comes."""
-    _end_with_parent(parent_pid)
+    parent_death_request(parent_pid)()  # SIGTERM when the node's process ends
     stopping = threading.Event()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())

@@ -12,17 +12,17 @@ outlived its launcher would answer the next run's goals beside the new one.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
+
+from suture_planner.ros.parent_death import parent_death_request
 
 PACKAGE = "suture_planner"
 
@@ -32,24 +32,16 @@ def executable(name: str) -> Path:
     return Path(get_package_prefix(PACKAGE)) / "lib" / PACKAGE / name
 
 
-PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
-PARENT_DEATH_SIGNAL = signal.SIGTERM
-
-
 def end_with_parent(parent_pid: int) -> Callable[[], None]:
-    """A ``preexec_fn``: in the child, ask for PARENT_DEATH_SIGNAL when the parent ends, end
-    at once if the parent ended before the request was made (the kernel would not send it),
-    and take SIGINT back from an inherited "ignore": a launcher started as a background job of
-    a script (``cmd &``) ignores SIGINT, an ignored signal stays ignored across ``exec``, and
-    its nodes would then ignore the SIGINT that stops them. libc is looked up here, in the
-    parent: the child only makes a few system calls."""
-    prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
+    """A ``preexec_fn``: in the child, the parent-death request
+    (:func:`~suture_planner.ros.parent_death.parent_death_request`), then SIGINT taken back
+    from an inherited "ignore": a launcher started as a background job of a script (``cmd &``)
+    ignores SIGINT, an ignored signal stays ignored across ``exec``, and its nodes would then
+    ignore the SIGINT that stops them."""
+    request_parent_death = parent_death_request(parent_pid)
 
     def request() -> None:
-        if prctl is not None:
-            prctl(PR_SET_PDEATHSIG, int(PARENT_DEATH_SIGNAL), 0, 0, 0)
-        if os.getppid() != parent_pid:
-            os._exit(1)
+        request_parent_death()
         signal.signal(signal.SIGINT, signal.SIG_DFL)
 
     return request
