@@ -104,6 +104,7 @@ def format_prediction(result: PlanResult) -> list[str]:
     for name in PARAMETER_NAMES:
         lines.append(f"{name:<10}{getattr(p.mean, name):>10.3f}{getattr(p.std, name):>10.3f}"
                      f"{getattr(p.first_order.std, name):>11.3f}  {PARAMETER_UNITS[name]}")
+    lines.append("(s_n: the signed centre offset s0, + toward the entry side)")
     weak = {k: v for k, v in p.constraint_probability.items() if v < 1.0}
     lines.append("Constraint probabilities below 1: " + (", ".join(
         f"{k} {v:.3f}" for k, v in weak.items()) or "none"))

@@ -13,8 +13,12 @@ Under an :class:`~suture_planner.core.error_model.ErrorModel`, every error sourc
 * robot: joint errors move the whole motion rigidly, linearised by
   :func:`~suture_planner.core.robot_error.robot_sensitivity` (centre shift and turn).
 
-``s_n`` is the needle's own centre (as the trials measure it), averaged over the passage
-through the tissue; with the needle turned in the jaw it circles the tip circle's centre.
+``s_n`` is predicted *signed*: the x of the needle's own centre (as the trials measure it,
++ toward the entry side), averaged over the passage through the tissue; with the needle turned
+in the jaw it circles the tip circle's centre. Its mean and std are those of the signed offset,
+whose magnitude is the model's ``s_n = |s0|``: for a plan on the symmetry line the folded
+``|s0|`` has a mean of ``sqrt(2/pi)`` (0.80) and a std of ``sqrt(1 - 2/pi)`` (0.60) times the
+signed offset's std, so its std would understate where the centre lands.
 
 The tip's circle (centre, radius) and the needle's arc go into the model. The hand-off happens
 at the planned rotation (docs/trajectory.md: the tip out by ``l_ins``), so the length outside
@@ -82,6 +86,8 @@ class FirstOrderEstimate:
 class Prediction:
     """Monte Carlo prediction of one plan (mm, rad), with the first-order estimate beside it.
 
+    ``mean``/``std``: of ``beta_in``, the distances ``e_in``, ``d_h``, ``e_out``, ``beta_out``
+    and the *signed* centre offset ``s_n`` (x of the needle centre, + toward the entry side).
     ``entry_offsets``/``exit_offsets``: a few hundred drawn signed offsets along the surfaces
     (for the plot's band); ``handoff_length_*``: the tail-side length at hand-off.
     """
@@ -137,8 +143,8 @@ def error_scales(model: ErrorModel) -> np.ndarray:
 class Outcome:
     """Model outputs of every draw (arrays of the broadcast shape)."""
 
-    parameters: np.ndarray  # (6, ...) in PARAMETER_NAMES order (e as distances, s_n = |s0|)
-    signed: np.ndarray  # (6, ...) the same with signed e offsets and signed s0
+    parameters: np.ndarray  # (6, ...) in PARAMETER_NAMES order (e as distances, s_n signed)
+    signed: np.ndarray  # (6, ...) the same with signed e offsets
     margins: dict[str, np.ndarray]
     handoff_length: np.ndarray
     deviations: np.ndarray  # (6, ...) |error| from the true tissue's ideal, for the cost
@@ -214,7 +220,7 @@ def outcome(stitch: Stitch, errors: np.ndarray) -> Outcome:
     signed = np.stack([beta_in, entry_offset, ev.d_h, center_x + 0.0 * ev.d_h,
                        ev.beta_out, ev.exit_offset])
     parameters = signed.copy()
-    parameters[[1, 3, 5]] = np.abs(parameters[[1, 3, 5]])
+    parameters[[1, 5]] = np.abs(parameters[[1, 5]])
     deviations = ev.deviations(true)
     deviations[0], deviations[1] = np.abs(beta_in - _HALF_PI), np.abs(entry_offset)
     return Outcome(parameters, signed, margins, handoff, deviations)

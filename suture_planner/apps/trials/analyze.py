@@ -49,6 +49,7 @@ from suture_planner.apps.trials.calibration import (
     Calibration,
     PredictedTrial,
     calibrate,
+    compared_parameters,
     measured_margins,
     needle_path,
     predicted_trial,
@@ -475,7 +476,8 @@ def calibration_of(analysis: Analysis, label: str = "trials") -> Calibration | N
     if not trials:
         return None
     return calibrate(label, [r.predicted for r in trials],
-                     [r.measurement.parameters if r.measurement else None for r in trials],
+                     [compared_parameters(r.measurement) if r.measurement else None
+                      for r in trials],
                      [r.margins for r in trials])
 
 

@@ -14,7 +14,9 @@ recorded motion lets one measure, as margins like the model's (mm, >= 0 when it 
 
 Over the trials: measured mean and std of each parameter beside the predicted ones (the plans'
 parameters and predicted std, averaged over the trials), and the measured violation rate of
-each constraint beside the predicted one, as Markdown and JSON with a figure.
+each constraint beside the predicted one, as Markdown and JSON with a figure. ``s_n`` is
+compared signed on both sides (:data:`S_N_QUANTITY`): the prediction's std is that of the
+signed centre offset, and the folded ``|x|`` of a centre spread about 0 has another mean and std.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import matplotlib
@@ -44,6 +46,9 @@ from suture_planner.ros import conversions
 
 MEASURED_CONSTRAINTS = ("entry_on_tissue", "exit_on_tissue", "grasp_switching",
                         "bite_clearance", "extraction_clearance")
+#: What the calibration's s_n row compares, predicted and measured alike.
+S_N_QUANTITY = ("`s_n (signed)`: the x of the needle centre (mm, + toward the entry side), "
+                "planned and measured; Table I's `s_n` is its magnitude.")
 
 
 @dataclass(frozen=True)
@@ -77,12 +82,26 @@ def needle_path(needle_in_wound_mm: np.ndarray, radius_mm: float, arc_angle: flo
     return NeedlePath(origin[:, [0, 2]], tip[:, [0, 2]], tail[:, [0, 2]], np.asarray(phase))
 
 
+def compared_parameters(measurement: Measurement) -> SutureParameters:
+    """The measured parameters as the calibration compares them: ``s_n`` signed (the x of the
+    needle centre the measurement took it from), the others as measured."""
+    return replace(measurement.parameters, s_n=float(measurement.center[0]))
+
+
+def planned_parameters(parameters: SutureParameters, center_x_mm: float) -> SutureParameters:
+    """A plan's parameters as the calibration compares them: ``s_n`` the signed ``s0``."""
+    return replace(parameters, s_n=float(center_x_mm))
+
+
 def predicted_trial(response) -> PredictedTrial | None:
-    """The prediction a PlanSuture response carries (mm, rad), or None if it carries none."""
+    """The prediction a PlanSuture response carries (mm, rad), or None if it carries none;
+    ``s_n`` signed, as :func:`compared_parameters`."""
     names = list(response.constraint_names)
     if not names:
         return None
-    return PredictedTrial(conversions.parameters_from_msg(response.predicted),
+    parameters = planned_parameters(conversions.parameters_from_msg(response.predicted),
+                                    conversions.mm(response.center.x))
+    return PredictedTrial(parameters,
                           conversions.parameters_from_msg(response.predicted_std),
                           float(response.success_probability),
                           dict(zip(names, (float(p) for p in response.constraint_probabilities),
@@ -163,10 +182,12 @@ class Calibration:
                 "|---|---|---|---|"]
         for i, name in enumerate(PARAMETER_NAMES):
             unit = PARAMETER_UNITS[name]
-            rows.append(f"| {name} | {self.predicted_mean[i]:.3f} ± {self.predicted_std[i]:.3f}"
+            shown = "s_n (signed)" if name == "s_n" else name
+            rows.append(f"| {shown} | {self.predicted_mean[i]:.3f} ± {self.predicted_std[i]:.3f}"
                         f" {unit} | {self.measured_mean[i]:.3f} ± {self.measured_std[i]:.3f} "
                         f"{unit} | {self.measured_std[i] / self.predicted_std[i]:.2f} |")
-        rows += ["", "| constraint | predicted violation rate | measured violation rate |",
+        rows += ["", S_N_QUANTITY, "",
+                 "| constraint | predicted violation rate | measured violation rate |",
                  "|---|---|---|"]
         for name in CONSTRAINT_NAMES:
             measured = self.measured_violation.get(name, math.nan)
@@ -186,8 +207,9 @@ def _as_array(parameters: SutureParameters) -> np.ndarray:
 def calibrate(label: str, predicted: Sequence[PredictedTrial],
               measured: Sequence[SutureParameters | None],
               margins: Sequence[dict[str, float]], costs: Sequence[float] = ()) -> Calibration:
-    """Predicted against measured over trials (``measured`` None: the trial was not measured).
-    Measured std uses ddof = 1, as Table I."""
+    """Predicted against measured over trials (``measured`` None: the trial was not measured;
+    both sides with ``s_n`` signed, :func:`compared_parameters`). Measured std uses ddof = 1,
+    as Table I."""
     values = np.array([_as_array(m) for m in measured if m is not None])
     violation = {}
     for name in MEASURED_CONSTRAINTS:

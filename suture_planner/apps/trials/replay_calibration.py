@@ -21,8 +21,10 @@ from raven_bridge.robot.joint_errors import trial_joint_offsets
 from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.apps.trials.calibration import (
     PredictedTrial,
+    compared_parameters,
     measured_margins,
     needle_path,
+    planned_parameters,
 )
 from suture_planner.apps.trials.injected_errors import draw_trial_errors, needle_seat
 from suture_planner.core.error_model import ErrorModel
@@ -39,7 +41,8 @@ GRASP_FRAME = "needle_grasp"
 
 @dataclass(frozen=True)
 class ReplayedTrial:
-    """One replayed trial: the plan's prediction and cost, what was measured."""
+    """One replayed trial: the plan's prediction and cost, what was measured (``s_n`` signed on
+    both sides, :func:`~.calibration.compared_parameters`)."""
 
     predicted: PredictedTrial
     cost: float
@@ -81,9 +84,9 @@ def replay_trial(trial: int, seed: int, robust: bool, model: ErrorModel,
     except MeasurementError as error:
         measurement, failure = None, str(error)
     p = result.prediction
-    predicted = PredictedTrial(result.parameters, p.std, p.success_probability,
-                               dict(p.constraint_probability))
+    predicted = PredictedTrial(planned_parameters(result.parameters, result.center_mm[0]),
+                               p.std, p.success_probability, dict(p.constraint_probability))
     return ReplayedTrial(predicted, float(result.cost),
-                         None if measurement is None else measurement.parameters,
+                         None if measurement is None else compared_parameters(measurement),
                          measured_margins(errors.true_tissue, PAPER_CONSTRAINTS, path,
                                           measurement, failure))

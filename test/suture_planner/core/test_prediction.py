@@ -88,6 +88,16 @@ def test_monte_carlo_and_first_order_agree_where_the_model_is_smooth(paper_stitc
     assert linear.success_probability == pytest.approx(prediction.success_probability, abs=0.04)
 
 
+def test_s_n_is_predicted_signed_about_the_planned_centre(paper_plan) -> None:
+    # On the symmetry line (s0 = 0) the centre lands either side: the folded |s0| would give
+    # a mean of 0.8 and a std of 0.6 times the signed spread, which the first order gives.
+    prediction = predict(paper_plan, samples=20_000)
+    assert paper_plan.center_mm[0] == pytest.approx(0.0, abs=1e-9)
+    spread = prediction.first_order.std.s_n
+    assert abs(prediction.mean.s_n) < 3.0 * spread / math.sqrt(20_000)
+    assert prediction.std.s_n == pytest.approx(spread, rel=0.05)
+
+
 def test_an_infeasible_plan_is_not_predicted() -> None:
     result = plan(PAPER_TISSUE, constraints={"min_grasp_length": 60.0})
     assert not result.feasible

@@ -12,7 +12,11 @@ import numpy as np
 import pytest
 
 from suture_planner import plan
-from suture_planner.apps.trials.calibration import measured_margins, needle_path
+from suture_planner.apps.trials.calibration import (
+    compared_parameters,
+    measured_margins,
+    needle_path,
+)
 from suture_planner.apps.trials.injected_errors import draw_trial_errors, needle_seat
 from suture_planner.core.error_model import ErrorModel
 from suture_planner.core.measurement import measure
@@ -52,7 +56,7 @@ def test_the_model_predicts_what_the_analysis_measures(trial):
                     result.center_mm[1], result.needle.diameter_mm, result.needle.shape,
                     np.zeros((3, 7)))
     predicted = outcome(stitch, errors.as_model_errors())
-    measured = measurement.parameters
+    measured = compared_parameters(measurement)  # s_n signed, as the prediction's
     for i, name in enumerate(("beta_in", "e_in", "d_h", "s_n", "beta_out", "e_out")):
         # rad, mm; a tip that leads the plan goes in during the approach, and the few straight
         # samples in the tissue then pull the measured circle (angles to ~0.03 rad; it goes
