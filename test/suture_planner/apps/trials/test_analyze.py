@@ -329,6 +329,7 @@ def test_a_trial_with_injected_errors_is_measured_on_the_truth(recorded, tmp_pat
     from suture_msgs.msg import TrialTruth
 
     from suture_planner.apps.trials.analyze import write_outputs
+    from suture_planner.apps.trials.calibration import compared_parameters
     from suture_planner.core.error_model import ErrorModel
     from suture_planner.core.prediction import outcome, stitch_of
 
@@ -345,7 +346,7 @@ def test_a_trial_with_injected_errors_is_measured_on_the_truth(recorded, tmp_pat
     trials, _ = read_trials(bag)
     assert trials[0].truth is not None
     result = analyze(trials, kinematics=joints_as_pose)
-    measured = values(result.trials[0].measurement.parameters)
+    measured = values(compared_parameters(result.trials[0].measurement))  # s_n signed
     planned = plan(PAPER, constraints=PlanningConstraints())
     stitch, _ = stitch_of(planned, ErrorModel.zero())
     errors = np.zeros(15)
