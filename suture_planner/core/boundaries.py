@@ -23,14 +23,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from suture_planner.core.model import (
-    CONSTRAINT_NAMES,
     PlanningConstraints,
     TissueGeometry,
-    evaluate,
+    constraint_violations,
 )
 
 _HALF_PI = 0.5 * math.pi
@@ -64,9 +64,8 @@ def _sum_root(tissue: TissueGeometry, s0: np.ndarray, r: np.ndarray,
     """``l0`` where ``alpha_in + alpha_out = angle_sum`` (unique: the sum grows with l0)."""
     phi = tissue.phi
     half_sum = 0.5 * angle_sum
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = s0 * math.sin(phi) / (r * np.cos(half_sum))
-        half_diff = np.arcsin(ratio)
+    ratio = s0 * math.sin(phi) / (r * np.cos(half_sum))  # callers ignore invalid/divide
+    half_diff = np.arcsin(ratio)
     alpha_in, alpha_out = half_sum + half_diff, half_sum - half_diff
     valid = (np.abs(half_sum) < _HALF_PI) & (np.abs(alpha_out) <= _HALF_PI)
     run_in = 0.5 * tissue.entry_exit_distance - s0
@@ -78,9 +77,9 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
     return np.mod(angle + math.pi, _TWO_PI) - math.pi
 
 
-@dataclass(frozen=True)
-class _Line:
-    """What every root formula needs about a set of lines (arrays broadcast together)."""
+class _Line(NamedTuple):
+    """What every root formula needs about a set of lines (arrays broadcast together; a
+    tuple: the search makes one per closed form and iteration)."""
 
     tissue: TissueGeometry
     constraints: PlanningConstraints
@@ -229,8 +228,8 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
             which = int(family[begin])
             constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T.reshape(
                 (-1, end - begin) + (1,) * (len(shape) - 1))
-            s0_rows, d_c_rows, a_n_rows = (_rows(v, begin, end) for v in (s0, d_c, a_n))
-            line = _Line(tissue, constraints, s0_rows, 0.5 * d_c_rows, a_n_rows)
+            line = _Line(tissue, constraints, _rows(s0, begin, end),
+                         0.5 * _rows(d_c, begin, end), _rows(a_n, begin, end))
             l0[begin:end] = _FAMILIES[which](line, *constants)
     return l0
 
@@ -243,11 +242,22 @@ def _rows(values: np.ndarray, begin: int, end: int) -> np.ndarray:
 def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.ndarray,
               d_c: np.ndarray, a_n: np.ndarray, first: int = 0,
               stop: int = len(ROOT_KINDS)) -> np.ndarray:
-    """Roots ``first`` to ``stop - 1`` of :data:`ROOT_KINDS`, shape ``(count, *broadcast)``."""
-    line = _line(tissue, constraints, s0, d_c, a_n)
+    """Roots ``first`` to ``stop - 1`` of :data:`ROOT_KINDS`, shape ``(count, *broadcast)``.
+
+    The kinds of one closed form are solved in one call, their constants along a new
+    leading axis (the same arithmetic per element as one call per kind)."""
+    s0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, d_c, a_n))
+    shape = np.broadcast_shapes(s0.shape, d_c.shape, a_n.shape)
+    line = _Line(tissue, constraints, s0[None], 0.5 * d_c[None], a_n[None])
+    kinds = np.arange(first, stop)
+    roots = np.empty((kinds.size, *shape))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack([np.broadcast_to(_root_of_kind(k, line), line.s0.shape)
-                         for k in range(first, stop)])
+        for family in np.unique(_KIND_FAMILY[kinds]).tolist():
+            chosen = kinds[_KIND_FAMILY[kinds] == family]
+            constants = _KIND_CONSTANTS[chosen, :_FAMILY_ARITY[family]].T.reshape(
+                (-1, chosen.size) + (1,) * len(shape))
+            roots[chosen - first] = _FAMILIES[family](line, *constants)
+    return roots
 
 
 def constraint_roots(tissue: TissueGeometry, constraints: PlanningConstraints,
@@ -299,8 +309,6 @@ def line_segments(tissue: TissueGeometry, constraints: PlanningConstraints,
     start, end = cuts[:-1], cuts[1:]
     middle = 0.5 * (start + end)
     # The line columns keep their own shapes: what depends on them only is computed once.
-    ev = evaluate(tissue, constraints, s0, middle, d_c, a_n)
-    # A NaN margin comes from a circle that misses a surface: that is the reach constraint's
-    # failure, not the others'.
-    violated = {name: ev.margins[name] < 0.0 for name in CONSTRAINT_NAMES}
-    return LineSegments(start, end, ev.feasible, violated, ends[:-1], ends[1:])
+    # A circle that misses a surface fails that side's reach constraint only.
+    violated, feasible = constraint_violations(tissue, constraints, s0, middle, d_c, a_n)
+    return LineSegments(start, end, feasible, violated, ends[:-1], ends[1:])

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -425,6 +426,41 @@ def _side(tissue: TissueGeometry, l0: np.ndarray, run: np.ndarray, r: np.ndarray
     return _Side(delta, r - np.abs(delta), alpha, half_chord, offset)
 
 
+class _BothSides(NamedTuple):
+    """Entry (index 0) and exit (index 1) side of candidates along a leading axis of 2 (a
+    tuple: the search kernel makes one per call)."""
+
+    r: np.ndarray
+    arc: np.ndarray  # needle arc angle
+    delta: np.ndarray
+    alpha: np.ndarray
+    offset: np.ndarray
+    end_height: np.ndarray  # tail at bite (entry side), tip at extraction (exit side)
+    theta: np.ndarray  # central angle in tissue
+
+
+def _both_sides(tissue: TissueGeometry, k: _KernelConstants, s0, l0, d_c, a_n,
+                clip: bool) -> _BothSides:
+    """:func:`evaluate`'s side formulas for both sides at once. With ``clip`` the asin ratio
+    is clipped to [-1, 1]: unchanged where the circle meets the surface, and it avoids
+    numpy's slow NaN path elsewhere (only for callers that test reach themselves)."""
+    ndim = max(np.ndim(s0), np.ndim(l0), np.ndim(d_c), np.ndim(a_n))
+    r = 0.5 * np.asarray(d_c, dtype=float)
+    sides = _SIDE_SIGNS.reshape((2,) + (1,) * ndim)
+    run = k.half + sides * s0  # along x from C's foot to Id (entry side), Od (exit side)
+    delta = l0 * k.cos_phi - run * k.sin_phi
+    with np.errstate(invalid="ignore"):
+        ratio = delta / r
+        alpha = np.arcsin(np.minimum(np.maximum(ratio, -1.0), 1.0) if clip else ratio)
+        half_chord = np.sqrt(r * r - delta * delta)
+    offset = run * k.cos_phi + l0 * k.sin_phi - half_chord
+    arc = 2.0 * math.pi * a_n
+    lead = k.lead + arc
+    end_height = l0 - np.cos(lead) * half_chord - np.sin(lead) * delta
+    theta = tissue.tissue_angle - alpha[0] - alpha[1]
+    return _BothSides(r, arc, delta, alpha, offset, end_height, theta)
+
+
 def deviations_and_feasibility(
     tissue: TissueGeometry,
     constraints: PlanningConstraints,
@@ -443,29 +479,48 @@ def deviations_and_feasibility(
     than the candidates, if it hashes by identity (the constants are cached per tissue).
     """
     k = _kernel_constants(tissue, constraints)
-    ndim = max(np.ndim(v) for v in (s0, l0, d_c, a_n))
-    r = 0.5 * np.asarray(d_c, dtype=float)
-    sides = _SIDE_SIGNS.reshape((2,) + (1,) * ndim)
-    run = k.half + sides * s0  # along x from C's foot to Id (entry side), Od (exit side)
-    delta = l0 * k.cos_phi - run * k.sin_phi
-    # asin of the clipped ratio: unchanged where the circle meets the surface, and it avoids
-    # numpy's slow NaN path elsewhere (those candidates are infeasible by reach anyway).
-    alpha = np.arcsin(np.minimum(np.maximum(delta / r, -1.0), 1.0))
-    with np.errstate(invalid="ignore"):
-        half_chord = np.sqrt(r * r - delta * delta)
-    offset = run * k.cos_phi + l0 * k.sin_phi - half_chord
-    theta = tissue.tissue_angle - alpha[0] - alpha[1]
-    arc = 2.0 * math.pi * a_n
-    lead = k.lead + arc
-    # Tail at bite (entry side) and tip at extraction (exit side), as in evaluate().
-    end_height = l0 - np.cos(lead) * half_chord - np.sin(lead) * delta
-    sides_ok = (np.abs(delta) <= r) & (offset <= k.surface_length) & (end_height >= k.clearance)
-    feasible = (sides_ok[0] & sides_ok[1] & (theta >= 0.0)
-                & (0.5 * r * (arc - theta) >= constraints.min_grasp_length))
+    both = _both_sides(tissue, k, s0, l0, d_c, a_n, clip=True)
+    r, offset, alpha = both.r, both.offset, both.alpha
+    sides_ok = ((np.abs(both.delta) <= r) & (offset <= k.surface_length)
+                & (both.end_height >= k.clearance))
+    feasible = (sides_ok[0] & sides_ok[1] & (both.theta >= 0.0)
+                & (0.5 * r * (both.arc - both.theta) >= constraints.min_grasp_length))
     angle_error, point_error = np.abs(alpha), np.abs(offset)
     deviations = (angle_error[0], point_error[0], np.abs(r - l0 + k.depth_offset),
                   np.abs(s0), angle_error[1], point_error[1])
     return deviations, feasible
+
+
+def constraint_violations(
+    tissue: TissueGeometry,
+    constraints: PlanningConstraints,
+    s0: np.ndarray | float,
+    l0: np.ndarray | float,
+    d_c: np.ndarray | float,
+    a_n: np.ndarray | float,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Where each margin of :func:`evaluate` is below zero, and where all are >= 0, bit for
+    bit, without the suture parameters (the segments of
+    :func:`~suture_planner.core.boundaries.line_segments`). As there, a NaN margin (the
+    circle misses a surface) is not a violation of that constraint but is infeasible."""
+    k = _kernel_constants(tissue, constraints)
+    both = _both_sides(tissue, k, s0, l0, d_c, a_n, clip=False)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in (s0, l0, d_c, a_n)))
+    reach_ok = np.abs(both.delta) <= both.r
+    off = both.offset > k.surface_length
+    low_end = both.end_height < k.clearance
+    grasp = 0.5 * both.r * (both.arc - both.theta)
+    violated = {name: np.broadcast_to(value, shape) for name, value in (
+        ("entry_reach", ~reach_ok[0]), ("exit_reach", ~reach_ok[1]),
+        ("entry_on_tissue", off[0]), ("exit_on_tissue", off[1]),
+        ("passes_under_wound", both.theta < 0.0),
+        ("grasp_switching", grasp < constraints.min_grasp_length),
+        ("bite_clearance", low_end[0]), ("extraction_clearance", low_end[1]),
+    )}
+    feasible = (reach_ok[0] & reach_ok[1] & (both.offset <= k.surface_length).all(axis=0)
+                & (both.end_height >= k.clearance).all(axis=0) & (both.theta >= 0.0)
+                & (grasp >= constraints.min_grasp_length))
+    return violated, np.broadcast_to(feasible, shape)
 
 
 _SIDE_SIGNS = np.array([-1.0, 1.0])  # entry side: half - s0; exit side: half + s0

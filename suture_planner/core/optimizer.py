@@ -76,7 +76,7 @@ if TYPE_CHECKING:  # the uncertainty modules import this one
 STEP_TOLERANCE_MM = 1e-3
 #: The normalisation extremes need less: a shift of the minima only offsets the cost, and the
 #: maxima enter as scales, so their values to ~1e-4 relative are plenty.
-NORMALIZATION_TOLERANCE_MM = 1e-3
+NORMALIZATION_TOLERANCE_MM = 4e-3
 #: A constraint is reported active when its margin at the optimum is below this (mm or rad).
 ACTIVE_TOLERANCE = 1e-2
 
@@ -256,8 +256,7 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
         total = np.zeros(feasible.shape)
         for i, factor in zip(used, factors, strict=True):
             total += factor * deviations[i]
-        total[~feasible] = np.inf
-        return total
+        return np.where(feasible, total, np.inf)
 
     return objective
 
@@ -302,7 +301,9 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
         for j, dim in enumerate(free):
             columns[dim] = moves[j].reshape((*single[:1 + j], axis.size, *single[2 + j:]))
         fc = objective(tuple(columns), active)
-        fc = np.broadcast_to(fc, (active.size, *grid)).reshape(active.size, -1)
+        if fc.shape[1:] != grid:  # a value that does not depend on every free coordinate
+            fc = np.broadcast_to(fc, (active.size, *grid))
+        fc = fc.reshape(active.size, -1)
         if f is None:  # the first stencils: their centres are the starts
             f = fc[:, fc.shape[1] // 2].copy()
             current = np.where(np.isfinite(f), f, -np.inf)
@@ -412,15 +413,16 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
     ``d_c`` slide along that curve; plain ``l0`` where ``kind < 0``. Centres outside the
     ``l0`` domain cost +inf."""
     low, high = problem.lower[1], problem.upper[1]
-    follows = bool((kind >= 0).any())  # plain starts only: the height is l0 itself
+    follows = bool((kind >= 0).any())
 
     def shifted(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         s0, height, d_c, a_n = columns
-        l0 = height + _root_rows(problem, kind[rows], s0, d_c, a_n) if follows else height
+        l0 = height + _root_rows(problem, kind[rows], s0, d_c, a_n)
         value = objective((s0, l0, d_c, a_n), rows)
         return np.where((l0 >= low) & (l0 <= high), value, np.inf)
 
-    return shifted
+    # Plain starts only: the height is l0 itself, which the search keeps inside the domain.
+    return shifted if follows else objective
 
 
 def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tuple[int, ...],
@@ -442,8 +444,9 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
     x = starts.x[order]
     x[:, 1] = starts.height[order]
     lower, upper = problem.lower.copy(), problem.upper.copy()
-    span = upper[1] - lower[1]
-    lower[1], upper[1] = -span, span  # a height above a root may be negative
+    if (kind >= 0).any():  # a height above a root may be negative; plain l0 keeps its domain
+        span = upper[1] - lower[1]
+        lower[1], upper[1] = -span, span
     x, f = _pattern_search(_following_roots(problem, in_start_order, kind), x,
                            starts.step[order][:, list(free)] / half_width, free, lower,
                            upper, half_width, tolerance)

@@ -16,6 +16,7 @@ from suture_planner.core.model import (
     SutureParameters,
     SutureWeights,
     TissueGeometry,
+    constraint_violations,
     entry_exit_points,
     evaluate,
 )
@@ -189,3 +190,32 @@ def test_surfaces_edges_and_desired_points_agree(gamma: float, l_io: float, rati
     # The surfaces rise toward the wound by phi = (pi - gamma) / 2.
     assert math.atan2(entry.toward_wound[1], -entry.toward_wound[0]) == pytest.approx(tissue.phi)
     np.testing.assert_allclose(exit_.polyline(2.0) * [-1.0, 1.0], entry.polyline(2.0), atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.55 * math.pi, math.pi), st.floats(8.0, 24.0), st.floats(0.2, 0.45),
+       st.sampled_from([0.0, 8.0, 10.0]), st.sampled_from([0.0, 6.0, 8.0]),
+       st.integers(0, 2**31 - 1))
+def test_constraint_violations_match_the_margins_bit_for_bit(gamma, l_io, ratio, l_ins, h_ti,
+                                                             seed):
+    """Where each margin of evaluate() is < 0, and where all are >= 0, also right at the
+    constraints' roots (a circle that misses a surface: NaN margins, not violations)."""
+    from suture_planner.core.boundaries import constraint_roots
+
+    tissue = TissueGeometry(gamma, l_io, ratio * l_io)
+    constraints = PlanningConstraints(l_ins, h_ti)
+    rng = np.random.default_rng(seed)
+    s0 = rng.uniform(-l_io / 2, l_io / 2, (1, 1, 6, 1))
+    d_c = rng.uniform(10.0, 77.0, (1, 8, 1, 1))
+    a_n = np.array([0.25, 0.375, 0.5, 0.625]).reshape(4, 1, 1, 1)
+    roots = np.moveaxis(constraint_roots(tissue, constraints, s0[..., 0], d_c[..., 0],
+                                         a_n[..., 0]), 0, -1)
+    at_roots = roots + rng.choice([-1e-9, 0.0, 1e-9], roots.shape)
+    l0 = np.concatenate([rng.uniform(-l_io, 2 * l_io, (4, 8, 6, 40)),
+                         np.where(np.isnan(at_roots), 0.0, at_roots)], axis=-1)
+    violated, feasible = constraint_violations(tissue, constraints, s0, l0, d_c, a_n)
+    with np.errstate(invalid="ignore"):
+        ev = evaluate(tissue, constraints, s0, l0, d_c, a_n)
+    assert np.array_equal(feasible, ev.feasible)
+    for name in CONSTRAINT_NAMES:
+        assert np.array_equal(violated[name], ev.margins[name] < 0.0), name
