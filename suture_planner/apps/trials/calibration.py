@@ -12,9 +12,10 @@ recorded motion lets one measure, as margins like the model's (mm, >= 0 when it 
 * ``extraction_clearance``: the tip's height at the end of the extraction (the plan has the
   tail at the exit point then) above the wound edges, minus h_ti.
 
-Over the trials: measured mean and std of each parameter beside the predicted ones (the plans'
-parameters and predicted std, averaged over the trials), and the measured violation rate of
-each constraint beside the predicted one, as Markdown and JSON with a figure. ``s_n`` is
+Over the trials: measured mean and std of each parameter beside the planned value and the
+predicted std (averaged over the trials; a recorded response carries no Monte Carlo mean), and
+the measured violation rate of each constraint beside the predicted one, as Markdown and JSON
+with a figure. ``s_n`` is
 compared signed on both sides (:data:`S_N_QUANTITY`): the prediction's std is that of the
 signed centre offset, and the folded ``|x|`` of a centre spread about 0 has another mean and std.
 """
@@ -148,7 +149,7 @@ class Calibration:
 
     label: str
     trials: int
-    predicted_mean: np.ndarray  # (6,)
+    planned_mean: np.ndarray  # (6,) the plans' own parameters, averaged over the trials
     predicted_std: np.ndarray
     measured_mean: np.ndarray
     measured_std: np.ndarray
@@ -163,7 +164,7 @@ class Calibration:
             return {n: _number(v) for n, v in zip(PARAMETER_NAMES, values, strict=True)}
 
         return {"label": self.label, "trials": self.trials,
-                "predicted_mean": numbers(self.predicted_mean),
+                "planned_mean": numbers(self.planned_mean),
                 "predicted_std": numbers(self.predicted_std),
                 "measured_mean": numbers(self.measured_mean),
                 "measured_std": numbers(self.measured_std),
@@ -178,12 +179,12 @@ class Calibration:
     def to_markdown(self) -> str:
         rows = [f"**{self.label}** ({self.trials} trials): predicted P(success) "
                 f"{self.predicted_success:.3f}, measured {self.measured_success:.3f}", "",
-                "| parameter | predicted mean ± std | measured mean ± std | std ratio |",
+                "| parameter | planned ± predicted std | measured mean ± std | std ratio |",
                 "|---|---|---|---|"]
         for i, name in enumerate(PARAMETER_NAMES):
             unit = PARAMETER_UNITS[name]
             shown = "s_n (signed)" if name == "s_n" else name
-            rows.append(f"| {shown} | {self.predicted_mean[i]:.3f} ± {self.predicted_std[i]:.3f}"
+            rows.append(f"| {shown} | {self.planned_mean[i]:.3f} ± {self.predicted_std[i]:.3f}"
                         f" {unit} | {self.measured_mean[i]:.3f} ± {self.measured_std[i]:.3f} "
                         f"{unit} | {self.measured_std[i] / self.predicted_std[i]:.2f} |")
         rows += ["", S_N_QUANTITY, "",
@@ -222,7 +223,7 @@ def calibrate(label: str, predicted: Sequence[PredictedTrial],
                                         for p in predicted])) for name in CONSTRAINT_NAMES}
     return Calibration(
         label=label, trials=len(measured),
-        predicted_mean=np.mean([_as_array(p.parameters) for p in predicted], axis=0),
+        planned_mean=np.mean([_as_array(p.parameters) for p in predicted], axis=0),
         predicted_std=np.mean([_as_array(p.std) for p in predicted], axis=0),
         measured_mean=values.mean(axis=0) if len(values) else np.full(6, math.nan),
         measured_std=values.std(axis=0, ddof=1) if len(values) > 1 else np.full(6, math.nan),

@@ -32,5 +32,5 @@ def test_the_s_n_row_measures_what_was_predicted(replayed):
     # A folded |x| would sit about 0.8 std above the plan's centre: here within 3 standard
     # errors of it, and its spread within the page's factor [0.7, 1.4].
     standard_error = c.predicted_std[S_N] / math.sqrt(c.trials)
-    assert abs(c.measured_mean[S_N] - c.predicted_mean[S_N]) < 3.0 * standard_error
+    assert abs(c.measured_mean[S_N] - c.planned_mean[S_N]) < 3.0 * standard_error
     assert 0.7 <= c.measured_std[S_N] / c.predicted_std[S_N] <= 1.4
