@@ -8,7 +8,8 @@ SIGINT or SIGTERM ends the run between two messages: the bag of the trial cut sh
 with everything received and an ABORTED marker, and the run says which trial it was.
 
 Reliability: the runner refuses a domain that already runs this package's nodes (unless told to
-use them); the stitch's common start stamp is taken once both drivers are ready, with a lead
+use them); no goal is sent before the driver's joint states arrive (its loop runs); the
+stitch's common start stamp is taken once both drivers are ready, with a lead
 that adapts to the measured goal latency (:mod:`.start_timing`); a trial that fails for a
 transient reason is run once more; a driver that dies fails its trial at once and the run goes
 on. The run always ends with Table I of the trials that completed, ``OUT/run_report.md`` and a
@@ -212,6 +213,7 @@ class TrialSession:
         self.recorder: RecorderNode | None = None
         self.watched: list[NodeProcess] = []  # a trial fails at once when one of them ends
         self.reused_driver = False  # True: the domain's running driver serves every trial
+        self.driver_started_ns = 0  # when this trial's driver was started (0: reused)
         self.lead = StartLead()
 
     def now_ns(self) -> int:
@@ -234,6 +236,20 @@ class TrialSession:
             return False
 
         return spin_until(self.executor, done_unless_stopped, timeout, step=0.02)
+
+    def wait_for_joint_states(self, arms: Sequence[str], since_ns: int,
+                              timeout: float = 30.0) -> None:
+        """Wait until the recorder has a ``measured_js`` of each of ``arms`` published since
+        ``since_ns``: the driver's control loop runs (it refuses goals until then: a goal
+        sent earlier costs a retried trial), and the driver and this runner have found each
+        other on the domain."""
+        recorder = self.recorder
+        topics = [contract.arm_topic(arm, "measured_js") for arm in arms]
+
+        def streaming() -> bool:
+            return recorder.subscribed_to(topics) and not recorder.behind(topics, since_ns)
+
+        self.spin_until(streaming, timeout, "the driver's joint states")
 
     def wait_for_no_driver(self, timeout: float = DRIVER_GONE_TIMEOUT_S) -> None:
         """Wait until the domain holds no mock_raven_node: one that died leaves its action
@@ -322,6 +338,7 @@ class TrialSession:
         for arm in trajectories:
             self.spin_until(lambda a=arm: self.actions[a].server_is_ready(), 30.0,
                             f"{arm} driver")
+        self.wait_for_joint_states(list(trajectories), self.driver_started_ns)
         goals = self._send_goals(trajectories, on_feedback, together)
         self.spin_until(lambda: all(g.done() for g in goals.values()), 30.0, f"{what} goals")
         for arm, goal in goals.items():
@@ -374,6 +391,7 @@ def start_driver(options: TrialOptions, trial: int, log_dir: Path,
     if session.reused_driver:
         return None
     session.wait_for_no_driver()
+    session.driver_started_ns = session.now_ns()
     driver = start_node("mock_raven_node", log_dir, options.driver_parameters(trial))
     session.watched = [driver]
     return driver

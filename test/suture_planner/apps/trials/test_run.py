@@ -28,6 +28,7 @@ from raven_bridge.robot.kinematics import RavenArm
 from suture_planner.apps.trials.analyze import JOINT_TOPICS, analyze_bags
 from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.joint_states import JointStateDecoder
+from suture_planner.apps.trials.outcome import TransientTrialError
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.run import (
     IK_RESPONSE,
@@ -35,10 +36,13 @@ from suture_planner.apps.trials.run import (
     PLAN_RESPONSE,
     SETTLE_S,
     TrialOptions,
+    TrialSession,
     run_trials,
 )
+from suture_planner.apps.trials.system import start_node
 from suture_planner.apps.trials.types_qos import Storage, TypeRegistry
 from suture_planner.core.model import PARAMETER_NAMES
+from suture_planner.ros.ros_env import StopSignals
 from test.suture_planner.apps.trials.test_faults import Runner
 
 FAST = {"angular_speed": math.radians(60.0), "approach_speed": 0.02, "handoff_dwell": 0.5}
@@ -200,3 +204,25 @@ def test_sigint_leaves_a_readable_bag_and_names_the_trial_cut_short(tmp_path, st
     assert not (out / "trial_01").exists()
     assert stdout.rstrip().splitlines()[-1] == (
         "suture_trials: 0 of 1 trials completed, 0 retried, 0 failed, 1 interrupted")
+
+
+def test_no_goal_before_the_drivers_joint_states_arrive(tmp_path):
+    """The runner waits for this trial's driver to publish (its loop refuses goals until it
+    runs): with no driver the wait ends in a transient failure naming what it waited for;
+    with a real mock driver it returns once both arms' measured_js published since its start
+    are in the recorder."""
+    session = TrialSession(StopSignals())
+    try:
+        session.begin_recording(tmp_path / "bag", Storage.MCAP)
+        with pytest.raises(TransientTrialError, match="the driver's joint states"):
+            session.wait_for_joint_states(["left", "right"], session.now_ns(), timeout=1.0)
+        started = session.now_ns()
+        driver = start_node("mock_raven_node", tmp_path)
+        try:
+            session.wait_for_joint_states(["left", "right"], started)
+            latest = session.recorder.latest_source_ns
+            assert min(latest["/left/measured_js"], latest["/right/measured_js"]) >= started
+        finally:
+            driver.stop()
+    finally:
+        session.close()
