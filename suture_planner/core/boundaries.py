@@ -226,12 +226,19 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
             if begin == end or family[begin] < 0:  # no rows, or rows following no root
                 continue
             which = int(family[begin])
-            constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[which]].T.reshape(
-                (-1, end - begin) + (1,) * (len(shape) - 1))
+            constants = _constant_columns(kind[begin:end], which, len(shape) - 1)
             line = _Line(tissue, constraints, _rows(s0, begin, end),
                          0.5 * _rows(d_c, begin, end), _rows(a_n, begin, end))
             l0[begin:end] = _FAMILIES[which](line, *constants)
     return l0
+
+
+def _constant_columns(kinds: np.ndarray, family: int, trailing: int) -> np.ndarray:
+    """The constants of closed form ``family`` for ``kinds`` (all of that form), one array per
+    argument of the form, each a column of one value per kind followed by ``trailing`` unit
+    axes, so that it broadcasts against the rows or kinds of the lines."""
+    return _KIND_CONSTANTS[kinds, :_FAMILY_ARITY[family]].T.reshape(
+        (-1, kinds.size) + (1,) * trailing)
 
 
 def _rows(values: np.ndarray, begin: int, end: int) -> np.ndarray:
@@ -254,8 +261,7 @@ def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.n
     with np.errstate(invalid="ignore", divide="ignore"):
         for family in np.unique(_KIND_FAMILY[kinds]).tolist():
             chosen = kinds[_KIND_FAMILY[kinds] == family]
-            constants = _KIND_CONSTANTS[chosen, :_FAMILY_ARITY[family]].T.reshape(
-                (-1, chosen.size) + (1,) * len(shape))
+            constants = _constant_columns(chosen, family, len(shape))
             roots[chosen - first] = _FAMILIES[family](line, *constants)
     return roots
 
