@@ -413,7 +413,6 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
     ``d_c`` slide along that curve; plain ``l0`` where ``kind < 0``. Centres outside the
     ``l0`` domain cost +inf."""
     low, high = problem.lower[1], problem.upper[1]
-    follows = bool((kind >= 0).any())
 
     def shifted(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         s0, height, d_c, a_n = columns
@@ -421,8 +420,7 @@ def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) 
         value = objective((s0, l0, d_c, a_n), rows)
         return np.where((l0 >= low) & (l0 <= high), value, np.inf)
 
-    # Plain starts only: the height is l0 itself, which the search keeps inside the domain.
-    return shifted if follows else objective
+    return shifted
 
 
 def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tuple[int, ...],
@@ -444,12 +442,13 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
     x = starts.x[order]
     x[:, 1] = starts.height[order]
     lower, upper = problem.lower.copy(), problem.upper.copy()
-    if (kind >= 0).any():  # a height above a root may be negative; plain l0 keeps its domain
+    objective_searched = in_start_order  # plain starts only: l0 kept in its domain by bounds
+    if (kind >= 0).any():  # a height above a root may be negative
         span = upper[1] - lower[1]
         lower[1], upper[1] = -span, span
-    x, f = _pattern_search(_following_roots(problem, in_start_order, kind), x,
-                           starts.step[order][:, list(free)] / half_width, free, lower,
-                           upper, half_width, tolerance)
+        objective_searched = _following_roots(problem, in_start_order, kind)
+    x, f = _pattern_search(objective_searched, x, starts.step[order][:, list(free)] / half_width,
+                           free, lower, upper, half_width, tolerance)
     found_f = np.empty_like(f)
     found_f[order] = f
     if not positions:
