@@ -15,9 +15,9 @@ recorded motion lets one measure, as margins like the model's (mm, >= 0 when it 
 Over the trials: measured mean and std of each parameter beside the planned value and the
 predicted std (averaged over the trials; a recorded response carries no Monte Carlo mean), and
 the measured violation rate of each constraint beside the predicted one, as Markdown and JSON
-with a figure. ``s_n`` is
-compared signed on both sides (:data:`S_N_QUANTITY`): the prediction's std is that of the
-signed centre offset, and the folded ``|x|`` of a centre spread about 0 has another mean and std.
+with a figure. ``s_n`` is compared signed on both sides (:data:`S_N_QUANTITY`): the
+prediction's std is that of the signed centre offset, and the folded ``|x|`` of a centre spread
+about 0 has another mean and std.
 """
 
 from __future__ import annotations
