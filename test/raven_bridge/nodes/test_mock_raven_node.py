@@ -249,7 +249,10 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
 
     driver = quiet_driver
     handle = driver.send(_trajectory([(1.0, HOME + STEP)]))
-    driver.spin(0.3)
+    # E-stop part-way through the 1 s step, once the arm has moved a tenth of it (the goal
+    # starts after its acceptance, which a loaded machine delays).
+    assert driver.ros.spin_until(lambda: np.all(
+        np.abs(np.array(driver.measured[-1].position) - HOME) > 0.1 * STEP), TIMEOUT)
     driver.trigger(driver.estop)
     result = driver.result(handle)
     assert result.error_code == Action.Goal.ESTOPPED, result.error_string
