@@ -16,6 +16,7 @@ import subprocess
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import IO
 
 import pytest
 
@@ -24,11 +25,11 @@ _domain_lock = None
 _passed_over: list[str] = []
 
 
-def _claim_domain_id() -> int:
-    """Lock the first free domain id holding no node of ours, from a pid-dependent offset."""
+def _claim_domain_id() -> tuple[int, IO[str]]:
+    """Lock the first free domain id holding no node of ours, from a pid-dependent offset; the
+    id and the open lock file (closing it frees the id)."""
     from suture_planner.ros.graph import package_nodes_on_domain
 
-    global _domain_lock
     lock_dir = Path(tempfile.gettempdir()) / "suture_planner_test_domains"
     lock_dir.mkdir(exist_ok=True)
     ids = list(DOMAIN_IDS)
@@ -45,18 +46,30 @@ def _claim_domain_id() -> int:
             _passed_over.append(f"{domain_id} ({', '.join(found)})")
             handle.close()
             continue
-        _domain_lock = handle
-        return domain_id
+        return domain_id, handle
     raise RuntimeError("no free ROS_DOMAIN_ID for this test run")
 
 
 def pytest_configure(config: pytest.Config) -> None:
     """Claim this run's domain before any test imports rclpy."""
+    global _domain_lock
     if "ROS_TEST_DOMAIN_CLAIMED" not in os.environ:
-        os.environ["ROS_DOMAIN_ID"] = str(_claim_domain_id())
+        domain_id, _domain_lock = _claim_domain_id()
+        os.environ["ROS_DOMAIN_ID"] = str(domain_id)
         os.environ["ROS_TEST_DOMAIN_CLAIMED"] = "1"
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture
+def own_domain_id() -> Iterator[int]:
+    """A second domain id, locked for one test, for processes that must meet no participant
+    of the run's own domain (a node of an earlier test still ending, say)."""
+    domain_id, handle = _claim_domain_id()
+    try:
+        yield domain_id
+    finally:
+        handle.close()
 
 
 def pytest_report_header(config: pytest.Config) -> str:

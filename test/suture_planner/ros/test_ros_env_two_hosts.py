@@ -57,11 +57,13 @@ class Hosts:
     planner_ip: str
     console_ip: str
     interface: str  # the planner's end of the veth pair
+    domain_id: int  # theirs alone: no participant of the test run's own domain counts as a leak
 
     def environment(self, peer: str | None) -> dict[str, str]:
         """The product's environment (LOCALHOST default), naming ``peer`` if given."""
         environ = {k: v for k, v in os.environ.items()
                    if k not in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")}
+        environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         if peer:
             environ["ROS_STATIC_PEERS"] = peer
         return environ
@@ -75,14 +77,14 @@ class Hosts:
 
 
 @pytest.fixture
-def hosts() -> Iterator[Hosts]:
+def hosts(own_domain_id: int) -> Iterator[Hosts]:
     reason = missing_requirement()
     if reason:
         pytest.skip(reason)
     tag = f"{os.getpid() % 10000}"
     subnet = f"10.231.{os.getpid() % 250}"
     made = Hosts(f"sp{tag}planner", f"sp{tag}console", f"{subnet}.1", f"{subnet}.2",
-                 f"sp{tag}a")
+                 f"sp{tag}a", own_domain_id)
     try:
         run("ip", "netns", "add", made.planner)
     except subprocess.CalledProcessError as error:
@@ -164,7 +166,7 @@ def wait_until_serving(planner: subprocess.Popen, log: Path, timeout: float = 60
 
 
 def test_static_peers_reach_the_other_host_and_nothing_reaches_this_machine(hosts, tmp_path):
-    low, high = rtps_ports(int(os.environ["ROS_DOMAIN_ID"]))
+    low, high = rtps_ports(hosts.domain_id)
     host_filter = (f"host {hosts.planner_ip} or host {hosts.console_ip} "
                    f"or udp portrange {low}-{high} or udp port {CANARY_PORT}")
     planner = hosts.start(hosts.planner, [str(installed_executable("planner_node"))],
