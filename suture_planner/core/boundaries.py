@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
 from suture_planner.core.model import (
+    CANDIDATES_PER_CALL,
     PlanningConstraints,
     TissueGeometry,
     constraint_violations,
@@ -77,79 +77,94 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
     return np.mod(angle + math.pi, _TWO_PI) - math.pi
 
 
-class _Line(NamedTuple):
-    """What every root formula needs about a set of lines (arrays broadcast together; a
-    tuple: the search makes one per closed form and iteration)."""
-
-    tissue: TissueGeometry
-    constraints: PlanningConstraints
-    s0: np.ndarray
-    r: np.ndarray
-    a_n: np.ndarray
-
-    def run(self, side_sign) -> np.ndarray:
-        """Distance along x from C's foot to the desired point: sign -1 entry, +1 exit."""
-        return 0.5 * self.tissue.entry_exit_distance + side_sign * self.s0
-
-
 # The roots come in families, each one closed form whose per-kind constants may be arrays
 # (one value per row), so rows of different kinds of one family are solved in one call.
-# ``side`` is -1 on the entry side and +1 on the exit side.
+# Each form is in two steps: ``prepare`` takes what depends on the kind and the needle's
+# shape only (once per search, which solves the same kinds again and again), ``solve`` the
+# centre's position (``s0`` and the radius ``r``). ``side`` is -1 on the entry side and +1
+# on the exit side.
 
 
-def _side_angle(line: _Line, side, base, phi_factor, spread, surface_factor) -> np.ndarray:
-    """``l0`` where the angle on one side is ``base + phi_factor phi`` plus, where
-    ``spread != 0``, ``spread * arccos((run - surface_factor t cos(phi)) / r)``: reach
-    (``+-pi/2``), on tissue, an offset of zero, the angle's kink and the offset's minimum."""
-    tissue = line.tissue
-    phi = tissue.phi
-    run = line.run(side)
-    angle = base + phi_factor * phi
-    if np.ndim(spread) == 0 and spread == 0.0:
-        alpha = angle  # a fixed angle: no arccos to take
-    else:
-        cosine = (run - surface_factor * tissue.surface_length * math.cos(phi)) / line.r
-        alpha = np.where(spread != 0.0, angle + spread * np.arccos(cosine), angle)
-    return _l0_of_alpha(tissue, run, line.r, alpha)
+def _run(tissue: TissueGeometry, side, s0: np.ndarray) -> np.ndarray:
+    """Distance along x from C's foot to the desired point: side -1 entry, +1 exit."""
+    return 0.5 * tissue.entry_exit_distance + side * s0
 
 
-def _end_clearance(line: _Line, side, second) -> np.ndarray:
-    """``l0`` where the needle end (tail at bite, tip at extraction) is ``h_ti`` above the
-    wound edge: ``r R sin(alpha + psi) = c - run tan(phi)``, either solution."""
-    tissue = line.tissue
-    phi = tissue.phi
-    lead = _HALF_PI - phi + _TWO_PI * line.a_n
-    # Needle end height = r (A sin(alpha) + B cos(alpha)) + run tan(phi)
-    #                   = r R sin(alpha + psi) + run tan(phi).
-    a_coef, b_coef = 1.0 / math.cos(phi) - np.sin(lead), -np.cos(lead)
-    amplitude, psi = np.hypot(a_coef, b_coef), np.arctan2(b_coef, a_coef)
-    clearance = tissue.edge_height + line.constraints.tissue_clearance
-    run = line.run(side)
-    first = np.arcsin((clearance - run * math.tan(phi)) / (line.r * amplitude))
-    angle = np.where(second, math.pi - first, first) - psi
-    return _l0_of_alpha(tissue, run, line.r, _wrapped(angle))
+def _prepare_domain(tissue, constraints, a_n, high) -> tuple:
+    return (high,)
 
 
-def _angle_sum(line: _Line, grasp) -> np.ndarray:
-    """``l0`` where ``alpha_in + alpha_out`` is the tissue angle (passes under the wound) or,
-    where ``grasp``, leaves the grasp length ``l_ins`` (grasp switching)."""
-    tissue = line.tissue
-    gamma = tissue.tissue_angle
-    grasp_sum = gamma - _TWO_PI * line.a_n + 2.0 * line.constraints.min_grasp_length / line.r
-    return _sum_root(tissue, line.s0, line.r, np.where(grasp, grasp_sum, gamma))
-
-
-def _domain(line: _Line, high) -> np.ndarray:
-    l_io = line.tissue.entry_exit_distance
+def _solve_domain(tissue: TissueGeometry, s0, r, high) -> np.ndarray:
+    l_io = tissue.entry_exit_distance
     return np.where(high, 2.0 * l_io, -l_io)  # one value per row: callers broadcast it
 
 
-def _depth_on_target(line: _Line) -> np.ndarray:
-    tissue = line.tissue
-    return line.r + tissue.edge_height - tissue.depth_target
+def _prepare_side_angle(tissue, constraints, a_n, side, base, phi_factor, spread,
+                        surface_factor) -> tuple:
+    phi = tissue.phi
+    return (side, base + phi_factor * phi, spread,
+            surface_factor * tissue.surface_length * math.cos(phi))
 
 
-_FAMILIES = (_domain, _side_angle, _end_clearance, _angle_sum, _depth_on_target)
+def _solve_side_angle(tissue: TissueGeometry, s0, r, side, angle, spread,
+                      surface_offset) -> np.ndarray:
+    """``l0`` where the angle on one side is ``base + phi_factor phi`` plus, where
+    ``spread != 0``, ``spread * arccos((run - surface_factor t cos(phi)) / r)``: reach
+    (``+-pi/2``), on tissue, an offset of zero, the angle's kink and the offset's minimum."""
+    run = _run(tissue, side, s0)
+    if np.ndim(spread) == 0 and spread == 0.0:
+        alpha = angle  # a fixed angle: no arccos to take
+    else:
+        cosine = (run - surface_offset) / r
+        alpha = np.where(spread != 0.0, angle + spread * np.arccos(cosine), angle)
+    return _l0_of_alpha(tissue, run, r, alpha)
+
+
+def _prepare_end_clearance(tissue, constraints, a_n, side, second) -> tuple:
+    # Needle end height = r (A sin(alpha) + B cos(alpha)) + run tan(phi)
+    #                   = r R sin(alpha + psi) + run tan(phi).
+    phi = tissue.phi
+    lead = _HALF_PI - phi + _TWO_PI * a_n
+    a_coef, b_coef = 1.0 / math.cos(phi) - np.sin(lead), -np.cos(lead)
+    return (side, second, np.hypot(a_coef, b_coef), np.arctan2(b_coef, a_coef),
+            tissue.edge_height + constraints.tissue_clearance)
+
+
+def _solve_end_clearance(tissue: TissueGeometry, s0, r, side, second, amplitude, psi,
+                         clearance) -> np.ndarray:
+    """``l0`` where the needle end (tail at bite, tip at extraction) is ``h_ti`` above the
+    wound edge: ``r R sin(alpha + psi) = c - run tan(phi)``, either solution."""
+    run = _run(tissue, side, s0)
+    first = np.arcsin((clearance - run * math.tan(tissue.phi)) / (r * amplitude))
+    angle = np.where(second, math.pi - first, first) - psi
+    return _l0_of_alpha(tissue, run, r, _wrapped(angle))
+
+
+def _prepare_angle_sum(tissue, constraints, a_n, grasp) -> tuple:
+    return (grasp, tissue.tissue_angle - _TWO_PI * a_n, 2.0 * constraints.min_grasp_length)
+
+
+def _solve_angle_sum(tissue: TissueGeometry, s0, r, grasp, arc_left,
+                     twice_grasp) -> np.ndarray:
+    """``l0`` where ``alpha_in + alpha_out`` is the tissue angle (passes under the wound) or,
+    where ``grasp``, leaves the grasp length ``l_ins`` (grasp switching)."""
+    grasp_sum = arc_left + twice_grasp / r
+    return _sum_root(tissue, s0, r, np.where(grasp, grasp_sum, tissue.tissue_angle))
+
+
+def _prepare_depth_on_target(tissue, constraints, a_n) -> tuple:
+    return ()
+
+
+def _solve_depth_on_target(tissue: TissueGeometry, s0, r) -> np.ndarray:
+    return r + tissue.edge_height - tissue.depth_target
+
+
+#: ``(prepare, solve)`` of each closed form.
+_FAMILIES = ((_prepare_domain, _solve_domain), (_prepare_side_angle, _solve_side_angle),
+             (_prepare_end_clearance, _solve_end_clearance),
+             (_prepare_angle_sum, _solve_angle_sum),
+             (_prepare_depth_on_target, _solve_depth_on_target))
 _FAMILY_ARITY = (1, 5, 2, 1, 0)  # constants each family takes after the line
 _P2 = _HALF_PI
 # Per root kind (index into ROOT_KINDS): its family and that family's constants.
@@ -181,9 +196,11 @@ MIRRORED_ROOT = np.array([0, 1, 4, 5, 2, 3, 8, 9, 6, 7, 12, 13, 10, 11, 14, 15,
                           17, 16, 20, 21, 18, 19, 23, 22, 24])
 
 
-def _root_of_kind(kind: int, line: _Line) -> np.ndarray:
-    family, values = _KIND_TABLE[kind]
-    return _FAMILIES[family](line, *values)
+def _solved(family: int, tissue: TissueGeometry, constraints: PlanningConstraints, s0, r,
+            a_n, constants) -> np.ndarray:
+    """Closed form ``family`` with its per-kind ``constants``, in both steps."""
+    prepare, solve = _FAMILIES[family]
+    return solve(tissue, s0, r, *prepare(tissue, constraints, a_n, *constants))
 
 
 def family_order(kind: np.ndarray) -> np.ndarray:
@@ -192,17 +209,24 @@ def family_order(kind: np.ndarray) -> np.ndarray:
     return np.lexsort((kind, _ROW_FAMILY[kind]))
 
 
-def _line(tissue: TissueGeometry, constraints: PlanningConstraints, s0, d_c, a_n) -> _Line:
-    s0, d_c, a_n = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n)))
-    return _Line(tissue, constraints, s0, 0.5 * d_c, a_n)
-
-
 def root_l0(tissue: TissueGeometry, constraints: PlanningConstraints, kind: int,
             s0: np.ndarray, d_c: np.ndarray, a_n: np.ndarray) -> np.ndarray:
     """``l0`` of the root of kind ``kind`` (index into :data:`ROOT_KINDS`); NaN if none."""
-    line = _line(tissue, constraints, s0, d_c, a_n)
+    s0, d_c, a_n = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s0, d_c, a_n)))
+    family, values = _KIND_TABLE[kind]
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.broadcast_to(_root_of_kind(kind, line), line.s0.shape)
+        return np.broadcast_to(_solved(family, tissue, constraints, s0, 0.5 * d_c, a_n,
+                                       values), s0.shape)
+
+
+def _family_runs(kind: np.ndarray) -> list[tuple[int, int, int]]:
+    """``(begin, end, family)`` of each run of consecutive rows whose kinds share a closed
+    form (rows following no root left out)."""
+    family = _ROW_FAMILY[kind]
+    edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
+    return [(begin, end, int(family[begin]))
+            for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True)
+            if begin < end and family[begin] >= 0]
 
 
 def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
@@ -219,18 +243,69 @@ def roots_by_row(tissue: TissueGeometry, constraints: PlanningConstraints,
     """
     shape = np.broadcast(s0, d_c, a_n).shape
     l0 = np.zeros(shape)
-    family = _ROW_FAMILY[kind]
-    edges = (np.flatnonzero(family[1:] != family[:-1]) + 1).tolist()
     with np.errstate(invalid="ignore", divide="ignore"):
-        for begin, end in zip([0, *edges], [*edges, len(kind)], strict=True):
-            if begin == end or family[begin] < 0:  # no rows, or rows following no root
-                continue
-            which = int(family[begin])
-            constants = _constant_columns(kind[begin:end], which, len(shape) - 1)
-            line = _Line(tissue, constraints, _rows(s0, begin, end),
-                         0.5 * _rows(d_c, begin, end), _rows(a_n, begin, end))
-            l0[begin:end] = _FAMILIES[which](line, *constants)
+        for begin, end, family in _family_runs(kind):
+            constants = _constant_columns(kind[begin:end], family, len(shape) - 1)
+            l0[begin:end] = _solved(family, tissue, constraints, _rows(s0, begin, end),
+                                    0.5 * _rows(d_c, begin, end), _rows(a_n, begin, end),
+                                    constants)
     return l0
+
+
+class RowRoots:
+    """:func:`roots_by_row` for one root kind and one needle shape per row, solved again and
+    again as ``s0`` and ``d_c`` move (a search along roots): the runs of closed forms and
+    what depends on the kinds and shapes only are found once.
+
+    ``kind`` should be in :func:`family_order`; ``a_n`` holds one shape per row.
+    """
+
+    def __init__(self, tissue: TissueGeometry, constraints: PlanningConstraints,
+                 kind: np.ndarray, a_n: np.ndarray) -> None:
+        self._tissue = tissue
+        self._runs = []
+        with np.errstate(invalid="ignore", divide="ignore"):
+            for begin, end, family in _family_runs(kind):
+                prepare, solve = _FAMILIES[family]
+                constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[family]].T
+                prepared = prepare(tissue, constraints, a_n[begin:end], *constants)
+                self._runs.append((begin, end, solve, prepared))
+        self._bounds = np.array([[begin, end] for begin, end, _, _ in self._runs],
+                                dtype=int).reshape(-1, 2)
+        self._shaped: dict[tuple, tuple] = {}
+
+    def __call__(self, rows: np.ndarray, s0: np.ndarray, d_c: np.ndarray) -> np.ndarray:
+        """``l0`` of the roots of rows ``rows`` (ascending) at ``s0`` and ``d_c``, arrays
+        whose first axis runs over ``rows`` (or of length one)."""
+        shape = np.broadcast_shapes(np.shape(s0), np.shape(d_c))
+        l0 = np.zeros(shape)
+        trailing = (1,) * (len(shape) - 1)
+        cuts = np.searchsorted(rows, self._bounds).tolist()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            for (begin, end, solve, prepared), (low, high) in zip(self._runs, cuts,
+                                                                   strict=True):
+                if low == high:
+                    continue
+                every = high - low == end - begin
+                key = (begin, trailing) if every else None
+                args = self._shaped.get(key) if every else None
+                if args is None:
+                    picked = None if every else rows[low:high] - begin
+                    args = tuple(_picked(value, picked, trailing) for value in prepared)
+                    if every:
+                        self._shaped[key] = args
+                l0[low:high] = solve(self._tissue, _rows(s0, low, high),
+                                     0.5 * _rows(d_c, low, high), *args)
+        return l0
+
+
+def _picked(value, picked: np.ndarray | None, trailing: tuple[int, ...]):
+    """A prepared per-row value of :class:`RowRoots` (an array, or one number for all rows)
+    for the rows ``picked`` (all if ``None``), shaped to broadcast with ``trailing`` axes."""
+    if np.ndim(value) == 0:
+        return value
+    value = value if picked is None else value[picked]
+    return value.reshape((-1, *trailing))
 
 
 def _constant_columns(kinds: np.ndarray, family: int, trailing: int) -> np.ndarray:
@@ -255,14 +330,14 @@ def all_roots(tissue: TissueGeometry, constraints: PlanningConstraints, s0: np.n
     leading axis (the same arithmetic per element as one call per kind)."""
     s0, d_c, a_n = (np.asarray(v, dtype=float) for v in (s0, d_c, a_n))
     shape = np.broadcast_shapes(s0.shape, d_c.shape, a_n.shape)
-    line = _Line(tissue, constraints, s0[None], 0.5 * d_c[None], a_n[None])
     kinds = np.arange(first, stop)
     roots = np.empty((kinds.size, *shape))
     with np.errstate(invalid="ignore", divide="ignore"):
         for family in np.unique(_KIND_FAMILY[kinds]).tolist():
             chosen = kinds[_KIND_FAMILY[kinds] == family]
             constants = _constant_columns(chosen, family, len(shape))
-            roots[chosen - first] = _FAMILIES[family](line, *constants)
+            roots[chosen - first] = _solved(family, tissue, constraints, s0[None],
+                                            0.5 * d_c[None], a_n[None], constants)
     return roots
 
 
@@ -316,5 +391,9 @@ def line_segments(tissue: TissueGeometry, constraints: PlanningConstraints,
     middle = 0.5 * (start + end)
     # The line columns keep their own shapes: what depends on them only is computed once.
     # A circle that misses a surface fails that side's reach constraint only.
-    violated, feasible = constraint_violations(tissue, constraints, s0, middle, d_c, a_n)
+    pieces = [constraint_violations(tissue, constraints, s0, part, d_c, a_n)
+              for part in np.array_split(middle, math.ceil(middle.size / CANDIDATES_PER_CALL))]
+    violated = {name: np.concatenate([piece[0][name] for piece in pieces])
+                for name in pieces[0][0]}
+    feasible = np.concatenate([piece[1] for piece in pieces])
     return LineSegments(start, end, feasible, violated, ends[:-1], ends[1:])

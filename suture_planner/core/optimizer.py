@@ -37,10 +37,10 @@ from suture_planner.core.boundaries import (
     MIRRORED_ROOT,
     ROOT_KINDS,
     LineSegments,
+    RowRoots,
     all_roots,
     family_order,
     line_segments,
-    roots_by_row,
 )
 from suture_planner.core.catalog import (
     CatalogSource,
@@ -94,10 +94,14 @@ _SEGMENTS_SAMPLED = 2
 _CURVES_PER_GROUP = 4
 # Distance (mm) by which points at a root are moved into the segment they belong to.
 _NUDGE_MM = 1e-7
-# Pattern-search stencil half width m by number of free coordinates (points per axis 2m + 1):
-# a model call costs about the same for a few or a few hundred points, so wide stencils in
-# few dimensions converge in fewer calls.
-_STENCIL = {1: 8, 2: 6, 3: 4}
+# What a pattern-search call costs on the reference machine (s): a fixed part (the loop and
+# the model's array calls) and a part per stencil point, larger where l0 follows a root (the
+# roots are solved at every point). The stencil widths minimise calls x cost (speed only:
+# every search reaches its tolerance whatever the widths).
+_CALL_COST_S = 180e-6
+_POINT_COST_S = 25e-9
+_FOLLOWING_POINT_COST_S = 60e-9
+_MAX_SHRINKS = 12
 _MAX_ITERATIONS = 60
 
 _HALF_PI = 0.5 * math.pi
@@ -261,67 +265,94 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
     return objective
 
 
-@lru_cache(maxsize=8)
-def _stencil(dimensions: int, half_width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ``(2m+1)^k`` stencil as orthogonal axes: the offsets along one axis, each point's
-    index on every axis (shape (k, points), C order) and which points lie on its edge."""
-    axis = np.arange(-half_width, half_width + 1, dtype=float)
-    index = np.indices((axis.size,) * dimensions).reshape(dimensions, -1)
-    return axis, index, (np.abs(axis[index]) == half_width).any(axis=0)
+@lru_cache(maxsize=64)
+def _stencil(half_widths: tuple[int, ...]) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """A stencil of ``2 m_j + 1`` points along each free coordinate j, as orthogonal axes:
+    the offsets along each axis, each point's index on every axis (shape (k, points), C
+    order) and, per axis, which points lie on that axis's edge (shape (k, points))."""
+    axes = [np.arange(-m, m + 1, dtype=float) for m in half_widths]
+    index = np.indices(tuple(a.size for a in axes)).reshape(len(axes), -1)
+    edge = np.stack([np.abs(a[i]) == m for a, i, m in zip(axes, index, half_widths,
+                                                          strict=True)])
+    return axes, index, edge
+
+
+def _half_widths(spans: np.ndarray, tolerance: float, starts: int,
+                 following: bool) -> tuple[int, ...]:
+    """Stencil half widths ``m_j`` for initial half spans ``spans`` (one per free coordinate):
+    for each number of shrinks n, the least ``m_j`` with ``spans_j / m_j**n <= tolerance``
+    (every coordinate reaches the tolerance after n shrinks); the n of least estimated cost
+    (n calls of ``starts`` stencils)."""
+    point_cost = _FOLLOWING_POINT_COST_S if following else _POINT_COST_S
+    ratios = np.maximum(np.asarray(spans, dtype=float) / tolerance, 1.0)
+    best: tuple[float, tuple[int, ...]] | None = None
+    for shrinks in range(1, _MAX_SHRINKS + 1):
+        widths = tuple(max(1, math.ceil(ratio ** (1.0 / shrinks) * (1.0 - 1e-12)))
+                       for ratio in ratios.tolist())
+        cost = shrinks * (_CALL_COST_S + starts * math.prod(2 * m + 1 for m in widths)
+                          * point_cost)
+        if best is None or cost < best[0]:
+            best = (cost, widths)
+    return best[1]
 
 
 def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
                     free: tuple[int, ...], lower: np.ndarray, upper: np.ndarray,
-                    half_width: int,
+                    half_widths: tuple[int, ...],
                     tolerance: float = STEP_TOLERANCE_MM) -> tuple[np.ndarray, np.ndarray]:
     """Minimise ``objective`` from every start row of ``x`` (see module docstring).
 
-    ``step`` holds one initial step per start and free dimension. Each iteration evaluates
+    ``step`` holds one initial step per start and free coordinate. Each iteration evaluates
     the stencils of all unconverged starts in one call, each free coordinate passed as its
-    own axis (shape (starts, 2m+1) along axis 1 + j), so whatever depends on some
+    own axis (shape (starts, 2 m_j + 1) along axis 1 + j), so whatever depends on some
     coordinates only is computed on those; a start's own value is the centre of its first
     stencil, and an infeasible start stays where it is. Returns the final (x, f).
     """
-    x = x.copy()
-    step = np.array(step, dtype=float)
-    free_idx = list(free)
-    axis, index, on_edge = _stencil(len(free), half_width)
-    grid = (axis.size,) * len(free)
-    low, high = lower[free_idx, None, None], upper[free_idx, None, None]
-    dims = np.arange(len(free))[:, None]
+    x, f = x.copy(), np.zeros(len(x))
     if len(x) == 0:
-        return x, np.zeros(0)
-    active, f = np.arange(len(x)), None
+        return x, f
+    axes, index, on_edge = _stencil(tuple(half_widths))
+    widths = np.array(half_widths, dtype=float)
+    grid = tuple(a.size for a in axes)
+    # The unconverged starts, compact: their rows in x, positions, steps and values.
+    rows, here, steps, values = np.arange(len(x)), x.copy(), np.array(step, dtype=float), None
     for _ in range(_MAX_ITERATIONS):
-        base = x[active]
-        moves = base[:, free_idx].T[:, :, None] + step[active].T[:, :, None] * axis
-        moves = np.minimum(np.maximum(moves, low, out=moves), high, out=moves)
-        single = (active.size,) + (1,) * len(free)
-        columns = [base[:, dim].reshape(single) for dim in range(4)]
-        for j, dim in enumerate(free):
-            columns[dim] = moves[j].reshape((*single[:1 + j], axis.size, *single[2 + j:]))
-        fc = objective(tuple(columns), active)
-        if fc.shape[1:] != grid:  # a value that does not depend on every free coordinate
-            fc = np.broadcast_to(fc, (active.size, *grid))
-        fc = fc.reshape(active.size, -1)
-        if f is None:  # the first stencils: their centres are the starts
-            f = fc[:, fc.shape[1] // 2].copy()
-            current = np.where(np.isfinite(f), f, -np.inf)
-        else:
-            current = f[active]
-        best = np.argmin(fc, axis=1)
-        fbest = fc[np.arange(active.size), best]
-        better = fbest < current
-        moved = np.flatnonzero(better)
-        chosen = moves[dims, moved, index[:, best[moved]]]  # (free, moved): their best points
-        x[active[moved, None], free_idx] = chosen.T
-        f[active[better]] = fbest[better]
-        # Optimum inside the stencil: zoom in; beyond it: go faster.
-        step[active] /= np.where(better & on_edge[best], 0.5, half_width)[:, None]
-        # Run until a stencil with every step below ``tolerance`` has been evaluated.
-        active = np.flatnonzero((step.max(axis=1) * half_width > tolerance) & np.isfinite(f))
-        if active.size == 0:
+        count = rows.size
+        if count == 0:
             break
+        columns = [here[:, dim].reshape((count,) + (1,) * len(free)) for dim in range(4)]
+        moves = []
+        for j, dim in enumerate(free):
+            move = here[:, dim, None] + steps[:, j, None] * axes[j]
+            moves.append(np.minimum(np.maximum(move, lower[dim], out=move), upper[dim],
+                                    out=move))
+            columns[dim] = move.reshape((count,) + (1,) * j + (grid[j],)
+                                        + (1,) * (len(free) - j - 1))
+        fc = objective(tuple(columns), rows)
+        if fc.shape[1:] != grid:  # a value that does not depend on every free coordinate
+            fc = np.broadcast_to(fc, (count, *grid))
+        fc = fc.reshape(count, -1)
+        if values is None:  # the first stencils: their centres are the starts
+            values = fc[:, fc.shape[1] // 2].copy()
+            current = np.where(np.isfinite(values), values, -np.inf)
+        else:
+            current = values
+        best = np.argmin(fc, axis=1)
+        fbest = fc[np.arange(count), best]
+        better = fbest < current
+        for j, dim in enumerate(free):
+            here[:, dim] = np.where(better, moves[j][np.arange(count), index[j, best]],
+                                    here[:, dim])
+        values = np.where(better, fbest, values)
+        # Per coordinate: the best point inside the stencil along it, zoom in; on its edge,
+        # go faster.
+        steps /= np.where(better & on_edge[:, best], 0.5, widths[:, None]).T
+        # Run until a stencil with every step below ``tolerance`` has been evaluated.
+        going = ((steps * widths).max(axis=1) > tolerance) & np.isfinite(values)
+        if not going.all():
+            x[rows], f[rows] = here, values
+            rows, here, steps, values = rows[going], here[going], steps[going], values[going]
+    x[rows], f[rows] = here, values
     return x, f
 
 
@@ -329,14 +360,6 @@ def _half_axes(problem: _Problem) -> tuple[np.ndarray, np.ndarray]:
     """Coarse s0 (>= 0 half) and l0 axes."""
     lo, hi = problem.lower, problem.upper
     return np.linspace(0.0, hi[0], _GRID_S0), np.linspace(lo[1], hi[1], _GRID_L0)
-
-
-def _grid_steps(problem: _Problem, half_width: int) -> np.ndarray:
-    """Initial pattern-search steps of ``(s0, l0, d_c)``: one coarse cell per stencil."""
-    lo, hi = problem.lower, problem.upper
-    cells = np.array([hi[0] / (_GRID_S0 - 1), (hi[1] - lo[1]) / (_GRID_L0 - 1),
-                      (hi[2] - lo[2]) / (_GRID_DIAMETER - 1)])
-    return cells / half_width
 
 
 @dataclass(frozen=True)
@@ -396,27 +419,16 @@ class _Starts:
                        self.height[rows])
 
 
-def _root_rows(problem: _Problem, kind: np.ndarray, s0: np.ndarray, d_c: np.ndarray,
-               a_n: np.ndarray) -> np.ndarray:
-    """``l0`` of the root of ``kind[i]`` along row ``i`` of the broadcast columns (0 where
-    ``kind < 0``); rows of a 1-D input are single points."""
-    flat = max(np.ndim(s0), np.ndim(d_c), np.ndim(a_n)) == 1
-    if flat:
-        s0, d_c, a_n = (np.asarray(v)[:, None] for v in (s0, d_c, a_n))
-    l0 = roots_by_row(problem.tissue, problem.constraints, kind, s0, d_c, a_n)
-    return l0[:, 0] if flat else l0
-
-
-def _following_roots(problem: _Problem, objective: Objective, kind: np.ndarray) -> Objective:
+def _following_roots(problem: _Problem, objective: Objective, roots: RowRoots) -> Objective:
     """``objective`` in coordinates where each start's ``l0`` column is the height above the
-    root of its ``kind`` (a constraint boundary or an error's kink), so moves in ``s0`` and
-    ``d_c`` slide along that curve; plain ``l0`` where ``kind < 0``. Centres outside the
-    ``l0`` domain cost +inf."""
+    root it follows (a constraint boundary or an error's kink; ``roots``), so moves in
+    ``s0`` and ``d_c`` slide along that curve; plain ``l0`` for a start following none.
+    Centres outside the ``l0`` domain cost +inf."""
     low, high = problem.lower[1], problem.upper[1]
 
     def shifted(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         s0, height, d_c, a_n = columns
-        l0 = height + _root_rows(problem, kind[rows], s0, d_c, a_n)
+        l0 = height + roots(rows, s0, d_c)
         value = objective((s0, l0, d_c, a_n), rows)
         return np.where((l0 >= low) & (l0 <= high), value, np.inf)
 
@@ -438,22 +450,26 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
     def in_start_order(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         return objective(columns, order[rows])
 
-    half_width = _STENCIL[len(free)]
+    following = bool((kind >= 0).any())
+    spans = starts.step[:, list(free)].max(axis=0, initial=0.0)
+    half_widths = _half_widths(spans, tolerance, len(kind), following)
     x = starts.x[order]
     x[:, 1] = starts.height[order]
     lower, upper = problem.lower.copy(), problem.upper.copy()
     objective_searched = in_start_order  # plain starts only: l0 kept in its domain by bounds
-    if (kind >= 0).any():  # a height above a root may be negative
+    roots = RowRoots(problem.tissue, problem.constraints, kind, x[:, 3])
+    if following:  # a height above a root may be negative
         span = upper[1] - lower[1]
         lower[1], upper[1] = -span, span
-        objective_searched = _following_roots(problem, in_start_order, kind)
-    x, f = _pattern_search(objective_searched, x, starts.step[order][:, list(free)] / half_width,
-                           free, lower, upper, half_width, tolerance)
+        objective_searched = _following_roots(problem, in_start_order, roots)
+    x, f = _pattern_search(objective_searched, x,
+                           starts.step[order][:, list(free)] / np.array(half_widths), free,
+                           lower, upper, half_widths, tolerance)
     found_f = np.empty_like(f)
     found_f[order] = f
     if not positions:
         return None, found_f
-    x[:, 1] += _root_rows(problem, kind, x[:, 0], x[:, 2], x[:, 3])
+    x[:, 1] += roots(np.arange(len(x)), x[:, 0, None], x[:, 2, None])[:, 0]
     found_x = np.empty_like(x)
     found_x[order] = x
     return found_x, found_f
@@ -600,20 +616,23 @@ def _curve_starts(problem: _Problem, lines: _Lines) -> _Starts:
 def _cheapest_kinds(cost: np.ndarray, kind: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per row (group) of ``cost`` (groups, points): the :data:`_CURVES_PER_GROUP` kinds whose
-    cheapest finite point costs least (ties: lowest index), as (group, kind, point index)
-    in group order, cheapest first; all groups in a few array calls."""
-    groups = cost.shape[0]
-    order = np.argsort(cost, axis=1, kind="stable")
-    finite = np.isfinite(np.take_along_axis(cost, order, axis=1))
-    row = np.broadcast_to(np.arange(groups)[:, None], order.shape)[finite]
-    sorted_kind = np.take_along_axis(kind, order, axis=1)[finite]
-    # First occurrence of each (group, kind) in (group, cost) order: its cheapest point.
-    first = np.unique(row * len(ROOT_KINDS) + sorted_kind, return_index=True)[1]
-    first.sort()
-    chosen_row = row[first]
-    rank = np.arange(first.size) - np.searchsorted(chosen_row, chosen_row)  # within a group
-    keep = first[rank < _CURVES_PER_GROUP]
-    return row[keep], sorted_kind[keep], order[finite][keep]
+    cheapest finite point costs least (ties: lowest point index), as (group, kind, point
+    index) in group order, cheapest first; all groups in a few array calls."""
+    groups, points = cost.shape
+    kinds = len(ROOT_KINDS)
+    row, point = np.nonzero(np.isfinite(cost))
+    values = cost[row, point]
+    key = row * kinds + kind[row, point]  # one key per (group, kind)
+    least = np.full(groups * kinds, np.inf)
+    np.minimum.at(least, key, values)
+    at = np.full(groups * kinds, points)  # the lowest index of each key's cheapest point
+    cheapest = values == least[key]
+    np.minimum.at(at, key[cheapest], point[cheapest])
+    found = np.flatnonzero(at < points)
+    found = found[np.lexsort((at[found], least[found], found // kinds))]
+    group = found // kinds
+    keep = found[np.arange(found.size) - np.searchsorted(group, group) < _CURVES_PER_GROUP]
+    return keep // kinds, keep % kinds, at[keep]
 
 
 def _best_per_group(x: np.ndarray, f: np.ndarray, groups: np.ndarray
@@ -676,14 +695,18 @@ def _extreme_starts(problem: _Problem, lines: _Lines
     l0, kind, deviations, feasible = found.l0, found.kind, found.deviations, found.feasible
     which = np.repeat(np.arange(4), 2)  # beta, e, d_h, s_n, each as min then max
     signs = np.tile([1.0, -1.0], 4)
-    shape = (len(which), -1)
-    signed = signs.reshape((-1,) + (1,) * feasible.ndim)
-    own = np.where(feasible, signed * deviations[which], np.inf).reshape(shape)
-    mirror = np.where(feasible, signed * deviations[_MIRROR_ROWS[which]], np.inf).reshape(shape)
-    use_mirror = mirror.min(axis=1) < own.min(axis=1)
-    chosen = np.where(use_mirror[:, None], mirror, own)
-    index = np.argmin(chosen, axis=1)
-    values = chosen[np.arange(len(which)), index]
+    # Least +Delta_i and least -Delta_i (where Delta_i is largest) over the feasible candidates.
+    errors = deviations.reshape(6, -1)
+    usable = feasible.reshape(-1)
+    rows = np.arange(6)
+    lowest, highest = np.where(usable, errors, np.inf), np.where(usable, errors, -np.inf)
+    least_at = np.stack([np.argmin(lowest, axis=1), np.argmax(highest, axis=1)])  # (sign, error)
+    least = np.stack([lowest[rows, least_at[0]], -highest[rows, least_at[1]]])
+    side = np.tile([0, 1], 4)
+    mirrored = _MIRROR_ROWS[which]
+    use_mirror = least[side, mirrored] < least[side, which]
+    chosen = np.where(use_mirror, mirrored, which)
+    index, values = least_at[side, chosen], least[side, chosen]
     rows = lines.point_rows(l0, index)
     kinds = kind.reshape(-1)[index]
     rows[use_mirror, 0] *= -1.0
