@@ -61,21 +61,24 @@ def ruling_constraints(segments: LineSegments, group: int) -> tuple[str, ...]:
     constraints are the reason; otherwise a greedy cover of those segments, the constraint
     failing on most first (one name, or a mirror pair, when that alone rules it out).
     """
-    violated = {name: segments.violated[name][:, group].ravel() for name in CONSTRAINT_NAMES}
+    reach = [segments.violated[name][:, group].ravel() for name in _REACH]
     nonempty = (segments.end[:, group] > segments.start[:, group]).ravel()
-    spanning = nonempty & ~violated["entry_reach"] & ~violated["exit_reach"]
+    spanning = nonempty & ~reach[0] & ~reach[1]
     if not spanning.any():
         return _REACH
-    uncovered = spanning.copy()
     candidates = [name for name in CONSTRAINT_NAMES if name not in _REACH]
+    # Only the segments to cover: one row per candidate constraint.
+    violated = np.stack([segments.violated[name][:, group].ravel()[spanning]
+                         for name in candidates])
+    uncovered = np.ones(violated.shape[1], dtype=bool)
     chosen: list[str] = []
     while uncovered.any():
-        counts = [int(np.count_nonzero(violated[name] & uncovered)) for name in candidates]
+        counts = np.count_nonzero(violated & uncovered, axis=1)
         best = int(np.argmax(counts))
         if counts[best] == 0:
             break
         chosen.append(candidates[best])
-        uncovered &= ~violated[candidates[best]]
+        uncovered &= ~violated[best]
     named = set(chosen) | {MIRRORED_CONSTRAINT[name] for name in chosen}
     return tuple(name for name in CONSTRAINT_NAMES if name in named)
 

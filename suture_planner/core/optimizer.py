@@ -285,15 +285,10 @@ def _half_widths(spans: np.ndarray, tolerance: float, starts: int,
     (n calls of ``starts`` stencils)."""
     point_cost = _FOLLOWING_POINT_COST_S if following else _POINT_COST_S
     ratios = np.maximum(np.asarray(spans, dtype=float) / tolerance, 1.0)
-    best: tuple[float, tuple[int, ...]] | None = None
-    for shrinks in range(1, _MAX_SHRINKS + 1):
-        widths = tuple(max(1, math.ceil(ratio ** (1.0 / shrinks) * (1.0 - 1e-12)))
-                       for ratio in ratios.tolist())
-        cost = shrinks * (_CALL_COST_S + starts * math.prod(2 * m + 1 for m in widths)
-                          * point_cost)
-        if best is None or cost < best[0]:
-            best = (cost, widths)
-    return best[1]
+    shrinks = np.arange(1, _MAX_SHRINKS + 1)
+    widths = np.maximum(np.ceil(ratios ** (1.0 / shrinks[:, None]) * (1.0 - 1e-12)), 1.0)
+    cost = shrinks * (_CALL_COST_S + starts * np.prod(2.0 * widths + 1.0, axis=1) * point_cost)
+    return tuple(int(m) for m in widths[np.argmin(cost)])
 
 
 def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
@@ -385,13 +380,14 @@ class _GridCounts:
         off_axis = np.broadcast_to(lines.s0, lines.shape)[..., ::stride] > 0.0
         mirrored = points * off_axis  # points with a distinct mirror
 
-        def count(flags: np.ndarray, weight: np.ndarray) -> int:
-            return int(np.sum(weight, where=flags[..., ::stride]))
-
-        violations = {name: count(seg.violated[name], points)
-                      + count(seg.violated[MIRRORED_CONSTRAINT[name]], mirrored)
-                      for name in CONSTRAINT_NAMES}
-        feasible = count(seg.feasible, points) + count(seg.feasible, mirrored)
+        # Rows: every constraint's violations, then feasibility; columns: the grid points
+        # of each segment, and of its mirror.
+        rows = [seg.violated[name] for name in CONSTRAINT_NAMES] + [seg.feasible]
+        flags = np.stack([row[..., ::stride] for row in rows]).reshape(len(rows), -1)
+        direct, mirror = (flags @ weight.reshape(-1) for weight in (points, mirrored))
+        violations = {name: int(direct[i] + mirror[CONSTRAINT_NAMES.index(
+                          MIRRORED_CONSTRAINT[name])]) for i, name in enumerate(CONSTRAINT_NAMES)}
+        feasible = int(direct[-1] + mirror[-1])
         size = int(points.sum() + mirrored.sum())
         return cls(violations, feasible, size)
 
@@ -517,7 +513,14 @@ class _Lines:
         once (the samples and the extreme candidates both start from them)."""
         if "first_feasible" not in self._evaluated:
             seg = self.segments
-            pick = np.argsort(~seg.feasible, axis=0, kind="stable")[:_SEGMENTS_SAMPLED]
+            count = len(seg.feasible)
+            order = np.arange(count).reshape((-1,) + (1,) * (seg.feasible.ndim - 1))
+            rank = np.where(seg.feasible, order, order + count)  # feasible first, in order
+            picked = []
+            for _ in range(_SEGMENTS_SAMPLED):
+                picked.append(np.argmin(rank, axis=0)[None])
+                np.put_along_axis(rank, picked[-1], 2 * count, axis=0)
+            pick = np.concatenate(picked)
             self._evaluated["first_feasible"] = (pick, *(np.take_along_axis(v, pick, axis=0)
                                                          for v in (seg.start, seg.end)))
         return self._evaluated["first_feasible"]
