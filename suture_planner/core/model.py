@@ -361,11 +361,8 @@ def evaluate(
     clearance = tissue.edge_height + constraints.tissue_clearance
     t = tissue.surface_length
 
-    def full(value: np.ndarray) -> np.ndarray:
-        return value if value.shape == shape else np.broadcast_to(value, shape)
-
     margins = {
-        name: full(value) for name, value in (
+        name: _full(value, shape) for name, value in (
             ("entry_reach", side_in.reach),
             ("exit_reach", side_out.reach),
             ("entry_on_tissue", t - side_in.offset),
@@ -377,13 +374,13 @@ def evaluate(
         )
     }
     return Evaluation(
-        beta_in=full(_HALF_PI + side_in.alpha),
-        entry_offset=full(side_in.offset),
-        d_h=full(tissue.edge_height - (l0 - r)),
-        s_n=full(np.abs(s0)),
-        beta_out=full(_HALF_PI + side_out.alpha),
-        exit_offset=full(side_out.offset),
-        grasp_length=full(grasp_length),
+        beta_in=_full(_HALF_PI + side_in.alpha, shape),
+        entry_offset=_full(side_in.offset, shape),
+        d_h=_full(tissue.edge_height - (l0 - r), shape),
+        s_n=_full(np.abs(s0), shape),
+        beta_out=_full(_HALF_PI + side_out.alpha, shape),
+        exit_offset=_full(side_out.offset, shape),
+        grasp_length=_full(grasp_length, shape),
         margins=margins,
     )
 
@@ -510,7 +507,7 @@ def constraint_violations(
     off = both.offset > k.surface_length
     low_end = both.end_height < k.clearance
     grasp = 0.5 * both.r * (both.arc - both.theta)
-    violated = {name: np.broadcast_to(value, shape) for name, value in (
+    violated = {name: _full(value, shape) for name, value in (
         ("entry_reach", ~reach_ok[0]), ("exit_reach", ~reach_ok[1]),
         ("entry_on_tissue", off[0]), ("exit_on_tissue", off[1]),
         ("passes_under_wound", both.theta < 0.0),
@@ -520,7 +517,13 @@ def constraint_violations(
     feasible = (reach_ok[0] & reach_ok[1] & (both.offset <= k.surface_length).all(axis=0)
                 & (both.end_height >= k.clearance).all(axis=0) & (both.theta >= 0.0)
                 & (grasp >= constraints.min_grasp_length))
-    return violated, np.broadcast_to(feasible, shape)
+    return violated, _full(feasible, shape)
+
+
+def _full(value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` broadcast to ``shape`` (itself when it has that shape: broadcasting costs
+    a few microseconds a call even when there is nothing to do)."""
+    return value if value.shape == shape else np.broadcast_to(value, shape)
 
 
 #: Candidates per call for callers that evaluate large sets (every segment or sample of

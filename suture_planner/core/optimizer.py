@@ -279,14 +279,15 @@ def _stencil(half_widths: tuple[int, ...]) -> tuple[list[np.ndarray], np.ndarray
 
 def _half_widths(spans: np.ndarray, tolerance: float, starts: int,
                  following: bool) -> tuple[int, ...]:
-    """Stencil half widths ``m_j`` for initial half spans ``spans`` (one per free coordinate):
-    for each number of shrinks n, the least ``m_j`` with ``spans_j / m_j**n <= tolerance``
-    (every coordinate reaches the tolerance after n shrinks); the n of least estimated cost
-    (n calls of ``starts`` stencils)."""
+    """Stencil half widths ``m_j`` (at least 2: with 1 every move is an edge move) for
+    initial half spans ``spans``, one per free coordinate: for each number of shrinks n,
+    the least ``m_j`` with ``spans_j / m_j**n <= tolerance`` (every coordinate reaches the
+    tolerance after n shrinks); the n of least estimated cost (n calls of ``starts``
+    stencils)."""
     point_cost = _FOLLOWING_POINT_COST_S if following else _POINT_COST_S
     ratios = np.maximum(np.asarray(spans, dtype=float) / tolerance, 1.0)
     shrinks = np.arange(1, _MAX_SHRINKS + 1)
-    widths = np.maximum(np.ceil(ratios ** (1.0 / shrinks[:, None]) * (1.0 - 1e-12)), 1.0)
+    widths = np.maximum(np.ceil(ratios ** (1.0 / shrinks[:, None]) * (1.0 - 1e-12)), 2.0)
     cost = shrinks * (_CALL_COST_S + starts * np.prod(2.0 * widths + 1.0, axis=1) * point_cost)
     return tuple(int(m) for m in widths[np.argmin(cost)])
 
@@ -384,7 +385,9 @@ class _GridCounts:
         # of each segment, and of its mirror.
         rows = [seg.violated[name] for name in CONSTRAINT_NAMES] + [seg.feasible]
         flags = np.stack([row[..., ::stride] for row in rows]).reshape(len(rows), -1)
-        direct, mirror = (flags @ weight.reshape(-1) for weight in (points, mirrored))
+        # In floating point (a BLAS product; the counts are exact far beyond these sizes).
+        weights = np.stack([points.reshape(-1), mirrored.reshape(-1)], axis=1).astype(float)
+        direct, mirror = (flags.astype(float) @ weights).T
         violations = {name: int(direct[i] + mirror[CONSTRAINT_NAMES.index(
                           MIRRORED_CONSTRAINT[name])]) for i, name in enumerate(CONSTRAINT_NAMES)}
         feasible = int(direct[-1] + mirror[-1])
@@ -555,9 +558,9 @@ class _Lines:
 
     def point_rows(self, l0: np.ndarray, index: np.ndarray) -> np.ndarray:
         """Rows ``(s0, l0, d_c, a_n)`` of points at flat ``index`` into ``l0`` (points, *lines)."""
-        full = l0.shape
-        columns = [np.broadcast_to(v, full) for v in (self.s0, l0, self.d_c, self.a_n)]
-        return np.stack([c.reshape(-1)[index] for c in columns], axis=-1)
+        at = np.unravel_index(index, l0.shape)
+        return np.stack([np.broadcast_to(v, l0.shape)[at]
+                         for v in (self.s0, l0, self.d_c, self.a_n)], axis=-1)
 
 
 def _sides(problem: _Problem) -> list[tuple[float, np.ndarray]]:
