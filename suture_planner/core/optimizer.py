@@ -211,8 +211,10 @@ class _Problem:
 
     def terms(self, s0, l0, d_c, a_n) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
         """Absolute errors and feasibility only: the search's inner loop."""
-        self.evaluations += int(np.broadcast(s0, l0, d_c, a_n).size)
-        return deviations_and_feasibility(self.tissue, self.constraints, s0, l0, d_c, a_n)
+        deviations, feasible = deviations_and_feasibility(self.tissue, self.constraints, s0,
+                                                          l0, d_c, a_n)
+        self.evaluations += feasible.size  # feasibility has the candidates' shape
+        return deviations, feasible
 
     def cost_scale(self) -> np.ndarray:
         """``lambda_i / (max_i - min_i)``; a zero-width error range contributes 0."""
@@ -312,11 +314,15 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
     grid = tuple(a.size for a in axes)
     # The unconverged starts, compact: their rows in x, positions, steps and values.
     rows, here, steps, values = np.arange(len(x)), x.copy(), np.array(step, dtype=float), None
+    fixed = None  # the columns of the coordinates that do not move, for these starts
     for _ in range(_MAX_ITERATIONS):
         count = rows.size
         if count == 0:
             break
-        columns = [here[:, dim].reshape((count,) + (1,) * len(free)) for dim in range(4)]
+        if fixed is None:
+            fixed = [here[:, dim].reshape((count,) + (1,) * len(free)) for dim in range(4)]
+            each = np.arange(count)
+        columns = list(fixed)
         moves = []
         for j, dim in enumerate(free):
             move = here[:, dim, None] + steps[:, j, None] * axes[j]
@@ -334,11 +340,10 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
         else:
             current = values
         best = np.argmin(fc, axis=1)
-        fbest = fc[np.arange(count), best]
+        fbest = fc[each, best]
         better = fbest < current
         for j, dim in enumerate(free):
-            here[:, dim] = np.where(better, moves[j][np.arange(count), index[j, best]],
-                                    here[:, dim])
+            here[:, dim] = np.where(better, moves[j][each, index[j, best]], here[:, dim])
         values = np.where(better, fbest, values)
         # Per coordinate: the best point inside the stencil along it, zoom in; on its edge,
         # go faster.
@@ -348,6 +353,7 @@ def _pattern_search(objective: Objective, x: np.ndarray, step: np.ndarray,
         if not going.all():
             x[rows], f[rows] = here, values
             rows, here, steps, values = rows[going], here[going], steps[going], values[going]
+            fixed = None
     x[rows], f[rows] = here, values
     return x, f
 
