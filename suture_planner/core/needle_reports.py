@@ -52,33 +52,31 @@ class NeedleReport:
 _REACH = ("entry_reach", "exit_reach")
 
 
-def ruling_constraints(segments: LineSegments, group: int) -> tuple[str, ...]:
-    """Constraints of which at least one fails at every position of the lines of ``group``
-    (first line axis, ``s0 >= 0``), with their mirror images (for ``s0 < 0``), in
-    :data:`CONSTRAINT_NAMES` order.
+def ruling_constraints(violated: np.ndarray, nonempty: np.ndarray) -> tuple[str, ...]:
+    """Constraints of which at least one fails at every position of some lines, given which
+    constraint each of their segments violates (``violated``, one row per name of
+    :data:`CONSTRAINT_NAMES`) and which segments are not empty; with their mirror images
+    (for ``s0 < 0``), in :data:`CONSTRAINT_NAMES` order.
 
     Where the circle meets both surfaces is looked at first: if it never does, the reach
     constraints are the reason; otherwise a greedy cover of those segments, the constraint
     failing on most first (one name, or a mirror pair, when that alone rules it out).
     """
-    reach = [segments.violated[name][:, group].ravel() for name in _REACH]
-    nonempty = (segments.end[:, group] > segments.start[:, group]).ravel()
-    spanning = nonempty & ~reach[0] & ~reach[1]
+    reach = [CONSTRAINT_NAMES.index(name) for name in _REACH]
+    spanning = nonempty & ~violated[reach[0]] & ~violated[reach[1]]
     if not spanning.any():
         return _REACH
-    candidates = [name for name in CONSTRAINT_NAMES if name not in _REACH]
-    # Only the segments to cover: one row per candidate constraint.
-    violated = np.stack([segments.violated[name][:, group].ravel()[spanning]
-                         for name in candidates])
-    uncovered = np.ones(violated.shape[1], dtype=bool)
+    rows = [i for i in range(len(CONSTRAINT_NAMES)) if i not in reach]
+    to_cover = violated[rows][:, spanning]  # the segments to cover, a row per candidate
+    uncovered = np.ones(to_cover.shape[1], dtype=bool)
     chosen: list[str] = []
     while uncovered.any():
-        counts = np.count_nonzero(violated & uncovered, axis=1)
+        counts = np.count_nonzero(to_cover & uncovered, axis=1)
         best = int(np.argmax(counts))
         if counts[best] == 0:
             break
-        chosen.append(candidates[best])
-        uncovered &= ~violated[best]
+        chosen.append(CONSTRAINT_NAMES[rows[best]])
+        uncovered &= ~to_cover[best]
     named = set(chosen) | {MIRRORED_CONSTRAINT[name] for name in chosen}
     return tuple(name for name in CONSTRAINT_NAMES if name in named)
 
@@ -88,23 +86,31 @@ def needle_reports(needles: tuple[NeedleSpec, ...], group_of: dict[NeedleSpec, i
                    costs: dict[int, float]) -> tuple[NeedleReport, ...]:
     """Reports of ``needles`` in catalogue order; ``group_of`` maps a needle to its line
     group (first axis of ``segments``, lines along ``s0_lines``) and ``costs`` a group to the
-    cost of its optimum (absent when unusable)."""
+    cost of its optimum (absent when unusable). Each group's verdict is found once."""
     low, high = segments.hull()  # (groups, lines)
+    usable = np.isfinite(low)
+    l0_low = np.where(usable, low, np.inf).min(axis=1)
+    l0_high = np.where(usable, high, -np.inf).max(axis=1)
+    s0_max = np.where(usable, s0_lines, -np.inf).max(axis=1)
     order = sorted(range(len(needles)), key=lambda i: (costs.get(group_of[needles[i]],
                                                                  math.inf), i))
     rank_of = {i: k + 1 for k, i in enumerate(order) if group_of[needles[i]] in costs}
+    violated = np.stack([segments.violated[name] for name in CONSTRAINT_NAMES])
+    nonempty = segments.end > segments.start
+    ruled: dict[int, tuple[str, ...]] = {}
     reports = []
     for i, needle in enumerate(needles):
         group = group_of[needle]
-        usable = np.isfinite(low[group])
-        if group in costs and usable.any():
-            s0_max = float(s0_lines[usable].max())
+        if group in costs and usable[group].any():
+            reach = float(s0_max[group])
             reports.append(NeedleReport(
                 needle, True, costs[group], rank_of[i],
-                (float(np.nanmin(low[group])), float(np.nanmax(high[group]))),
-                (-s0_max, s0_max), ()))
+                (float(l0_low[group]), float(l0_high[group])), (-reach, reach), ()))
         else:
+            if group not in ruled:
+                ruled[group] = ruling_constraints(
+                    violated[:, :, group].reshape(len(CONSTRAINT_NAMES), -1),
+                    nonempty[:, group].ravel())
             reports.append(NeedleReport(needle, False, math.inf, None, (math.nan, math.nan),
-                                        (math.nan, math.nan),
-                                        ruling_constraints(segments, group)))
+                                        (math.nan, math.nan), ruled[group]))
     return tuple(reports)
