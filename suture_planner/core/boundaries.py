@@ -367,6 +367,13 @@ class LineSegments:
     low_root: np.ndarray
     high_root: np.ndarray
 
+    def of_groups(self, groups: np.ndarray) -> LineSegments:
+        """The segments of the line groups ``groups`` (indices along the first line axis)."""
+        return LineSegments(self.start[:, groups], self.end[:, groups],
+                            self.feasible[:, groups],
+                            {name: flags[:, groups] for name, flags in self.violated.items()},
+                            self.low_root[:, groups], self.high_root[:, groups])
+
     def hull(self) -> tuple[np.ndarray, np.ndarray]:
         """Lowest start and highest end of the feasible segments of each line (NaN if none)."""
         low = np.where(self.feasible, self.start, np.inf).min(axis=0)

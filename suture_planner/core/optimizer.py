@@ -516,6 +516,14 @@ class _Lines:
     def shape(self) -> tuple[int, ...]:
         return self.segments.start.shape[1:]
 
+    def of_groups(self, groups: np.ndarray) -> _Lines:
+        """These lines for the groups ``groups`` only (indices along the first line axis)."""
+        def picked(values: np.ndarray) -> np.ndarray:
+            return values[groups] if np.shape(values)[0] > 1 else values
+
+        return _Lines(picked(self.s0), picked(self.d_c), picked(self.a_n),
+                      self.segments.of_groups(groups), self.steps)
+
     def first_feasible(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The first :data:`_SEGMENTS_SAMPLED` feasible segments of each line (infeasible
         ones after them where a line has fewer): their indices, starts and ends; computed
@@ -824,10 +832,8 @@ def _widen_for_outsiders(problem: _Problem, lines: _Lines) -> None:
     domain (their range is not in it, and a cost below zero must not happen)."""
     outside = _outside_domain(problem, lines)
     if outside.size:
-        sub = _Lines(lines.s0, lines.d_c[outside], lines.a_n[outside],
-                     line_segments(problem.tissue, problem.constraints, lines.s0,
-                                   lines.d_c[outside], lines.a_n[outside]), lines.steps)
-        problem.normalization = _widened(problem.normalization, *_extremes(problem, sub, (0, 1)))
+        problem.normalization = _widened(problem.normalization,
+                                         *_extremes(problem, lines.of_groups(outside), (0, 1)))
 
 
 def _solve_catalog(problem: _Problem, needles: tuple[NeedleSpec, ...]) -> _CatalogSearch:
@@ -838,7 +844,11 @@ def _solve_catalog(problem: _Problem, needles: tuple[NeedleSpec, ...]) -> _Catal
     lines = _catalog_lines(problem, geometries)
     _widen_for_outsiders(problem, lines)
     grid = _GridCounts.from_lines(lines, _half_axes(problem)[1], _CATALOG_LINE_STRIDE)
-    best = _refine(problem, lines, (0, 1))
+    # Only needles with a feasible segment are searched (the others have no start).
+    usable = np.flatnonzero(lines.segments.feasible.any(axis=(0, 2)))
+    best = {} if usable.size == 0 else {
+        int(usable[group]): found
+        for group, found in _refine(problem, lines.of_groups(usable), (0, 1)).items()}
     ranked = sorted((best[group_of[n]][1], index, n) for index, n in enumerate(needles)
                     if group_of[n] in best)
     reports = needle_reports(needles, group_of, lines.segments, lines.s0[0],
