@@ -419,6 +419,11 @@ class _Starts:
         return _Starts(*(np.concatenate([getattr(p, f) for p in parts])
                          for f in ("x", "kind", "group", "step", "height")))
 
+    def plain(self) -> _Starts:
+        """The same starts following no root (their ``l0`` searched as it is)."""
+        return _Starts(self.x, np.full(len(self.x), -1), self.group, self.step,
+                       self.x[:, 1].copy())
+
     def subset(self, rows: np.ndarray) -> _Starts:
         return _Starts(self.x[rows], self.kind[rows], self.group[rows], self.step[rows],
                        self.height[rows])
@@ -740,9 +745,10 @@ def _extreme_starts(problem: _Problem, lines: _Lines
 def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
               ) -> tuple[np.ndarray, np.ndarray]:
     """Min and max of the six errors over the feasible part of the lines, refined off the
-    lines from the root each extreme lies on, twice in one batch: with every coordinate
-    free, and along that root (its height kept), so an extreme on a ridge between two
-    boundaries is followed too."""
+    lines from the root each extreme lies on, twice: with every coordinate free (plain
+    coordinates, so a step may leave the root for the interior or for another boundary),
+    and along that root (its height kept), so an extreme on a ridge between two boundaries
+    is followed too."""
     starts, signs, values = _extreme_starts(problem, lines)
     which = np.repeat(np.arange(4), 2)
     # Nothing beats a minimum of 0 or the largest |s0| of the domain: no search for those.
@@ -754,8 +760,8 @@ def _extremes(problem: _Problem, lines: _Lines, free: tuple[int, ...]
         one_hot = np.zeros((todo.size, 6))
         one_hot[np.arange(todo.size), which[todo]] = signs[todo]
         objective = _weighted_errors(problem, one_hot)
-        _, free_found = _search(problem, objective, picked, free, NORMALIZATION_TOLERANCE_MM,
-                                positions=False)
+        _, free_found = _search(problem, objective, picked.plain(), free,
+                                NORMALIZATION_TOLERANCE_MM, positions=False)
         # Along the root: l0 is not free, so the stencil spans the other coordinates only.
         along = tuple(d for d in free if d != 1)
         _, along_found = _search(problem, objective, picked, along,
