@@ -52,33 +52,39 @@ class NeedleReport:
 _REACH = ("entry_reach", "exit_reach")
 
 
-def ruling_constraints(violated: np.ndarray, nonempty: np.ndarray) -> tuple[str, ...]:
-    """Constraints of which at least one fails at every position of some lines, given which
-    constraint each of their segments violates (``violated``, one row per name of
-    :data:`CONSTRAINT_NAMES`) and which segments are not empty; with their mirror images
-    (for ``s0 < 0``), in :data:`CONSTRAINT_NAMES` order.
+def ruling_constraints(violated: np.ndarray, nonempty: np.ndarray) -> list[tuple[str, ...]]:
+    """For each group of lines: constraints of which at least one fails at every position,
+    given which constraint each segment violates (``violated``, shape (groups, names of
+    :data:`CONSTRAINT_NAMES`, segments)) and which segments are not empty (groups,
+    segments); with their mirror images (for ``s0 < 0``), in :data:`CONSTRAINT_NAMES` order.
 
     Where the circle meets both surfaces is looked at first: if it never does, the reach
     constraints are the reason; otherwise a greedy cover of those segments, the constraint
-    failing on most first (one name, or a mirror pair, when that alone rules it out).
+    failing on most first (one name, or a mirror pair, when that alone rules it out), for
+    all groups at once.
     """
     reach = [CONSTRAINT_NAMES.index(name) for name in _REACH]
-    spanning = nonempty & ~violated[reach[0]] & ~violated[reach[1]]
-    if not spanning.any():
-        return _REACH
+    spanning = nonempty & ~violated[:, reach[0]] & ~violated[:, reach[1]]
     rows = [i for i in range(len(CONSTRAINT_NAMES)) if i not in reach]
-    to_cover = violated[rows][:, spanning]  # the segments to cover, a row per candidate
-    uncovered = np.ones(to_cover.shape[1], dtype=bool)
-    chosen: list[str] = []
-    while uncovered.any():
-        counts = np.count_nonzero(to_cover & uncovered, axis=1)
-        best = int(np.argmax(counts))
-        if counts[best] == 0:
+    to_cover = violated[:, rows] & spanning[:, None, :]  # a row per candidate constraint
+    groups = np.arange(len(violated))
+    uncovered = spanning.copy()
+    chosen: list[list[str]] = [[] for _ in groups]
+    while True:
+        counts = np.count_nonzero(to_cover & uncovered[:, None, :], axis=2)
+        best = np.argmax(counts, axis=1)
+        going = counts[groups, best] > 0
+        if not going.any():
             break
-        chosen.append(CONSTRAINT_NAMES[rows[best]])
-        uncovered &= ~to_cover[best]
-    named = set(chosen) | {MIRRORED_CONSTRAINT[name] for name in chosen}
-    return tuple(name for name in CONSTRAINT_NAMES if name in named)
+        for group in np.flatnonzero(going).tolist():
+            chosen[group].append(CONSTRAINT_NAMES[rows[best[group]]])
+        uncovered &= ~(to_cover[groups, best] & going[:, None])
+    ruled = []
+    for group, names in enumerate(chosen):
+        named = set(names) | {MIRRORED_CONSTRAINT[name] for name in names}
+        ruled.append(_REACH if not spanning[group].any() else
+                     tuple(name for name in CONSTRAINT_NAMES if name in named))
+    return ruled
 
 
 def needle_reports(needles: tuple[NeedleSpec, ...], group_of: dict[NeedleSpec, int],
@@ -89,28 +95,31 @@ def needle_reports(needles: tuple[NeedleSpec, ...], group_of: dict[NeedleSpec, i
     cost of its optimum (absent when unusable). Each group's verdict is found once."""
     low, high = segments.hull()  # (groups, lines)
     usable = np.isfinite(low)
-    l0_low = np.where(usable, low, np.inf).min(axis=1)
-    l0_high = np.where(usable, high, -np.inf).max(axis=1)
-    s0_max = np.where(usable, s0_lines, -np.inf).max(axis=1)
+    l0_low = np.where(usable, low, np.inf).min(axis=1).tolist()
+    l0_high = np.where(usable, high, -np.inf).max(axis=1).tolist()
+    s0_max = np.where(usable, s0_lines, -np.inf).max(axis=1).tolist()
+    fits = usable.any(axis=1).tolist()
     order = sorted(range(len(needles)), key=lambda i: (costs.get(group_of[needles[i]],
                                                                  math.inf), i))
     rank_of = {i: k + 1 for k, i in enumerate(order) if group_of[needles[i]] in costs}
-    violated = np.stack([segments.violated[name] for name in CONSTRAINT_NAMES])
-    nonempty = segments.end > segments.start
-    ruled: dict[int, tuple[str, ...]] = {}
+    unusable = sorted({group for group in map(group_of.get, needles)
+                       if not (group in costs and fits[group])})
+    ruled = {}
+    if unusable:
+        violated = np.stack([segments.violated[name][:, unusable] for name in CONSTRAINT_NAMES])
+        nonempty = segments.end[:, unusable] > segments.start[:, unusable]
+        count = len(unusable)
+        ruled = dict(zip(unusable, ruling_constraints(
+            np.moveaxis(violated, 2, 0).reshape(count, len(CONSTRAINT_NAMES), -1),
+            np.moveaxis(nonempty, 1, 0).reshape(count, -1)), strict=True))
     reports = []
     for i, needle in enumerate(needles):
         group = group_of[needle]
-        if group in costs and usable[group].any():
-            reach = float(s0_max[group])
-            reports.append(NeedleReport(
-                needle, True, costs[group], rank_of[i],
-                (float(l0_low[group]), float(l0_high[group])), (-reach, reach), ()))
+        if group in costs and fits[group]:
+            reach = s0_max[group]
+            reports.append(NeedleReport(needle, True, costs[group], rank_of[i],
+                                        (l0_low[group], l0_high[group]), (-reach, reach), ()))
         else:
-            if group not in ruled:
-                ruled[group] = ruling_constraints(
-                    violated[:, :, group].reshape(len(CONSTRAINT_NAMES), -1),
-                    nonempty[:, group].ravel())
             reports.append(NeedleReport(needle, False, math.inf, None, (math.nan, math.nan),
                                         (math.nan, math.nan), ruled[group]))
     return tuple(reports)
