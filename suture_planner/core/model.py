@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -115,19 +115,20 @@ class TissueGeometry:
         object.__setattr__(self, "desired_depth", depth)
 
     # The geometry below is written with numpy functions so that a sweep of tissues holding
-    # arrays (core/selection_map.py) reuses these very properties.
+    # arrays (core/selection_map.py) reuses these very properties. The model reads them in
+    # its inner loops, so each is computed once per (immutable) tissue.
 
-    @property
+    @cached_property
     def phi(self) -> float:
         """Inclination of each surface, rising toward the wound: ``(pi - gamma) / 2``."""
         return 0.5 * (math.pi - self.tissue_angle)
 
-    @property
+    @cached_property
     def surface_length(self) -> float:
         """Length ``t`` of each tissue surface from the desired point to the wound edge."""
         return (self.entry_exit_distance - self.wound_width) / (2.0 * np.cos(self.phi))
 
-    @property
+    @cached_property
     def edge_height(self) -> float:
         """Height ``h_e`` of the wound edges above the desired entry/exit points."""
         return self.surface_length * np.sin(self.phi)

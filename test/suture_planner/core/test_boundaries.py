@@ -12,6 +12,7 @@ from suture_planner.core.boundaries import (
     CONSTRAINT_ROOTS,
     MIRRORED_ROOT,
     ROOT_KINDS,
+    RowRoots,
     all_roots,
     family_order,
     line_segments,
@@ -136,3 +137,40 @@ def test_roots_by_row_match_each_kind_in_any_order_and_with_no_rows():
             np.testing.assert_array_equal(l0[i], expected)
     empty = roots_by_row(tissue, constraints, kind[:0], s0[:0], d_c[:0], a_n[:0])
     assert empty.shape == (0, 5)
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(cases)
+def test_row_roots_of_a_search_match_roots_by_row_for_any_rows(case):
+    """The roots a search solves again and again (prepared once) are those of
+    roots_by_row, bit for bit, for any subset of its rows and any stencil shape."""
+    gamma, l_io, ww, l_ins, h_ti, seed = case
+    tissue = TissueGeometry(gamma, l_io, ww * l_io)
+    constraints = PlanningConstraints(l_ins, h_ti)
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(1, 14))
+    kind = rng.integers(-1, len(ROOT_KINDS), count)
+    order = family_order(kind)
+    kind, a_n = kind[order], rng.choice(STANDARD_SHAPES, count)
+    roots = RowRoots(tissue, constraints, kind, a_n)
+    for _ in range(3):  # again: prepared values are reused
+        rows = np.sort(rng.choice(count, int(rng.integers(1, count + 1)), replace=False))
+        s0 = rng.uniform(-l_io / 2, l_io / 2, (rows.size, 5, 1))
+        d_c = rng.uniform(10.0, 77.0, (rows.size, 1, 3))
+        expected = roots_by_row(tissue, constraints, kind[rows], s0, d_c,
+                                a_n[rows].reshape(-1, 1, 1))
+        np.testing.assert_array_equal(roots(rows, s0, d_c), expected)
+
+
+def test_segments_of_some_groups_are_those_of_their_lines():
+    tissue, constraints = TissueGeometry(0.8 * math.pi, 16.0, 5.5), PlanningConstraints()
+    d_c = np.array([20.0, 30.0, 45.0, 60.0])[:, None]
+    a_n = np.array([0.25, 0.375, 0.5, 0.625])[:, None]
+    s0 = np.linspace(0.0, 8.0, 9)[None, :]
+    groups = np.array([1, 3])
+    picked = line_segments(tissue, constraints, s0, d_c, a_n).of_groups(groups)
+    alone = line_segments(tissue, constraints, s0, d_c[groups], a_n[groups])
+    for field in ("start", "end", "feasible", "low_root", "high_root"):
+        np.testing.assert_array_equal(getattr(picked, field), getattr(alone, field))
+    for name, flags in alone.violated.items():
+        np.testing.assert_array_equal(picked.violated[name], flags)

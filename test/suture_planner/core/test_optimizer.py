@@ -331,3 +331,51 @@ def test_weights_above_the_bound_are_refused_by_name():
     with pytest.raises(InvalidInputError) as info:
         plan(PAPER, weights={"depth": 1e9})
     assert info.value.field == "depth"
+
+
+def cheapest_kinds_by_sorting(cost, kind, per_group):
+    """Reference: per group, sort its points by cost (stably) and keep the first point of
+    each kind, up to ``per_group`` kinds."""
+    found = []
+    for group in range(cost.shape[0]):
+        seen = []
+        for point in np.argsort(cost[group], kind="stable"):
+            if np.isfinite(cost[group, point]) and kind[group, point] not in seen:
+                seen.append(kind[group, point])
+                found.append((group, kind[group, point], point))
+            if len(seen) == per_group:
+                break
+    return found
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(st.integers(0, 2**31 - 1))
+def test_cheapest_curve_kinds_match_a_sort_with_ties_and_infeasible_points(seed):
+    from suture_planner.core.optimizer import _CURVES_PER_GROUP, _cheapest_kinds
+
+    rng = np.random.default_rng(seed)
+    groups, points = int(rng.integers(1, 6)), int(rng.integers(1, 80))
+    cost = rng.integers(0, 6, (groups, points)).astype(float)  # many ties
+    cost[rng.random((groups, points)) < 0.3] = np.inf
+    kind = rng.integers(0, 25, (groups, points))
+    group, chosen, point = _cheapest_kinds(cost, kind)
+    assert list(zip(group.tolist(), chosen.tolist(), point.tolist(), strict=True)) == \
+        cheapest_kinds_by_sorting(cost, kind, _CURVES_PER_GROUP)
+
+
+@given(st.lists(st.floats(1e-3, 50.0), min_size=1, max_size=3), st.integers(1, 40),
+       st.booleans())
+def test_stencil_widths_reach_the_tolerance_together(spans, starts, following):
+    from suture_planner.core.optimizer import STEP_TOLERANCE_MM, _half_widths
+
+    widths = _half_widths(np.array(spans), STEP_TOLERANCE_MM, starts, following)
+    assert len(widths) == len(spans) and min(widths) >= 2
+    # Some number of shrinks takes every coordinate's span below the tolerance, and no
+    # narrower width would do it for that number.
+    shrinks = [n for n in range(1, 13)
+               if all(s / m ** n <= STEP_TOLERANCE_MM * (1 + 1e-9)
+                      for s, m in zip(spans, widths, strict=True))]
+    assert shrinks
+    n = shrinks[0]
+    assert all(m == 2 or s / (m - 1) ** n > STEP_TOLERANCE_MM
+               for s, m in zip(spans, widths, strict=True))
