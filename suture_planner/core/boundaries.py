@@ -99,24 +99,31 @@ def _solve_domain(tissue: TissueGeometry, s0, r, high) -> np.ndarray:
     return np.where(high, 2.0 * l_io, -l_io)  # one value per row: callers broadcast it
 
 
-def _prepare_side_angle(tissue, constraints, a_n, side, base, phi_factor, spread,
-                        surface_factor) -> tuple:
+def _prepare_fixed_angle(tissue, constraints, a_n, side, base, phi_factor) -> tuple:
+    return (side, base + phi_factor * tissue.phi)
+
+
+def _solve_fixed_angle(tissue: TissueGeometry, s0, r, side, angle) -> np.ndarray:
+    """``l0`` where the angle on one side is ``base + phi_factor phi``: reach (``+-pi/2``),
+    the angle's kink and the offset's minimum."""
+    run = _run(tissue, side, s0)
+    return _l0_of_alpha(tissue, run, r, angle)
+
+
+def _prepare_surface_angle(tissue, constraints, a_n, side, base, phi_factor, spread,
+                           surface_factor) -> tuple:
     phi = tissue.phi
     return (side, base + phi_factor * phi, spread,
             surface_factor * tissue.surface_length * math.cos(phi))
 
 
-def _solve_side_angle(tissue: TissueGeometry, s0, r, side, angle, spread,
-                      surface_offset) -> np.ndarray:
-    """``l0`` where the angle on one side is ``base + phi_factor phi`` plus, where
-    ``spread != 0``, ``spread * arccos((run - surface_factor t cos(phi)) / r)``: reach
-    (``+-pi/2``), on tissue, an offset of zero, the angle's kink and the offset's minimum."""
+def _solve_surface_angle(tissue: TissueGeometry, s0, r, side, angle, spread,
+                         surface_offset) -> np.ndarray:
+    """``l0`` where the angle on one side is ``base + phi_factor phi`` plus
+    ``spread * arccos((run - surface_factor t cos(phi)) / r)``: on tissue and an offset of
+    zero."""
     run = _run(tissue, side, s0)
-    if np.ndim(spread) == 0 and spread == 0.0:
-        alpha = angle  # a fixed angle: no arccos to take
-    else:
-        cosine = (run - surface_offset) / r
-        alpha = np.where(spread != 0.0, angle + spread * np.arccos(cosine), angle)
+    alpha = angle + spread * np.arccos((run - surface_offset) / r)
     return _l0_of_alpha(tissue, run, r, alpha)
 
 
@@ -161,25 +168,26 @@ def _solve_depth_on_target(tissue: TissueGeometry, s0, r) -> np.ndarray:
 
 
 #: ``(prepare, solve)`` of each closed form.
-_FAMILIES = ((_prepare_domain, _solve_domain), (_prepare_side_angle, _solve_side_angle),
+_FAMILIES = ((_prepare_domain, _solve_domain), (_prepare_fixed_angle, _solve_fixed_angle),
              (_prepare_end_clearance, _solve_end_clearance),
              (_prepare_angle_sum, _solve_angle_sum),
-             (_prepare_depth_on_target, _solve_depth_on_target))
-_FAMILY_ARITY = (1, 5, 2, 1, 0)  # constants each family takes after the line
+             (_prepare_depth_on_target, _solve_depth_on_target),
+             (_prepare_surface_angle, _solve_surface_angle))
+_FAMILY_ARITY = (1, 3, 2, 1, 0, 5)  # constants each family takes after the line
 _P2 = _HALF_PI
 # Per root kind (index into ROOT_KINDS): its family and that family's constants.
 _KIND_TABLE: tuple[tuple[int, tuple[float, ...]], ...] = (
     (0, (0.0,)), (0, (1.0,)),  # domain ends
-    (1, (-1.0, -_P2, 0.0, 0.0, 0.0)), (1, (-1.0, _P2, 0.0, 0.0, 0.0)),  # entry reach
-    (1, (1.0, -_P2, 0.0, 0.0, 0.0)), (1, (1.0, _P2, 0.0, 0.0, 0.0)),  # exit reach
-    (1, (-1.0, 0.0, -1.0, -1.0, 1.0)), (1, (-1.0, 0.0, -1.0, 1.0, 1.0)),  # entry on tissue
-    (1, (1.0, 0.0, -1.0, -1.0, 1.0)), (1, (1.0, 0.0, -1.0, 1.0, 1.0)),  # exit on tissue
+    (1, (-1.0, -_P2, 0.0)), (1, (-1.0, _P2, 0.0)),  # entry reach
+    (1, (1.0, -_P2, 0.0)), (1, (1.0, _P2, 0.0)),  # exit reach
+    (5, (-1.0, 0.0, -1.0, -1.0, 1.0)), (5, (-1.0, 0.0, -1.0, 1.0, 1.0)),  # entry on tissue
+    (5, (1.0, 0.0, -1.0, -1.0, 1.0)), (5, (1.0, 0.0, -1.0, 1.0, 1.0)),  # exit on tissue
     (2, (-1.0, 0.0)), (2, (-1.0, 1.0)), (2, (1.0, 0.0)), (2, (1.0, 1.0)),  # clearances
     (3, (0.0,)), (3, (1.0,)),  # passes under the wound, grasp switching
-    (1, (-1.0, 0.0, 0.0, 0.0, 0.0)), (1, (1.0, 0.0, 0.0, 0.0, 0.0)),  # beta kinks
-    (1, (-1.0, 0.0, -1.0, -1.0, 0.0)), (1, (-1.0, 0.0, -1.0, 1.0, 0.0)),  # e_in = 0
-    (1, (1.0, 0.0, -1.0, -1.0, 0.0)), (1, (1.0, 0.0, -1.0, 1.0, 0.0)),  # e_out = 0
-    (1, (-1.0, 0.0, -1.0, 0.0, 0.0)), (1, (1.0, 0.0, -1.0, 0.0, 0.0)),  # offsets' minima
+    (1, (-1.0, 0.0, 0.0)), (1, (1.0, 0.0, 0.0)),  # beta kinks
+    (5, (-1.0, 0.0, -1.0, -1.0, 0.0)), (5, (-1.0, 0.0, -1.0, 1.0, 0.0)),  # e_in = 0
+    (5, (1.0, 0.0, -1.0, -1.0, 0.0)), (5, (1.0, 0.0, -1.0, 1.0, 0.0)),  # e_out = 0
+    (1, (-1.0, 0.0, -1.0)), (1, (1.0, 0.0, -1.0)),  # offsets' minima
     (4, ()),  # d_h on target
 )
 _KIND_FAMILY = np.array([family for family, _ in _KIND_TABLE])
