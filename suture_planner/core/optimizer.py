@@ -8,15 +8,19 @@ Search strategy (all numpy, no per-needle Python loops over candidates; docs/pla
    candidate at ``-s0`` has the entry and exit errors swapped, so only ``s0 >= 0`` is cut
    and the mirrored costs come from swapped weights.
 2. Normalisation: min/max of each |error| over the feasible segments' ends and the errors'
-   kinks of the continuous lines (exact along ``l0``), refined across lines.
+   kinks of the continuous lines (exact along ``l0``), refined across lines (a free search
+   and one along the root each extreme lies on).
 3. Starts: the best of points sampled on each line's feasible segments (plain), and the
    cheapest segment ends and kinks (on a curve: an active constraint or an error's kink).
-4. Refinement: a vectorised pattern search on a (2m+1)^k stencil. Infeasible stencil points
-   cost +inf; a start on a curve searches with ``l0`` put on that curve, so it slides along
-   whichever constraint is active. The step shrinks by m when the best point is inside the
-   stencil and doubles while it is on the edge, until every step is below
-   :data:`STEP_TOLERANCE_MM`. The stencils of all starts of one iteration are one call of
-   the lean model kernel :func:`~suture_planner.core.model.deviations_and_feasibility`;
+4. Refinement: a vectorised pattern search on a stencil of ``2 m_j + 1`` points along each
+   free coordinate j. Infeasible stencil points cost +inf; a start on a curve searches with
+   ``l0`` put on that curve, so it slides along whichever constraint is active. Along each
+   coordinate the step shrinks by ``m_j`` when the best point is inside the stencil and
+   doubles when it is on that coordinate's edge, until every step is below
+   :data:`STEP_TOLERANCE_MM`; the widths ``m_j`` are chosen per search so that every
+   coordinate gets there in the same number of shrinks, as few as the cost of a model call
+   allows (:func:`_half_widths`). The stencils of all starts of one iteration are one call
+   of the lean model kernel :func:`~suture_planner.core.model.deviations_and_feasibility`;
    reported results come from :func:`~suture_planner.core.model.evaluate`.
 """
 
