@@ -384,10 +384,12 @@ class _GridCounts:
         start = seg.start[:, ..., ::stride]
         # Grid points l0_j = l0_axis[0] + j * spacing in segment k: first_k <= j < first_k+1.
         spacing = l0_axis[1] - l0_axis[0]
-        first = np.ceil((start - l0_axis[0]) / spacing - 1e-9).astype(int)
-        first[0] = 0
-        last = np.concatenate([first[1:], np.full((1, *first.shape[1:]), len(l0_axis))])
-        points = np.maximum(last - first, 0)  # grid points per segment
+        # Counts in float32 (whole numbers, exact far beyond these sizes): one BLAS product.
+        first = np.ceil((start - l0_axis[0]) / spacing - 1e-9).astype(np.float32)
+        first[0] = 0.0
+        last = np.concatenate([first[1:], np.full((1, *first.shape[1:]), len(l0_axis),
+                                                  dtype=np.float32)])
+        points = np.maximum(last - first, 0.0)  # grid points per segment
         off_axis = np.broadcast_to(lines.s0, lines.shape)[..., ::stride] > 0.0
         mirrored = points * off_axis  # points with a distinct mirror
 
@@ -395,9 +397,8 @@ class _GridCounts:
         # of each segment, and of its mirror.
         rows = [seg.violated[name] for name in CONSTRAINT_NAMES] + [seg.feasible]
         flags = np.stack([row[..., ::stride] for row in rows]).reshape(len(rows), -1)
-        # In floating point (a BLAS product; the counts are exact far beyond these sizes).
-        weights = np.stack([points.reshape(-1), mirrored.reshape(-1)], axis=1).astype(float)
-        direct, mirror = (flags.astype(float) @ weights).T
+        weights = np.stack([points.reshape(-1), mirrored.reshape(-1)], axis=1)
+        direct, mirror = (flags.astype(np.float32) @ weights).T
         violations = {name: int(direct[i] + mirror[CONSTRAINT_NAMES.index(
                           MIRRORED_CONSTRAINT[name])]) for i, name in enumerate(CONSTRAINT_NAMES)}
         feasible = int(direct[-1] + mirror[-1])
