@@ -87,7 +87,7 @@ ACTIVE_TOLERANCE = 1e-2
 # Coarse grid resolution: points per axis (s0 over [0, l_io/2], l0, d_c).
 _GRID_S0 = 9
 _GRID_L0 = 33
-_GRID_DIAMETER = 24
+_GRID_DIAMETER = 20
 # Lines of constant s0 per catalogue needle, over [0, l_io/2] (continuous mode: _GRID_S0).
 _LINES_S0 = 33
 _CATALOG_LINE_STRIDE = (_LINES_S0 - 1) // (_GRID_S0 - 1)  # its lines on the coarse grid
