@@ -35,19 +35,24 @@ def run_composed(ros_arguments: Sequence[str]) -> int:
     rclpy.init(args=["suture_bringup", *ros_arguments],
                signal_handler_options=SignalHandlerOptions.NO)
     interrupt_on_sigterm()  # SIGTERM ends it like Ctrl-C: driver loop stopped, arms held
-    nodes = [PlannerNode(), RavenIKNode(), MockRavenNode()]
-    executor = MultiThreadedExecutor(num_threads=4)
-    for node in nodes:
-        executor.add_node(node)
-    nodes[-1].start()
-    try:
+    nodes, executor, driver = [], None, None
+    try:  # a Ctrl-C or SIGTERM while the nodes are still being made ends it cleanly too
+        nodes += [PlannerNode(), RavenIKNode()]
+        driver = MockRavenNode()  # its real-time process is closed below whatever happens
+        nodes.append(driver)
+        executor = MultiThreadedExecutor(num_threads=4)
+        for node in nodes:
+            executor.add_node(node)
+        driver.start()
         while rclpy.ok():  # short turns, so that Ctrl-C (KeyboardInterrupt) gets through
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        nodes[-1].stop()
-        executor.shutdown()
+        if driver is not None:
+            driver.stop()
+        if executor is not None:
+            executor.shutdown()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
