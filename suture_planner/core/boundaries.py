@@ -275,7 +275,7 @@ class RowRoots:
         with np.errstate(invalid="ignore", divide="ignore"):
             for begin, end, family in _family_runs(kind):
                 prepare, solve = _FAMILIES[family]
-                constants = _KIND_CONSTANTS[kind[begin:end], :_FAMILY_ARITY[family]].T
+                constants = _constant_columns(kind[begin:end], family, 0)
                 prepared = prepare(tissue, constraints, a_n[begin:end], *constants)
                 self._runs.append((begin, end, solve, prepared))
         self._bounds = np.array([[begin, end] for begin, end, _, _ in self._runs],

@@ -527,9 +527,10 @@ def _full(value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     return value if value.shape == shape else np.broadcast_to(value, shape)
 
 
-#: Candidates per call for callers that evaluate large sets (every segment or sample of
-#: hundreds of lines): one call's temporaries would be big enough for the allocator to hand
-#: their memory back to the system, and faulting it in again costs more than a few calls.
+#: Candidates per call when every segment of hundreds of lines is classified
+#: (:func:`~suture_planner.core.boundaries.line_segments`): one call's temporaries would be
+#: big enough for the allocator to hand their memory back to the system, and faulting it in
+#: again costs more than a few calls.
 CANDIDATES_PER_CALL = 4096
 
 _SIDE_SIGNS = np.array([-1.0, 1.0])  # entry side: half - s0; exit side: half + s0

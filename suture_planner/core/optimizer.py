@@ -534,6 +534,10 @@ class _Lines:
         return _Lines(picked(self.s0), picked(self.d_c), picked(self.a_n),
                       self.segments.of_groups(groups), self.steps)
 
+    def usable_groups(self) -> np.ndarray:
+        """Per group (first line axis): whether a segment of one of its lines is feasible."""
+        return self.segments.feasible.any(axis=0).reshape(self.shape[0], -1).any(axis=1)
+
     def first_feasible(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The first :data:`_SEGMENTS_SAMPLED` feasible segments of each line (infeasible
         ones after them where a line has fewer): their indices, starts and ends; computed
@@ -728,11 +732,11 @@ def _extreme_starts(problem: _Problem, lines: _Lines
     # Least +Delta_i and least -Delta_i (where Delta_i is largest) over the feasible candidates.
     errors = deviations.reshape(6, -1)
     usable = feasible.reshape(-1)
-    rows = np.arange(6)
+    every_error = np.arange(6)
     lowest, highest = np.where(usable, errors, np.inf), np.where(usable, errors, -np.inf)
     least_at = np.stack([np.argmin(lowest, axis=1), np.argmax(highest, axis=1)])  # (sign, error)
-    least = np.stack([lowest[rows, least_at[0]], -highest[rows, least_at[1]]])
-    side = np.tile([0, 1], 4)
+    least = np.stack([lowest[every_error, least_at[0]], -highest[every_error, least_at[1]]])
+    side = (signs < 0).astype(int)  # 0: a minimum, 1: a maximum
     mirrored = _MIRROR_ROWS[which]
     use_mirror = least[side, mirrored] < least[side, which]
     chosen = np.where(use_mirror, mirrored, which)
@@ -835,7 +839,7 @@ def _outside_domain(problem: _Problem, lines: _Lines) -> np.ndarray:
     domain = problem.domain
     inside = ((d_c >= domain.diameter_min) & (d_c <= domain.diameter_max)
               & np.isin(a_n, domain.shapes))
-    return np.flatnonzero(~inside & lines.segments.feasible.any(axis=(0, 2)))
+    return np.flatnonzero(~inside & lines.usable_groups())
 
 
 def _widen_for_outsiders(problem: _Problem, lines: _Lines) -> None:
@@ -856,7 +860,7 @@ def _solve_catalog(problem: _Problem, needles: tuple[NeedleSpec, ...]) -> _Catal
     _widen_for_outsiders(problem, lines)
     grid = _GridCounts.from_lines(lines, _half_axes(problem)[1], _CATALOG_LINE_STRIDE)
     # Only needles with a feasible segment are searched (the others have no start).
-    usable = np.flatnonzero(lines.segments.feasible.any(axis=(0, 2)))
+    usable = np.flatnonzero(lines.usable_groups())
     best = {} if usable.size == 0 else {
         int(usable[group]): found
         for group, found in _refine(problem, lines.of_groups(usable), (0, 1)).items()}
