@@ -51,30 +51,32 @@ ERROR_KINKS: tuple[str, ...] = (
 )
 
 
-def _l0_of_alpha(tissue: TissueGeometry, run: np.ndarray, r: np.ndarray,
-                 alpha: np.ndarray) -> np.ndarray:
-    """``l0`` at which the angle on the side of ``run`` is ``alpha``; NaN beyond +-pi/2."""
+def _l0_of_angle(tissue: TissueGeometry, run: np.ndarray, r: np.ndarray,
+                 sin_alpha: np.ndarray, cos_alpha: np.ndarray) -> np.ndarray:
+    """``l0`` at which the angle ``alpha`` on the side of ``run`` has the sine and cosine
+    given; NaN beyond +-pi/2 (``cos(alpha) < 0``). The closed forms pass both, so that no
+    inverse or direct trigonometry of the full grid is needed."""
     phi = tissue.phi
-    l0 = (r * np.sin(alpha) + run * math.sin(phi)) / math.cos(phi)
-    return np.where(np.abs(alpha) <= _HALF_PI, l0, np.nan)
+    l0 = (r * sin_alpha + run * math.sin(phi)) / math.cos(phi)
+    return np.where(cos_alpha >= 0.0, l0, np.nan)
 
 
 def _sum_root(tissue: TissueGeometry, s0: np.ndarray, r: np.ndarray,
               angle_sum: np.ndarray) -> np.ndarray:
-    """``l0`` where ``alpha_in + alpha_out = angle_sum`` (unique: the sum grows with l0)."""
+    """``l0`` where ``alpha_in + alpha_out = angle_sum`` (unique: the sum grows with l0).
+
+    With ``alpha = half_sum +- half_diff`` and ``sin(half_diff) = s0 sin(phi) /
+    (r cos(half_sum))``, by the angle-sum formulas."""
     phi = tissue.phi
     half_sum = 0.5 * angle_sum
-    ratio = s0 * math.sin(phi) / (r * np.cos(half_sum))  # callers ignore invalid/divide
-    half_diff = np.arcsin(ratio)
-    alpha_in, alpha_out = half_sum + half_diff, half_sum - half_diff
-    valid = (np.abs(half_sum) < _HALF_PI) & (np.abs(alpha_out) <= _HALF_PI)
+    sin_sum, cos_sum = np.sin(half_sum), np.cos(half_sum)
+    sin_diff = s0 * math.sin(phi) / (r * cos_sum)  # callers ignore invalid/divide
+    cos_diff = np.sqrt(1.0 - sin_diff * sin_diff)
+    cos_part, sin_part = cos_sum * cos_diff, sin_sum * sin_diff
+    sin_in = sin_sum * cos_diff + cos_sum * sin_diff
+    valid = (np.abs(half_sum) < _HALF_PI) & (cos_part + sin_part >= 0.0)  # |alpha_out| <= pi/2
     run_in = 0.5 * tissue.entry_exit_distance - s0
-    return np.where(valid, _l0_of_alpha(tissue, run_in, r, alpha_in), np.nan)
-
-
-def _wrapped(angle: np.ndarray) -> np.ndarray:
-    """Angle moved into ``[-pi, pi)``."""
-    return np.mod(angle + math.pi, _TWO_PI) - math.pi
+    return np.where(valid, _l0_of_angle(tissue, run_in, r, sin_in, cos_part - sin_part), np.nan)
 
 
 # The roots come in families, each one closed form whose per-kind constants may be arrays
@@ -100,31 +102,36 @@ def _solve_domain(tissue: TissueGeometry, s0, r, high) -> np.ndarray:
 
 
 def _prepare_fixed_angle(tissue, constraints, a_n, side, base, phi_factor) -> tuple:
-    return (side, base + phi_factor * tissue.phi)
+    angle = base + phi_factor * tissue.phi
+    return (side, np.sin(angle), np.cos(angle))
 
 
-def _solve_fixed_angle(tissue: TissueGeometry, s0, r, side, angle) -> np.ndarray:
+def _solve_fixed_angle(tissue: TissueGeometry, s0, r, side, sin_angle,
+                       cos_angle) -> np.ndarray:
     """``l0`` where the angle on one side is ``base + phi_factor phi``: reach (``+-pi/2``),
     the angle's kink and the offset's minimum."""
-    run = _run(tissue, side, s0)
-    return _l0_of_alpha(tissue, run, r, angle)
+    return _l0_of_angle(tissue, _run(tissue, side, s0), r, sin_angle, cos_angle)
 
 
 def _prepare_surface_angle(tissue, constraints, a_n, side, base, phi_factor, spread,
                            surface_factor) -> tuple:
     phi = tissue.phi
-    return (side, base + phi_factor * phi, spread,
+    angle = base + phi_factor * phi
+    sin_angle, cos_angle = np.sin(angle), np.cos(angle)
+    return (side, sin_angle, cos_angle, spread * sin_angle, spread * cos_angle,
             surface_factor * tissue.surface_length * math.cos(phi))
 
 
-def _solve_surface_angle(tissue: TissueGeometry, s0, r, side, angle, spread,
-                         surface_offset) -> np.ndarray:
+def _solve_surface_angle(tissue: TissueGeometry, s0, r, side, sin_angle, cos_angle,
+                         spread_sin, spread_cos, surface_offset) -> np.ndarray:
     """``l0`` where the angle on one side is ``base + phi_factor phi`` plus
-    ``spread * arccos((run - surface_factor t cos(phi)) / r)``: on tissue and an offset of
-    zero."""
+    ``spread * arccos(u)``, ``u = (run - surface_factor t cos(phi)) / r``: on tissue and an
+    offset of zero (``spread`` is +-1; the arccos's sine is ``sqrt(1 - u**2)``)."""
     run = _run(tissue, side, s0)
-    alpha = angle + spread * np.arccos((run - surface_offset) / r)
-    return _l0_of_alpha(tissue, run, r, alpha)
+    u = (run - surface_offset) / r
+    root = np.sqrt(1.0 - u * u)  # NaN where |u| > 1, as the arccos
+    return _l0_of_angle(tissue, run, r, sin_angle * u + spread_cos * root,
+                        cos_angle * u - spread_sin * root)
 
 
 def _prepare_end_clearance(tissue, constraints, a_n, side, second) -> tuple:
@@ -133,18 +140,21 @@ def _prepare_end_clearance(tissue, constraints, a_n, side, second) -> tuple:
     phi = tissue.phi
     lead = _HALF_PI - phi + _TWO_PI * a_n
     a_coef, b_coef = 1.0 / math.cos(phi) - np.sin(lead), -np.cos(lead)
-    return (side, second, np.hypot(a_coef, b_coef), np.arctan2(b_coef, a_coef),
-            tissue.edge_height + constraints.tissue_clearance)
+    psi = np.arctan2(b_coef, a_coef)
+    return (side, np.where(second, -1.0, 1.0), np.hypot(a_coef, b_coef), np.sin(psi),
+            np.cos(psi), tissue.edge_height + constraints.tissue_clearance)
 
 
-def _solve_end_clearance(tissue: TissueGeometry, s0, r, side, second, amplitude, psi,
-                         clearance) -> np.ndarray:
+def _solve_end_clearance(tissue: TissueGeometry, s0, r, side, branch, amplitude, sin_psi,
+                         cos_psi, clearance) -> np.ndarray:
     """``l0`` where the needle end (tail at bite, tip at extraction) is ``h_ti`` above the
-    wound edge: ``r R sin(alpha + psi) = c - run tan(phi)``, either solution."""
+    wound edge: ``r R sin(alpha + psi) = c - run tan(phi)``, either solution (``branch``
+    +1: ``alpha + psi = asin(q)``, -1: ``pi - asin(q)``)."""
     run = _run(tissue, side, s0)
-    first = np.arcsin((clearance - run * math.tan(tissue.phi)) / (r * amplitude))
-    angle = np.where(second, math.pi - first, first) - psi
-    return _l0_of_alpha(tissue, run, r, _wrapped(angle))
+    sin_end = (clearance - run * math.tan(tissue.phi)) / (r * amplitude)  # sin(alpha + psi)
+    cos_end = branch * np.sqrt(1.0 - sin_end * sin_end)
+    return _l0_of_angle(tissue, run, r, sin_end * cos_psi - cos_end * sin_psi,
+                        cos_end * cos_psi + sin_end * sin_psi)
 
 
 def _prepare_angle_sum(tissue, constraints, a_n, grasp) -> tuple:

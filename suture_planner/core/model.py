@@ -396,8 +396,8 @@ def _end_heights(tissue: TissueGeometry, l0: np.ndarray, arc: np.ndarray, side_i
     """
     lead = _HALF_PI - tissue.phi + arc
     cos_lead, sin_lead = np.cos(lead), np.sin(lead)
-    return (l0 - cos_lead * side_in.half_chord - sin_lead * side_in.delta,
-            l0 - cos_lead * side_out.half_chord - sin_lead * side_out.delta)
+    return (l0 - sin_lead * side_in.delta - cos_lead * side_in.half_chord,
+            l0 - sin_lead * side_out.delta - cos_lead * side_out.half_chord)
 
 
 @dataclass(frozen=True)
@@ -454,7 +454,7 @@ def _both_sides(tissue: TissueGeometry, k: _KernelConstants, s0, l0, d_c, a_n,
     offset = run * k.cos_phi + l0 * k.sin_phi - half_chord
     arc = 2.0 * math.pi * a_n
     lead = k.lead + arc
-    end_height = l0 - np.cos(lead) * half_chord - np.sin(lead) * delta
+    end_height = l0 - np.sin(lead) * delta - np.cos(lead) * half_chord
     theta = tissue.tissue_angle - alpha[0] - alpha[1]
     return _BothSides(r, arc, delta, alpha, offset, end_height, theta)
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
@@ -95,7 +95,7 @@ _CATALOG_LINE_STRIDE = (_LINES_S0 - 1) // (_GRID_S0 - 1)  # its lines on the coa
 _SAMPLE_FRACTIONS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 _SEGMENTS_SAMPLED = 2
 # Curves (active constraints, errors' kinks) searched along, per needle or shape and side.
-_CURVES_PER_GROUP = 4
+_CURVES_PER_GROUP = 3
 # Distance (mm) by which points at a root are moved into the segment they belong to.
 _NUDGE_MM = 1e-7
 # What a pattern-search call costs on the reference machine (s): a fixed part (the loop and
@@ -226,14 +226,17 @@ class _Problem:
         span = norm.maximum - norm.minimum
         return np.divide(self.weights.as_array(), span, out=np.zeros(6), where=span > 0.0)
 
-    def cost_from(self, deviations: np.ndarray, feasible: np.ndarray,
+    def cost_from(self, deviations: Sequence[np.ndarray], feasible: np.ndarray,
                   weights: np.ndarray) -> np.ndarray:
-        """Normalised cost; +inf where infeasible. A zero-width error range contributes 0."""
+        """Normalised cost of the six errors ``deviations`` (arrays that broadcast to
+        ``feasible``'s shape, or one ``(6, ...)`` array); +inf where infeasible. A zero-width
+        error range contributes 0."""
         norm = self.normalization
         span = norm.maximum - norm.minimum
         scale = np.divide(weights, span, out=np.zeros(6), where=span > 0.0)
-        shifted = deviations - norm.minimum.reshape((6,) + (1,) * (deviations.ndim - 1))
-        cost = np.tensordot(scale, shifted, axes=1)
+        cost = np.full(np.shape(feasible), -float(scale @ norm.minimum))
+        for i in np.flatnonzero(scale).tolist():
+            cost += scale[i] * deviations[i]
         return np.where(feasible, cost, np.inf)
 
     def cost(self, x: np.ndarray) -> np.ndarray:
@@ -492,13 +495,13 @@ def _search(problem: _Problem, objective: Objective, starts: _Starts, free: tupl
 
 @dataclass(frozen=True)
 class _Points:
-    """Points on lines: ``l0`` and root kind, shape ``(points, *lines)``, with the errors
-    ``(6, points, *lines)`` and feasibility."""
+    """Points on lines: ``l0`` and root kind, shape ``(points, *lines)``, with the six
+    errors (arrays that broadcast to that shape) and feasibility."""
 
     l0: np.ndarray
     kind: np.ndarray
     height: np.ndarray  # l0 above the root of ``kind`` the point lies on (l0 if none)
-    deviations: np.ndarray
+    deviations: tuple[np.ndarray, ...]
     feasible: np.ndarray
 
 
@@ -580,8 +583,7 @@ class _Lines:
                 l0, kind, height = _extreme_candidates(problem, self)
                 usable = True
             deviations, feasible = problem.terms(self.s0, l0, self.d_c, self.a_n)
-            self._evaluated[which] = _Points(l0, kind, height, np.stack(np.broadcast_arrays(
-                *deviations)), feasible & usable)
+            self._evaluated[which] = _Points(l0, kind, height, deviations, feasible & usable)
         return self._evaluated[which]
 
     def point_rows(self, l0: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -730,12 +732,19 @@ def _extreme_starts(problem: _Problem, lines: _Lines
     which = np.repeat(np.arange(4), 2)  # beta, e, d_h, s_n, each as min then max
     signs = np.tile([1.0, -1.0], 4)
     # Least +Delta_i and least -Delta_i (where Delta_i is largest) over the feasible candidates.
-    errors = deviations.reshape(6, -1)
-    usable = feasible.reshape(-1)
+    # The errors of the feasible candidates only (flat indices ``usable``); with none, the
+    # first candidate stands for them at +-inf (nothing to refine).
+    usable = np.flatnonzero(feasible)
+    if usable.size:
+        at = np.unravel_index(usable, feasible.shape)
+        lowest = highest = np.stack([np.broadcast_to(d, feasible.shape)[at] for d in deviations])
+    else:
+        usable, lowest, highest = np.zeros(1, dtype=int), np.full((6, 1), np.inf), np.full(
+            (6, 1), -np.inf)
     every_error = np.arange(6)
-    lowest, highest = np.where(usable, errors, np.inf), np.where(usable, errors, -np.inf)
     least_at = np.stack([np.argmin(lowest, axis=1), np.argmax(highest, axis=1)])  # (sign, error)
     least = np.stack([lowest[every_error, least_at[0]], -highest[every_error, least_at[1]]])
+    least_at = usable[least_at]
     side = (signs < 0).astype(int)  # 0: a minimum, 1: a maximum
     mirrored = _MIRROR_ROWS[which]
     use_mirror = least[side, mirrored] < least[side, which]
