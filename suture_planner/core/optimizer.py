@@ -259,16 +259,22 @@ def _weighted_errors(problem: _Problem, weights: np.ndarray) -> Objective:
     """
     per_start = weights.ndim == 2
     used = np.flatnonzero(np.any(weights != 0.0, axis=0) if per_start else weights != 0.0)
-    scalars = None if per_start else [float(weights[i]) for i in used]
+    # Errors of one weight (entry and exit, with symmetric weights) are added before one
+    # product; per-start weights keep a product each.
+    terms: dict[float | int, list[int]] = {}
+    for i in used.tolist():
+        terms.setdefault(i if per_start else float(weights[i]), []).append(i)
 
     def objective(columns: tuple[np.ndarray, ...], rows: np.ndarray) -> np.ndarray:
         deviations, feasible = problem.terms(*columns)
         per_row = (-1,) + (1,) * (feasible.ndim - 1)
-        factors = (scalars if scalars is not None
-                   else [weights[rows, i].reshape(per_row) for i in used])
         total = np.zeros(feasible.shape)
-        for i, factor in zip(used, factors, strict=True):
-            total += factor * deviations[i]
+        for key, indices in terms.items():
+            factor = weights[rows, key].reshape(per_row) if per_start else key
+            part = deviations[indices[0]]
+            for i in indices[1:]:
+                part = part + deviations[i]
+            total += factor * part
         return np.where(feasible, total, np.inf)
 
     return objective

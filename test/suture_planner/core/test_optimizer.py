@@ -333,6 +333,42 @@ def test_weights_above_the_bound_are_refused_by_name():
     assert info.value.field == "depth"
 
 
+@pytest.mark.parametrize("case", NORMALISATION_CASES[:4])
+@pytest.mark.parametrize("diameter_max", [77.0, 1.0])  # 1 mm: no needle meets the tissue
+def test_extreme_starts_are_the_extremes_of_the_feasible_candidates(case, diameter_max):
+    """The normalisation starts from each error's least and greatest value over the feasible
+    candidates of the lines (+-inf, nothing to refine, when none is feasible)."""
+    from suture_planner.core.model import SearchDomain
+    from suture_planner.core.optimizer import _extreme_starts, _Lines, _Problem
+
+    gamma, l_io, ww, l_ins, h_ti = case
+    domain = SearchDomain(diameter_min=min(10.0, diameter_max / 2), diameter_max=diameter_max)
+    problem = _Problem(TissueGeometry(gamma, l_io, ww * l_io), SutureWeights(),
+                       PlanningConstraints(l_ins, h_ti), domain)
+    diameters = np.linspace(domain.diameter_min, domain.diameter_max, 6)
+    lines = _Lines.build(problem, np.linspace(0.0, l_io / 2, 5)[None, None, :],
+                         diameters[None, :, None], np.array(STANDARD_SHAPES)[:, None, None],
+                         5, diameters[1] - diameters[0])
+    starts, signs, values = _extreme_starts(problem, lines)
+    points = lines.evaluated(problem, "candidates")
+    errors = np.stack(np.broadcast_arrays(points.feasible, *points.deviations)[1:])
+    least = np.where(points.feasible, errors, np.inf).reshape(6, -1).min(axis=1)
+    greatest = np.where(points.feasible, errors, -np.inf).reshape(6, -1).max(axis=1)
+    mirror = [4, 5, 2, 3, 0, 1]
+    for k, (which, sign) in enumerate(zip(np.repeat(np.arange(4), 2), signs, strict=True)):
+        expected = (min(least[which], least[mirror[which]]) if sign > 0
+                    else -max(greatest[which], greatest[mirror[which]]))
+        assert values[k] == expected
+    if diameter_max == 1.0:
+        assert np.all(values == np.inf)
+    else:  # each start is the candidate it names: its own error there is the value
+        dev, feasible = deviations_and_feasibility(problem.tissue, problem.constraints,
+                                                   *starts.x.T)
+        own = np.array([dev[w][k] for k, w in enumerate(np.repeat(np.arange(4), 2))])
+        assert feasible.all()
+        np.testing.assert_allclose(signs * own, values, rtol=0, atol=1e-12)
+
+
 def cheapest_kinds_by_sorting(cost, kind, per_group):
     """Reference: per group, sort its points by cost (stably) and keep the first point of
     each kind, up to ``per_group`` kinds."""
