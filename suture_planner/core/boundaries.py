@@ -149,7 +149,7 @@ def _solve_end_clearance(tissue: TissueGeometry, s0, r, side, branch, amplitude,
                          cos_psi, clearance) -> np.ndarray:
     """``l0`` where the needle end (tail at bite, tip at extraction) is ``h_ti`` above the
     wound edge: ``r R sin(alpha + psi) = c - run tan(phi)``, either solution (``branch``
-    +1: ``alpha + psi = asin(q)``, -1: ``pi - asin(q)``)."""
+    +1: the one with ``cos(alpha + psi) >= 0``, -1: the other)."""
     run = _run(tissue, side, s0)
     sin_end = (clearance - run * math.tan(tissue.phi)) / (r * amplitude)  # sin(alpha + psi)
     cos_end = branch * np.sqrt(1.0 - sin_end * sin_end)
