@@ -91,9 +91,12 @@ _GRID_DIAMETER = 20
 # Lines of constant s0 per catalogue needle, over [0, l_io/2] (continuous mode: _GRID_S0).
 _LINES_S0 = 33
 _CATALOG_LINE_STRIDE = (_LINES_S0 - 1) // (_GRID_S0 - 1)  # its lines on the coarse grid
-# Points sampled on each of the first few feasible segments of a line (fractions of it).
+# The first feasible segments of a line whose ends are root candidates (the curve starts and
+# the normalisation), and of them those with points spread over them (fractions of each) for
+# the plain starts: one is enough (docs/planner.md, fourth round).
+_CANDIDATE_SEGMENTS = 2
+_SAMPLED_SEGMENTS = 1
 _SAMPLE_FRACTIONS = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
-_SEGMENTS_SAMPLED = 2
 # Curves (active constraints, errors' kinks) searched along, per needle or shape and side.
 _CURVES_PER_GROUP = 3
 # Distance (mm) by which points at a root are moved into the segment they belong to.
@@ -548,7 +551,7 @@ class _Lines:
         return self.segments.feasible.any(axis=0).reshape(self.shape[0], -1).any(axis=1)
 
     def first_feasible(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The first :data:`_SEGMENTS_SAMPLED` feasible segments of each line (infeasible
+        """The first :data:`_CANDIDATE_SEGMENTS` feasible segments of each line (infeasible
         ones after them where a line has fewer): their indices, starts and ends; computed
         once (the samples and the extreme candidates both start from them)."""
         if "first_feasible" not in self._evaluated:
@@ -557,7 +560,7 @@ class _Lines:
             order = np.arange(count).reshape((-1,) + (1,) * (seg.feasible.ndim - 1))
             rank = np.where(seg.feasible, order, order + count)  # feasible first, in order
             picked = []
-            for _ in range(_SEGMENTS_SAMPLED):
+            for _ in range(_CANDIDATE_SEGMENTS):
                 picked.append(np.argmin(rank, axis=0)[None])
                 np.put_along_axis(rank, picked[-1], 2 * count, axis=0)
             pick = np.concatenate(picked)
@@ -566,9 +569,9 @@ class _Lines:
         return self._evaluated["first_feasible"]
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
-        """Points spread over the first :data:`_SEGMENTS_SAMPLED` feasible segments of each
+        """Points spread over the first :data:`_SAMPLED_SEGMENTS` feasible segments of each
         line, ends nudged inside: ``l0``, shape ``(points, *lines)``, and which are usable."""
-        pick, start, end = self.first_feasible()
+        pick, start, end = (v[:_SAMPLED_SEGMENTS] for v in self.first_feasible())
         usable = np.take_along_axis(self.segments.feasible, pick, axis=0)
         width = end - start
         nudge = np.minimum(_NUDGE_MM, 0.5 * width)
