@@ -7,11 +7,12 @@ Search strategy (all numpy, no per-needle Python loops over candidates; docs/pla
    segments that are feasible or infeasible as a whole. Because the tissue is symmetric, a
    candidate at ``-s0`` has the entry and exit errors swapped, so only ``s0 >= 0`` is cut
    and the mirrored costs come from swapped weights.
-2. Normalisation: min/max of each |error| over the feasible segments' ends and the errors'
-   kinks of the continuous lines (exact along ``l0``), refined across lines (a free search
-   and one along the root each extreme lies on).
-3. Starts: the best of points sampled on each line's feasible segments (plain), and the
-   cheapest segment ends and kinks (on a curve: an active constraint or an error's kink).
+2. Normalisation: min/max of each |error| over the ends of each line's first two feasible
+   segments and the errors' kinks of the continuous lines, refined across lines (a free
+   search and one along the root each extreme lies on).
+3. Starts: the best of points sampled on each line's first feasible segment (plain), and
+   the cheapest of those segment ends and kinks (on a curve: an active constraint or an
+   error's kink).
 4. Refinement: a vectorised pattern search on a stencil of ``2 m_j + 1`` points along each
    free coordinate j. Infeasible stencil points cost +inf; a start on a curve searches with
    ``l0`` put on that curve, so it slides along whichever constraint is active. Along each
@@ -553,7 +554,8 @@ class _Lines:
     def first_feasible(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The first :data:`_CANDIDATE_SEGMENTS` feasible segments of each line (infeasible
         ones after them where a line has fewer): their indices, starts and ends; computed
-        once (the samples and the extreme candidates both start from them)."""
+        once (the extreme candidates take all of them, the samples the first
+        :data:`_SAMPLED_SEGMENTS`)."""
         if "first_feasible" not in self._evaluated:
             seg = self.segments
             count = len(seg.feasible)
