@@ -51,14 +51,30 @@ def _claim_domain_id() -> tuple[int, IO[str]]:
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Claim this run's domain before any test imports rclpy."""
+    """Claim this run's domain before any test imports rclpy; under pytest-xdist each worker
+    claims one of its own (a worker inherits the controller's environment, so the claim is
+    marked with whoever made it)."""
     global _domain_lock
-    if "ROS_TEST_DOMAIN_CLAIMED" not in os.environ:
+    claimant = os.environ.get("PYTEST_XDIST_WORKER", "controller")
+    if os.environ.get("ROS_TEST_DOMAIN_CLAIMED") != claimant:
         domain_id, _domain_lock = _claim_domain_id()
         os.environ["ROS_DOMAIN_ID"] = str(domain_id)
-        os.environ["ROS_TEST_DOMAIN_CLAIMED"] = "1"
+        os.environ["ROS_TEST_DOMAIN_CLAIMED"] = claimant
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``): the tests that share a module- or
+    class-scoped fixture (nodes started once for them) stay on one worker, so that it starts
+    once; every other test goes to whichever worker is free."""
+    for item in items:
+        fixtures = getattr(item, "_fixtureinfo", None)
+        shared = fixtures is not None and any(
+            definition.scope in ("module", "class", "package")
+            for definitions in fixtures.name2fixturedefs.values() for definition in definitions)
+        if shared:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
 @pytest.fixture
@@ -120,24 +136,43 @@ class RunningProcess:
         return self.process.returncode
 
 
-@pytest.fixture
-def start_process(tmp_path: Path) -> Iterator:
-    """Start installed executables (or any command); all are stopped after the test."""
-    started: list[RunningProcess] = []
+class ProcessStarter:
+    """Starts installed executables (or any command), logging into one folder; stops them all
+    at the end, the last started first."""
 
-    def start(name_or_args: str | list[str], *args: str) -> RunningProcess:
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.started: list[RunningProcess] = []
+
+    def __call__(self, name_or_args: str | list[str], *args: str) -> RunningProcess:
         if isinstance(name_or_args, str):
             command = [str(installed_executable(name_or_args)), *args]
         else:
             command = [*name_or_args, *args]
-        log_path = tmp_path / f"process{len(started)}_{Path(command[0]).name}.log"
+        log_path = self.log_dir / f"process{len(self.started)}_{Path(command[0]).name}.log"
         running = RunningProcess(command, log_path)
-        started.append(running)
+        self.started.append(running)
         return running
 
-    yield start
-    for running in reversed(started):
-        running.stop()
+    def stop_all(self) -> None:
+        for running in reversed(self.started):
+            running.stop()
+
+
+@pytest.fixture
+def start_process(tmp_path: Path) -> Iterator[ProcessStarter]:
+    """Start processes that live for one test (a test that kills or reconfigures a node)."""
+    starter = ProcessStarter(tmp_path)
+    yield starter
+    starter.stop_all()
+
+
+@pytest.fixture(scope="module")
+def start_module_process(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ProcessStarter]:
+    """Start processes that serve every test of a module (nodes the tests only talk to)."""
+    starter = ProcessStarter(tmp_path_factory.mktemp("module_processes"))
+    yield starter
+    starter.stop_all()
 
 
 class RosSession:
@@ -180,6 +215,16 @@ class RosSession:
 def ros() -> Iterator[RosSession]:
     """A node in this test process for talking to the nodes under test over DDS."""
     session = RosSession("test_client")
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+@pytest.fixture(scope="module")
+def module_ros() -> Iterator[RosSession]:
+    """One client node for a whole module, beside the nodes of ``start_module_process``."""
+    session = RosSession("test_module_client")
     try:
         yield session
     finally:

@@ -1,15 +1,23 @@
 """Bad command lines, across every executable: each ends with one line saying what is wrong.
 
-Each case runs the installed executable as a user would. It must exit with status 2 (1 when an
-input file is missing), print exactly one line on stderr that names what is wrong, and never a
-traceback; nothing may be left half written.
+Each case must exit with status 2 (1 when an input file is missing), print exactly one line on
+stderr that names what is wrong, and never a traceback; nothing may be left half written.
+
+The first case of each executable runs the installed executable as its own process, as a user
+would. The others call its console-script entry point in this process, exactly as the installed
+script does (``sys.argv`` set, ``main()`` called, its status or ``SystemExit`` taken), with the
+file descriptors 1 and 2 captured, so that what C code prints counts too. The mock driver's
+cases all run as processes: its entry point re-executes itself and forks its real-time loop.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
+import signal
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -146,26 +154,65 @@ def workdir(tmp_path_factory) -> Path:
     return root
 
 
+ENTRY_POINTS = dict(re.findall(r'"([\w-]+) = ([\w.]+:\w+)"',
+                               (Path(__file__).parents[1] / "setup.py").read_text()))
+ONLY_AS_PROCESS = {"mock_raven_node"}
+
+
+def as_process(executable: str, args: list[str]) -> bool:
+    """Whether this case runs as its own process: the first case of each executable."""
+    first = next(param for param in CORPUS if param.values[0] == executable)
+    return executable in ONLY_AS_PROCESS or first.values[1] == args
+
+
 def test_the_corpus_covers_every_executable():
     """Every console script the package installs (setup.py) has bad invocations here."""
-    setup = (Path(__file__).parents[1] / "setup.py").read_text()
-    installed = set(re.findall(r'"([\w-]+) = [\w.]+:main"', setup))
-    assert len(installed) >= 10
-    assert {param.values[0] for param in CORPUS} == installed
+    assert len(ENTRY_POINTS) >= 10
+    assert {param.values[0] for param in CORPUS} == set(ENTRY_POINTS)
     assert len(CORPUS) >= 40
+
+
+def run_as_process(executable: str, args: list[str], cwd: Path) -> tuple[int, str, str]:
+    result = subprocess.run([str(installed_executable(executable)), *args], cwd=cwd,
+                            capture_output=True, text=True, timeout=OUT_TIMEOUT_S,
+                            env=os.environ.copy())
+    return result.returncode, result.stdout, result.stderr
+
+
+def run_in_process(executable: str, args: list[str], monkeypatch, capfd) -> tuple[int, str, str]:
+    """The console script's own steps: sys.argv, main(), its return value or SystemExit; the
+    signal handlers a node's main installs are put back afterwards."""
+    import rclpy
+
+    module_name, function = ENTRY_POINTS[executable].split(":")
+    main = getattr(importlib.import_module(module_name), function)
+    monkeypatch.setattr(sys, "argv", [str(installed_executable(executable)), *args])
+    handlers = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        status = main()
+    except SystemExit as exit_:
+        status = exit_.code
+    finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+    out, err = capfd.readouterr()
+    assert not rclpy.ok(), f"{executable} left rclpy initialised"
+    return (0 if status is None else status), out, err
 
 
 @pytest.mark.parametrize(("executable", "args", "status", "names"), CORPUS)
 def test_a_bad_command_line_ends_with_one_line_naming_the_problem(
-        workdir, executable, args, status, names):
+        workdir, executable, args, status, names, monkeypatch, capfd):
     before = sorted(p.name for p in workdir.iterdir())
-    result = subprocess.run([str(installed_executable(executable)), *args], cwd=workdir,
-                            capture_output=True, text=True, timeout=OUT_TIMEOUT_S,
-                            env=os.environ.copy())
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert "Traceback" not in result.stderr + result.stdout, result.stderr
-    assert result.returncode == status, (result.returncode, result.stderr)
-    assert len(lines) == 1, result.stderr
+    if as_process(executable, args):
+        returncode, stdout, stderr = run_as_process(executable, args, workdir)
+    else:
+        monkeypatch.chdir(workdir)
+        returncode, stdout, stderr = run_in_process(executable, args, monkeypatch, capfd)
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert "Traceback" not in stderr + stdout, stderr
+    assert returncode == status, (returncode, stderr)
+    assert len(lines) == 1, stderr
     assert names in lines[0], lines[0]
     assert lines[0].startswith(f"{executable}: "), lines[0]
     assert sorted(p.name for p in workdir.iterdir()) == before, "it left files behind"

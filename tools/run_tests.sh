@@ -10,9 +10,12 @@ bash tools/setup_env.sh
 . ./env.sh
 echo "[test] ruff"
 ruff check .
-echo "[test] pytest (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a ROS_DOMAIN_ID of this run's own)"
+# Two workers (pytest-xdist), each on a ROS_DOMAIN_ID of its own; a module's tests stay on one
+# worker, and the timing-sensitive modules share one (test/conftest.py). The 20 slowest tests
+# are listed at the end, so that the next slow one is seen when it arrives.
+echo "[test] pytest on 2 workers (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a ROS_DOMAIN_ID per worker)"
 status=0
-python -m pytest "$@" || status=$?
+python -m pytest -n 2 --dist loadgroup --durations=20 "$@" || status=$?
 if [ "$status" -eq 5 ]; then
   echo "[test] pytest collected no tests: that is a failure" >&2
 fi

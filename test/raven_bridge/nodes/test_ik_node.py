@@ -18,10 +18,17 @@ def plan_request(wound_pose: np.ndarray) -> PlanSuture.Request:
     return request
 
 
-@pytest.fixture
-def nodes(start_process, ros):
-    planner = start_process("planner_node")
-    ik = start_process("raven_ik_node")
+@pytest.fixture(scope="module")
+def ros(module_ros):
+    """One client node for the module, beside its one planner_node and raven_ik_node."""
+    return module_ros
+
+
+@pytest.fixture(scope="module")
+def nodes(start_module_process, ros):
+    """planner_node and raven_ik_node, started once: the tests only ask them."""
+    planner = start_module_process("planner_node")
+    ik = start_module_process("raven_ik_node")
     plan_client = ros.node.create_client(PlanSuture, "/plan_suture")
     ik_client = ros.node.create_client(SolveTrajectoryIK, "/solve_trajectory_ik")
     assert plan_client.wait_for_service(timeout_sec=30.0), planner.output()

@@ -1,4 +1,10 @@
-"""The mock Raven II driver as its own process, talked to over DDS (loopback, own domain)."""
+"""The mock Raven II driver as its own process, talked to over DDS (loopback, own domain).
+
+One noise-free driver serves the tests that only command it (``quiet_driver``): before each,
+it is brought back to HOME with the e-stop released, and what the client saw of the tests
+before is set aside. Tests that kill the driver or start it with other parameters start their
+own.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,7 @@ import numpy as np
 import pytest
 
 from raven_bridge.robot import joints
+from suture_planner.ros.contract import MOCK_RAVEN_PARAMETERS
 
 NAMES = list(joints.joint_names("left"))
 HOME = np.array(joints.HOME)
@@ -58,18 +65,21 @@ class Driver:
         self.ros, self.process = ros, process
         self.action = ActionClient(ros.node, ExecuteTrajectory, "left/execute_trajectory")
         self.estop = ros.node.create_client(Trigger, "estop")
-        self.reset = ros.node.create_client(Trigger, "estop_reset")
+        self.reset_client = ros.node.create_client(Trigger, "estop_reset")
         self.servo = ros.node.create_publisher(JointState, "left/servo_jp", 100)
+        self.since_ns = 0  # what is stamped before this belongs to an earlier test
+        self.log_offset = 0  # and so does the driver's output before this
         self.measured: list = []
-        ros.node.create_subscription(
-            JointState, "left/measured_js", self.measured.append, 1000
-        )
+        ros.node.create_subscription(JointState, "left/measured_js",
+                                     lambda m: self._keep_fresh(self.measured, m), 1000)
         self.setpoints: list = []
-        ros.node.create_subscription(JointState, "left/setpoint_js", self.setpoints.append, 1000)
-        self.diagnostics: list = []
+        ros.node.create_subscription(JointState, "left/setpoint_js",
+                                     lambda m: self._keep_fresh(self.setpoints, m), 1000)
+        self.diagnostics: list = []  # (stamp in ns, status)
         ros.node.create_subscription(
             DiagnosticArray, "/diagnostics",
-            lambda msg: self.diagnostics.extend(msg.status), 1000)
+            lambda msg: self.diagnostics.extend((_ns(msg.header.stamp), s) for s in msg.status),
+            1000)
         self.states: list = []
         ros.node.create_subscription(OperatingState, "left/operating_state", self.states.append,
                                      LATCHED)
@@ -110,9 +120,39 @@ class Driver:
         return self.result(self.send(trajectory))
 
     def rejections(self, source: str = "") -> list[tuple[str, str]]:
-        """(rule, reason) of every rejection reported on /diagnostics so far."""
+        """(rule, reason) of every rejection reported on /diagnostics since :meth:`reset`."""
         return [(dict((v.key, v.value) for v in s.values)["rule"], s.message)
-                for s in self.diagnostics if s.name.endswith(source)]
+                for stamp, s in self.diagnostics
+                if stamp >= self.since_ns and s.name.endswith(source)]
+
+    def _keep_fresh(self, seen: list, message) -> None:
+        """Keep a message stamped since :meth:`reset` (a late delivery of an earlier test's
+        message is not taken for this test's)."""
+        if _ns(message.header.stamp) >= self.since_ns:
+            seen.append(message)
+
+    def output(self) -> str:
+        """What the driver printed since :meth:`reset`."""
+        return self.process.output()[self.log_offset:]
+
+    def reset(self) -> None:
+        """Back to HOME with the e-stop released and no motion under way, for the next test;
+        what was seen before is set aside."""
+        from suture_msgs.action import ExecuteTrajectory
+
+        if self.estop_states and self.estop_states[-1]:
+            self.trigger(self.reset_client)
+        start = self.setpoint()
+        duration = max(0.2, float(np.max(np.abs(start - HOME) / joints.VELOCITY_LIMIT)) * 2.0)
+        result = self.run(_trajectory([(duration, HOME)]))
+        assert result.error_code == ExecuteTrajectory.Goal.SUCCESSFUL, result.error_string
+        assert self.ros.spin_until(
+            lambda: self.states and not self.states[-1].is_busy, TIMEOUT), "still busy"
+        self.since_ns = time.time_ns()
+        self.log_offset = len(self.process.output())
+        for seen in (self.measured, self.setpoints, self.feedback):
+            seen.clear()
+        assert self.ros.spin_until(lambda: len(self.measured) > 10, TIMEOUT), "no measured_js"
 
     def wait_rejections(self, count: int, source: str = "") -> list[tuple[str, str]]:
         self.ros.spin_until(lambda: len(self.rejections(source)) >= count, TIMEOUT)
@@ -178,12 +218,52 @@ class Driver:
         return np.array([m.position for m in self.measured if begin <= stamp(m) <= end])
 
 
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class QuietDriverCell:
+    """The module's one noise-free driver (it only succeeds once settled within 1e-6 of the
+    goal), started when a test first needs it and stopped for a test that starts its own."""
+
+    def __init__(self, ros, start_process) -> None:
+        self.ros, self.start_process = ros, start_process
+        self.driver: Driver | None = None
+
+    def running(self) -> Driver:
+        if self.driver is None:
+            self.driver = Driver(self.ros, _start(
+                self.start_process, *QUIET,
+                "goal_tolerance:=[1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6]",
+                "servo_timeout:=0.1", "max_goal_points:=200"))
+        return self.driver
+
+    def stop(self) -> None:
+        """Stop it and wait until it has left the domain."""
+        if self.driver is not None:
+            assert self.driver.process.stop() == 0, self.driver.process.output()
+            self.driver = None
+        assert self.ros.spin_until(
+            lambda: "mock_raven_node" not in self.ros.node.get_node_names(), TIMEOUT)
+
+
+@pytest.fixture(scope="module")
+def quiet_cell(module_ros, start_module_process) -> QuietDriverCell:
+    return QuietDriverCell(module_ros, start_module_process)
+
+
 @pytest.fixture
-def quiet_driver(ros, start_process) -> Driver:
-    """A noise-free driver that only succeeds once settled within 1e-6 of the goal."""
-    return Driver(ros, _start(start_process, *QUIET, "goal_tolerance:=[1e-6, 1e-6, 1e-6, "
-                                                     "1e-6, 1e-6, 1e-6, 1e-6]",
-                              "servo_timeout:=0.1", "max_goal_points:=200"))
+def quiet_driver(quiet_cell: QuietDriverCell) -> Driver:
+    """The module's quiet driver at HOME, ready, with nothing seen yet."""
+    driver = quiet_cell.running()
+    driver.reset()
+    return driver
+
+
+@pytest.fixture
+def own_driver(quiet_cell: QuietDriverCell) -> None:
+    """The domain without the module's driver, for a test that starts (and ends) its own."""
+    quiet_cell.stop()
 
 
 def test_a_valid_trajectory_executes_with_feedback(quiet_driver: Driver) -> None:
@@ -238,7 +318,7 @@ def test_each_bad_goal_is_rejected_at_once_with_its_reason_on_diagnostics(
         assert rule == code, reason
         for word in words:
             assert word in reason, reason
-    assert "left/execute_trajectory refused" in quiet_driver.process.output()
+    assert "left/execute_trajectory refused" in quiet_driver.output()
     result = quiet_driver.run(_trajectory([(0.2, HOME + STEP)]))
     assert result.error_code == Action.Goal.SUCCESSFUL, result.error_string
     assert quiet_driver.process.process.poll() is None
@@ -265,7 +345,7 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     rule, reason = driver.wait_rejections(reported + 1, "execute_trajectory")[-1]
     assert rule == "ESTOPPED" and "estop_reset" in reason
 
-    driver.trigger(driver.reset)
+    driver.trigger(driver.reset_client)
     seen = len(driver.feedback)
     first = driver.send(_trajectory([(3.0, HOME)]))
     # Accepted is not yet executing: wait for the first goal's feedback before the second.
@@ -355,7 +435,7 @@ def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
         driver.command(target)
         driver.spin(0.01)
     stamped_before_reset = driver.servo_msg(stream[21])
-    driver.trigger(driver.reset)
+    driver.trigger(driver.reset_client)
     assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.ENABLED,
                                  TIMEOUT)
     driver.servo.publish(stamped_before_reset)
@@ -371,13 +451,13 @@ def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
     assert driver.setpoint()[0] == pytest.approx(held[0] + 0.01, abs=1e-4)
 
 
-def test_measured_cp_is_the_fk_of_measured_js(ros, start_process) -> None:
+def test_measured_cp_is_the_fk_of_measured_js(quiet_driver: Driver) -> None:
     from geometry_msgs.msg import PoseStamped
     from scipy.spatial.transform import Rotation
 
     from raven_bridge.robot.kinematics import RavenArm
 
-    driver = Driver(ros, _start(start_process, "state_rate:=100.0"))
+    driver, ros = quiet_driver, quiet_driver.ros
     poses: list = []
     ros.node.create_subscription(PoseStamped, "left/measured_cp", poses.append, 100)
     driver.run(_trajectory([(0.3, HOME + STEP)]))
@@ -435,27 +515,32 @@ def test_parameters_are_described_and_a_change_is_applied_or_refused(quiet_drive
     assert not refused.successful and "7 values" in refused.reason
     assert not _set(ros, "servo_step_limit", [0.1] * 6 + [-0.1]).successful
 
-    start = driver.position()
-    driver.command(start + np.array([0.001, 0, 0, 0, 0, 0, 0]), age=0.3)  # stale at 0.1 s
-    assert driver.wait_rejections(1, "servo_jp")[-1][0] == "stale"
-    assert _set(ros, "servo_timeout", 1).successful  # an integer literal for a double
-    driver.command(start + np.array([0.001, 0, 0, 0, 0, 0, 0]), age=0.3)
-    driver.spin(0.15)
-    assert driver.setpoint()[0] == pytest.approx(start[0] + 0.001, abs=1e-9)
-    assert driver.rejections("servo_jp")[-1][0] == "stale"  # nothing new refused
-    # Watchdog at 1 s now: 0.5 s after the command, the arm is still streaming (no halt yet).
-    assert len(driver.rejections("servo_jp")) == 1
+    try:
+        start = driver.position()
+        driver.command(start + np.array([0.001, 0, 0, 0, 0, 0, 0]), age=0.3)  # stale at 0.1 s
+        assert driver.wait_rejections(1, "servo_jp")[-1][0] == "stale"
+        assert _set(ros, "servo_timeout", 1).successful  # an integer literal for a double
+        driver.command(start + np.array([0.001, 0, 0, 0, 0, 0, 0]), age=0.3)
+        driver.spin(0.15)
+        assert driver.setpoint()[0] == pytest.approx(start[0] + 0.001, abs=1e-9)
+        assert driver.rejections("servo_jp")[-1][0] == "stale"  # nothing new refused
+        # Watchdog at 1 s now: 0.5 s after the command, the arm is still streaming (no halt yet).
+        assert len(driver.rejections("servo_jp")) == 1
 
-    big = start + np.array([0.08, 0, 0, 0, 0, 0, 0])
-    driver.command(big)
-    assert driver.wait_rejections(2, "servo_jp")[-1][0] == "step"
-    assert _set(ros, "servo_step_limit", [0.1, 0.05, 0.005, 0.05, 0.05, 0.05, 0.05]).successful
-    driver.command(big)
-    driver.spin(0.3)
-    assert driver.setpoint()[0] == pytest.approx(big[0], abs=1e-9)
+        big = start + np.array([0.08, 0, 0, 0, 0, 0, 0])
+        driver.command(big)
+        assert driver.wait_rejections(2, "servo_jp")[-1][0] == "step"
+        assert _set(ros, "servo_step_limit", [0.1, 0.05, 0.005, 0.05, 0.05, 0.05, 0.05]).successful
+        driver.command(big)
+        driver.spin(0.3)
+        assert driver.setpoint()[0] == pytest.approx(big[0], abs=1e-9)
+    finally:  # the module's driver serves the next test as it was
+        assert _set(ros, "servo_timeout", 0.1).successful
+        assert _set(ros, "servo_step_limit",
+                    list(MOCK_RAVEN_PARAMETERS["servo_step_limit"].default)).successful
 
 
-def test_a_bad_safety_parameter_stops_the_driver_at_start_up(start_process) -> None:
+def test_a_bad_safety_parameter_stops_the_driver_at_start_up(own_driver, start_process) -> None:
     for param in ("servo_timeout:=-1.0", "servo_step_limit:=[0.05, 0.05]",
                   "servo_step_limit:=[0.05, 0.05, 0.005, 0.05, 0.05, 0.05, 0.0]"):
         process = _start(start_process, param)
@@ -463,7 +548,7 @@ def test_a_bad_safety_parameter_stops_the_driver_at_start_up(start_process) -> N
         assert "servo_" in process.output()
 
 
-def test_sigterm_ends_the_driver_cleanly(ros, start_process) -> None:
+def test_sigterm_ends_the_driver_cleanly(own_driver, ros, start_process) -> None:
     import signal
 
     driver = Driver(ros, _start(start_process))
@@ -495,7 +580,7 @@ def _gone(pid: int) -> bool:
 
 
 def test_the_loop_runs_in_a_child_that_ends_with_the_driver_even_when_it_is_killed(
-        ros, start_process) -> None:
+        own_driver, ros, start_process) -> None:
     import signal
 
     driver = Driver(ros, _start(start_process))

@@ -20,46 +20,50 @@ def console(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=timeout, env=os.environ.copy())
 
 
-@pytest.fixture
-def planner(start_process, ros):
-    node = start_process("planner_node")
-    client = ros.node.create_client(PlanSuture, "/plan_suture")
+@pytest.fixture(scope="class")
+def planner(start_module_process, module_ros):
+    """One planner_node for a class of tests, stopped after them (the tests after the class
+    need a domain without it)."""
+    node = start_module_process("planner_node")
+    client = module_ros.node.create_client(PlanSuture, "/plan_suture")
     assert client.wait_for_service(timeout_sec=30.0), node.output()
-    return node
+    yield node
+    assert node.stop() == 0, node.output()
 
 
-def test_paper_case_report_and_saved_response(planner, tmp_path):
-    saved = tmp_path / "plan.json"
-    result = console("--save", str(saved))
-    assert result.returncode == 0, result.stderr
-    assert PAPER_NEEDLE in result.stdout
-    assert "Active constraints: grasp_switching" in result.stdout
-    for name in ("beta_in", "e_in", "d_h", "s_n", "beta_out", "e_out"):
-        assert name in result.stdout
-    response = json.loads(saved.read_text())
-    assert response["success"] is True
-    assert response["needle"]["name"] == PAPER_NEEDLE
-    samples = len(response["trajectory"]["time_from_start"])
-    assert samples > 100 and len(response["trajectory"]["needle_poses"]) == 7 * samples
-    assert response["predicted"]["grasp_length"] == pytest.approx(0.010, abs=1e-4)
+class TestAgainstARunningPlanner:
+    """The console's answers from one running planner_node."""
 
+    def test_paper_case_report_and_saved_response(self, planner, tmp_path):
+        saved = tmp_path / "plan.json"
+        result = console("--save", str(saved))
+        assert result.returncode == 0, result.stderr
+        assert PAPER_NEEDLE in result.stdout
+        assert "Active constraints: grasp_switching" in result.stdout
+        for name in ("beta_in", "e_in", "d_h", "s_n", "beta_out", "e_out"):
+            assert name in result.stdout
+        response = json.loads(saved.read_text())
+        assert response["success"] is True
+        assert response["needle"]["name"] == PAPER_NEEDLE
+        samples = len(response["trajectory"]["time_from_start"])
+        assert samples > 100 and len(response["trajectory"]["needle_poses"]) == 7 * samples
+        assert response["predicted"]["grasp_length"] == pytest.approx(0.010, abs=1e-4)
 
-def test_yaml_config_and_refusal_exit_status(planner, tmp_path):
-    config = tmp_path / "stitch.yaml"
-    config.write_text("tissue_angle_deg: 150\nentry_exit_distance: 14\nwound_width: 4\n"
-                      "needle: [No Such Needle]\n")
-    result = console("--config", str(config))
-    assert result.returncode == 1, result.stdout + result.stderr
-    assert "needle_names" in result.stdout and "No Such Needle" in result.stdout
+    def test_yaml_config_and_refusal_exit_status(self, planner, tmp_path):
+        config = tmp_path / "stitch.yaml"
+        config.write_text("tissue_angle_deg: 150\nentry_exit_distance: 14\nwound_width: 4\n"
+                          "needle: [No Such Needle]\n")
+        result = console("--config", str(config))
+        assert result.returncode == 1, result.stdout + result.stderr
+        assert "needle_names" in result.stdout and "No Such Needle" in result.stdout
 
-
-def test_invalid_input_and_timeout(planner):
-    result = console("--wound-width", "20")
-    assert result.returncode == 2
-    assert "wound_width" in result.stderr
-    result = console("--service", "/no_such_planner", "--timeout", "1")
-    assert result.returncode == 3
-    assert "/no_such_planner" in result.stderr
+    def test_invalid_input_and_timeout(self, planner):
+        result = console("--wound-width", "20")
+        assert result.returncode == 2
+        assert "wound_width" in result.stderr
+        result = console("--service", "/no_such_planner", "--timeout", "1")
+        assert result.returncode == 3
+        assert "/no_such_planner" in result.stderr
 
 
 def frozen_planner(start_process, ros):

@@ -19,6 +19,7 @@ from visualization_msgs.msg import MarkerArray
 
 from suture_planner import plan
 from suture_planner.core.paper import PAPER_TISSUE
+from suture_planner.ros.contract import PLANNER_PARAMETERS
 from suture_planner.ros.conversions import metres
 
 PAPER = {"tissue_angle": PAPER_TISSUE.tissue_angle,
@@ -35,9 +36,17 @@ def paper_request(**tissue_overrides) -> PlanSuture.Request:
     return request
 
 
-@pytest.fixture
-def planner(start_process, ros):
-    node = start_process("planner_node")
+@pytest.fixture(scope="module")
+def ros(module_ros):
+    """One client node for the module, beside its one planner_node."""
+    return module_ros
+
+
+@pytest.fixture(scope="module")
+def planner(start_module_process, ros):
+    """One planner_node for the module's tests; a test that changes a parameter puts it
+    back."""
+    node = start_module_process("planner_node")
     client = ros.node.create_client(PlanSuture, "/plan_suture")
     assert client.wait_for_service(timeout_sec=30.0), node.output()
     return node, client
@@ -187,28 +196,32 @@ def test_a_stream_of_requests_does_not_hold_back_the_rviz_output(planner, ros):
     assert paths, f"no tip path published during {calls} back-to-back calls over 3 s"
 
 
-def test_invalid_parameters_are_refused_with_a_reason(start_process, ros):
+def test_invalid_parameters_are_refused_with_a_reason(start_process, planner, ros):
     bad_start = start_process("planner_node", "--ros-args", "-p", "search.diameter_min:=-0.01")
     assert bad_start.process.wait(timeout=30) == 2
     assert "search.diameter_min" in bad_start.output()
 
-    node = start_process("planner_node")
+    node, plan_client = planner
     client = ros.node.create_client(SetParameters, "/planner_node/set_parameters")
     assert client.wait_for_service(timeout_sec=30.0), node.output()
+
+    def set_angle_step(value: float):
+        return ros.call(client, SetParameters.Request(parameters=[
+            Parameter("trajectory.angle_step", Parameter.Type.DOUBLE, value).to_parameter_msg(),
+        ])).results[0]
+
     refused = ros.call(client, SetParameters.Request(parameters=[
         Parameter("catalog_file", Parameter.Type.STRING, "/no/such.csv").to_parameter_msg(),
     ]))
     assert not refused.results[0].successful
     assert "catalog_file" in refused.results[0].reason
-    accepted = ros.call(client, SetParameters.Request(parameters=[
-        Parameter("trajectory.angle_step", Parameter.Type.DOUBLE, 0.05).to_parameter_msg(),
-    ]))
-    assert accepted.results[0].successful
-    plan_client = ros.node.create_client(PlanSuture, "/plan_suture")
-    assert plan_client.wait_for_service(timeout_sec=30.0)
-    coarse = ros.call(plan_client, paper_request())
-    assert coarse.success and abs(coarse.trajectory.rotation_angle[-1]
-                                  - coarse.trajectory.rotation_angle[-2]) <= 0.05 + 1e-9
+    try:
+        assert set_angle_step(0.05).successful
+        coarse = ros.call(plan_client, paper_request())
+        assert coarse.success and abs(coarse.trajectory.rotation_angle[-1]
+                                      - coarse.trajectory.rotation_angle[-2]) <= 0.05 + 1e-9
+    finally:
+        assert set_angle_step(PLANNER_PARAMETERS["trajectory.angle_step"].default).successful
     assert node.process.poll() is None
 
 
@@ -271,10 +284,13 @@ def test_an_empty_frame_id_plans_in_raven_base_and_nothing_goes_out_without_a_fr
 
 
 def test_parameters_are_described_with_units_and_ranges_and_take_integers(start_process, ros):
+    """A planner of its own (an integer given at start-up), named apart from the module's."""
     from rcl_interfaces.srv import DescribeParameters, GetParameters
 
-    node = start_process("planner_node", "--ros-args", "-p", "trajectory.handoff_dwell:=3")
-    describe = ros.node.create_client(DescribeParameters, "/planner_node/describe_parameters")
+    node = start_process("planner_node", "--ros-args", "-r", "__node:=planner_node_integers",
+                         "-p", "trajectory.handoff_dwell:=3")
+    describe = ros.node.create_client(DescribeParameters,
+                                      "/planner_node_integers/describe_parameters")
     assert describe.wait_for_service(timeout_sec=30.0), node.output()
     names = ["search.diameter_min", "trajectory.angular_speed", "default_frame"]
     descriptors = ros.call(describe, DescribeParameters.Request(names=names)).descriptors
@@ -282,7 +298,7 @@ def test_parameters_are_described_with_units_and_ranges_and_take_integers(start_
     assert descriptors[0].floating_point_range[0].to_value > 0.0
     assert "[rad/s]" in descriptors[1].description
     assert "frame" in descriptors[2].description
-    setter = ros.node.create_client(SetParameters, "/planner_node/set_parameters")
+    setter = ros.node.create_client(SetParameters, "/planner_node_integers/set_parameters")
     assert setter.wait_for_service(timeout_sec=30.0)
     answer = ros.call(setter, SetParameters.Request(parameters=[
         Parameter("trajectory.approach_speed", Parameter.Type.INTEGER, 0).to_parameter_msg()]))
@@ -291,7 +307,7 @@ def test_parameters_are_described_with_units_and_ranges_and_take_integers(start_
     answer = ros.call(setter, SetParameters.Request(parameters=[
         Parameter("trajectory.handoff_dwell", Parameter.Type.INTEGER, 1).to_parameter_msg()]))
     assert answer.results[0].successful, answer.results[0].reason
-    getter = ros.node.create_client(GetParameters, "/planner_node/get_parameters")
+    getter = ros.node.create_client(GetParameters, "/planner_node_integers/get_parameters")
     assert getter.wait_for_service(timeout_sec=30.0)
     value = ros.call(getter, GetParameters.Request(names=["trajectory.handoff_dwell"])).values[0]
     assert value.double_value == 1.0  # stored as the double it stands for

@@ -32,6 +32,7 @@ from suture_planner.ros.planner_service import (
 )
 
 IN_PROCESS_CASES = 10_000
+IN_PROCESS_RUNS = 4  # independent runs of a quarter each, which two test workers share
 DDS_CASES = 500
 MAX_RSS_GROWTH_MB = 20.0
 
@@ -184,25 +185,28 @@ def check_answer(request: PlanSuture.Request, response: PlanSuture.Response) -> 
 
 
 NODE_SETTINGS = settings_from_parameters(PARAMETER_DEFAULTS)
-answered = {"valid": 0, "refused": 0}
 
 
-@settings(max_examples=IN_PROCESS_CASES, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(plan_requests())
-def test_every_request_is_answered_in_process(request):
-    response, outcome = answer_plan_request(request, NODE_SETTINGS, Time())
-    check_answer(request, response)
-    assert (outcome is not None) == response.success
-    answered["valid" if response.success else "refused"] += 1
+@pytest.mark.parametrize("run", range(IN_PROCESS_RUNS))
+def test_every_request_is_answered_in_process(run):
+    """IN_PROCESS_CASES requests over IN_PROCESS_RUNS independent runs; each run answers all
+    of its requests, plans many stitches and refuses many requests."""
+    cases = IN_PROCESS_CASES // IN_PROCESS_RUNS
+    answered = {"valid": 0, "refused": 0}
 
+    @settings(max_examples=cases, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(plan_requests())
+    def answer(request):
+        response, outcome = answer_plan_request(request, NODE_SETTINGS, Time())
+        check_answer(request, response)
+        assert (outcome is not None) == response.success
+        answered["valid" if response.success else "refused"] += 1
 
-def test_the_fuzz_planned_and_refused_many_requests():
-    """The run above planned hundreds of stitches, not only refusals (run after it)."""
-    if sum(answered.values()) < IN_PROCESS_CASES:
-        pytest.skip("runs after test_every_request_is_answered_in_process, in the same run")
-    assert answered["valid"] >= IN_PROCESS_CASES // 20, answered
-    assert answered["refused"] >= IN_PROCESS_CASES // 2, answered
+    answer()
+    assert sum(answered.values()) >= cases, answered
+    assert answered["valid"] >= cases // 20, answered
+    assert answered["refused"] >= cases // 2, answered
 
 
 def rss_mb(pid: int) -> float:

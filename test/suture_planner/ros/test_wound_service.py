@@ -35,12 +35,13 @@ def wound_request(**changes) -> PlanWound.Request:
     return request
 
 
-@pytest.fixture
-def planner(start_process, ros):
-    node = start_process("planner_node")
-    client = ros.node.create_client(PlanWound, "/plan_wound")
+@pytest.fixture(scope="module")
+def planner(start_module_process, module_ros):
+    """One planner_node for the module's tests, which only ask it for plans."""
+    node = start_module_process("planner_node")
+    client = module_ros.node.create_client(PlanWound, "/plan_wound")
     assert client.wait_for_service(timeout_sec=30.0), node.output()
-    return node, client, ros
+    return node, client, module_ros
 
 
 def test_a_work_cell_wound_is_planned_with_every_stitch_executable(planner):
