@@ -34,7 +34,7 @@ setup(
             "planner_node = suture_planner.ros.planner_node:main",
             "suture_console = suture_planner.apps.console:main",
             "raven_ik_node = raven_bridge.nodes.ik_node:main",
-            "mock_raven_node = raven_bridge.nodes.mock_raven_node:main",
+            "mock_raven_node = raven_bridge.nodes.driver_memory:start_driver",
             "suture_bringup = suture_planner.apps.bringup:main",
             "suture_trials = suture_planner.apps.trials.run:main",
             "suture_recorder = suture_planner.apps.trials.recorder_node:main",

@@ -11,9 +11,11 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and ends with the test process, SIGKILL
 from __future__ import annotations
 
 import fcntl
+import inspect
 import os
 import subprocess
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -175,6 +177,38 @@ def start_module_process(tmp_path_factory: pytest.TempPathFactory) -> Iterator[P
     starter.stop_all()
 
 
+class Waited:
+    """How a wait ended: true when its condition held in time; false when it gave up, and then
+    its repr (what a failed ``assert`` prints) names the condition, where it is written, and
+    how long it was waited for, so that a failure under load can be read without a rerun."""
+
+    def __init__(self, held: bool, condition, timeout: float, waited_s: float) -> None:
+        self.held, self.condition = held, condition
+        self.timeout, self.waited_s = timeout, waited_s
+
+    def __bool__(self) -> bool:
+        return self.held
+
+    def __repr__(self) -> str:
+        if self.held:
+            return f"<held after {self.waited_s:.2f} s>"
+        return (f"<gave up after {self.waited_s:.1f} s (timeout {self.timeout:g} s) waiting for "
+                f"{describe_condition(self.condition)}>")
+
+
+def describe_condition(condition) -> str:
+    """A condition's source line and place (a lambda), or its qualified name."""
+    code = getattr(condition, "__code__", None)
+    if code is None:
+        return getattr(condition, "__qualname__", repr(condition))
+    place = f"{Path(code.co_filename).name}:{code.co_firstlineno}"
+    try:
+        source = " ".join(inspect.getsource(condition).split())
+    except (OSError, TypeError):
+        return f"{condition.__qualname__} ({place})"
+    return f"`{source[:160]}` ({place})"
+
+
 class RosSession:
     """An rclpy node with its own context and executor, living in the test process."""
 
@@ -197,11 +231,14 @@ class RosSession:
         return call_with_retries(client, request, lambda done, seconds: self.spin_until(
             done, timeout=seconds), timeout, attempts)
 
-    def spin_until(self, predicate, timeout: float = 30.0) -> bool:
-        """Spin until predicate() is true or the timeout passes."""
+    def spin_until(self, predicate, timeout: float = 30.0) -> Waited:
+        """Spin until predicate() is true or the timeout passes; the answer is true or false as
+        the condition held, and says which wait gave up after how long (for ``assert``)."""
         from suture_planner.ros.ros_env import spin_until
 
-        return spin_until(self.executor, predicate, timeout)
+        started = time.monotonic()
+        held = spin_until(self.executor, predicate, timeout)
+        return Waited(held, predicate, timeout, time.monotonic() - started)
 
     def close(self) -> None:
         import rclpy

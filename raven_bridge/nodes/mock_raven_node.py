@@ -39,7 +39,6 @@ Stamps are system time (``time.time_ns``).
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import threading
@@ -53,6 +52,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
 from raven_bridge.nodes.driver_goals import release_memory
+from raven_bridge.nodes.driver_memory import own_dds_profile
 from raven_bridge.nodes.driver_process import RealtimeProcess
 from raven_bridge.nodes.driver_status import Diagnostics
 from raven_bridge.robot.joints import ARMS
@@ -178,7 +178,7 @@ class MockRavenNode(Node):
         """Have the real-time process build its node and start the loop (goals are refused as
         "not running yet" until it runs)."""
         self.realtime.configure(self._loop_parameters, self.get_name(), self.get_namespace(),
-                                self._ros_args, _own_dds_profile())
+                                self._ros_args, own_dds_profile())
         self._realtime = self.realtime
 
     def stop(self) -> None:
@@ -197,61 +197,10 @@ def _spin(node: MockRavenNode, executor: MultiThreadedExecutor) -> None:
         pass
 
 
-FASTDDS_PROFILE = "fastdds_driver.xml"
-"""In the package's config/: Fast DDS readers that free a sample's buffer once it is taken."""
-
-
-def _memory_environment() -> dict[str, str]:
-    """The settings that let the driver give a big goal's memory back (docs/driver.md):
-
-    * ``PYTHONMALLOC=malloc``: rclpy turns a goal into one small Python object per point; with
-      the default small-object allocator the pages of a 100,000-point goal (~60 MB) stay with
-      the process after the goal is gone, with malloc they go back (:func:`release_memory`);
-    * ``MALLOC_MMAP_THRESHOLD_`` fixed at 128 kB: glibc would raise it after a big array is
-      freed, so that the next goal's arrays fragment the heap instead of being unmapped;
-    * with Fast DDS, a profile whose readers free each sample (the default pool keeps a buffer
-      as big as the largest goal ever received: 8 MB for 100,000 points).
-    """
-    environment = {"PYTHONMALLOC": "malloc", "MALLOC_MMAP_THRESHOLD_": str(128 * 1024)}
-    fastdds = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") == "rmw_fastrtps_cpp"
-    own_profile = any(os.environ.get(name) for name in (
-        "FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE"))
-    if fastdds and not own_profile:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            profile = os.path.join(get_package_share_directory("suture_planner"), "config",
-                                   FASTDDS_PROFILE)
-        except PackageNotFoundError:
-            profile = ""
-        if os.path.isfile(profile):
-            environment.update(FASTRTPS_DEFAULT_PROFILES_FILE=profile,
-                               RMW_FASTRTPS_USE_QOS_FROM_XML="1")
-    return environment
-
-
-def _own_dds_profile() -> tuple[str, ...]:
-    """The variables that select :data:`FASTDDS_PROFILE`, if this process set them: the
-    real-time process keeps rmw's own QoS choices (its samples are small)."""
-    if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE", "").endswith(FASTDDS_PROFILE):
-        return "FASTRTPS_DEFAULT_PROFILES_FILE", "RMW_FASTRTPS_USE_QOS_FROM_XML"
-    return ()
-
-
-def _reexecute_for_memory() -> None:
-    """Re-execute this process once, with the same arguments, under :func:`_memory_environment`
-    (these settings can only be chosen at start-up); not when PYTHONMALLOC is already set (set
-    it to ``pymalloc`` to opt out)."""
-    if os.environ.get("PYTHONMALLOC") or not sys.argv or not os.path.isfile(sys.argv[0]):
-        return
-    os.environ.update(_memory_environment())
-    os.execv(sys.executable, [sys.executable, *sys.argv])  # the same command line
-
-
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``mock_raven_node``: exit 0 on SIGINT / SIGTERM, 2 on a bad parameter."""
-    if argv is None:
-        _reexecute_for_memory()
+    """The driver's life: exit 0 on SIGINT / SIGTERM, 2 on a bad parameter. The installed
+    ``mock_raven_node`` enters through :func:`raven_bridge.nodes.driver_memory.start_driver`,
+    which chooses the memory settings first."""
     parser = argument_parser(
         "mock_raven_node",
         "Mock Raven II driver: simulated arms at 1 kHz behind ExecuteTrajectory actions, "

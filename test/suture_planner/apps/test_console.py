@@ -75,15 +75,18 @@ def frozen_planner(start_process, ros):
     return node
 
 
-def test_a_planner_killed_and_restarted_while_the_console_waits(start_process, ros):
+def test_a_planner_killed_and_restarted_while_the_console_waits(start_process, ros, tmp_path):
     first = frozen_planner(start_process, ros)
-    waiting = subprocess.Popen([str(installed_executable("suture_console")), "--timeout", "120"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert ros.spin_until(lambda: "suture_console" in ros.node.get_node_names(), timeout=60.0)
-    ros.spin_until(lambda: False, timeout=5.0)  # it waits
+    log = tmp_path / "console_stderr.log"
+    with log.open("w") as stderr_file:
+        waiting = subprocess.Popen(
+            [str(installed_executable("suture_console")), "--timeout", "120"],
+            stdout=subprocess.PIPE, stderr=stderr_file, text=True)
+    assert ros.spin_until(lambda: "waiting for /plan_suture" in log.read_text(), timeout=60.0)
     first.process.kill()
     start_process("planner_node")
-    stdout, stderr = waiting.communicate(timeout=150)
+    stdout, _ = waiting.communicate(timeout=150)
+    stderr = log.read_text()
     assert waiting.returncode == 0, stderr
     assert PAPER_NEEDLE in stdout
     # A frozen participant does not answer discovery: the new console never saw the first one
