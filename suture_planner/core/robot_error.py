@@ -11,7 +11,7 @@ linearisation point suffices: the constant offsets are small, the drive turns th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -30,12 +30,16 @@ class RobotSensitivity:
     """``matrix`` (3, 7): change of the needle centre's suture-plane x and y (mm) and of the
     needle's in-plane angle (rad, counter-clockwise) per unit error of each joint (rad, m).
 
+    ``along_line`` (7,): shift of the stitch's bite (the mid-point of entry and exit) along the
+    wound line, y_W (mm per unit joint error); what moves a stitch's spacing to its neighbours.
+    Zero when the map was made without a bite point (:func:`robot_sensitivity`).
     ``note`` says where it was linearised, or why the robot part is left out (all zeros).
     """
 
     matrix: np.ndarray
     arm: str
     note: str
+    along_line: np.ndarray = field(default_factory=lambda: np.zeros(7))
 
 
 @lru_cache(maxsize=4)
@@ -76,12 +80,21 @@ def _linearise(plan, arm: str, wound: np.ndarray) -> RobotSensitivity:
         return RobotSensitivity(np.zeros((3, 7)), arm,
                                 f"robot errors left out: no IK for the mid-drive pose "
                                 f"({solved.reason})")
-    q = solved.q
+    matrix, _ = _joint_map(robot, solved.q, wound, plan.center_mm, None)
+    return RobotSensitivity(matrix, arm, f"linearised at the {arm} arm's mid-drive grasp pose")
+
+
+def _joint_map(robot: RavenArm, q: np.ndarray, wound_m: np.ndarray, center_mm,
+               bite_mm) -> tuple[np.ndarray, np.ndarray]:
+    """The (3, 7) in-plane map at joints ``q`` and the (7,) along-line shift of ``bite_mm``
+    (suture-plane x, y; None: zeros). A joint error moves the jaw, hence the needle, rigidly."""
     pose = robot.fk_base(q, GRASP_FRAME)
-    center_w = np.array([plan.center_mm[0], 0.0, plan.center_mm[1], 1.0 / _M_PER_MM])
-    center_base = wound @ (center_w * _M_PER_MM)
-    rotation_w = wound[:3, :3]
-    matrix = np.zeros((3, 7))
+    center_base = wound_m @ np.array([center_mm[0] * _M_PER_MM, 0.0, center_mm[1] * _M_PER_MM,
+                                      1.0])
+    bite_base = None if bite_mm is None else wound_m @ np.array(
+        [bite_mm[0] * _M_PER_MM, 0.0, bite_mm[1] * _M_PER_MM, 1.0])
+    rotation_w = wound_m[:3, :3]
+    matrix, along = np.zeros((3, 7)), np.zeros(7)
     for j in range(7):
         moved = robot.fk_base(q + _STEP * np.eye(7)[j], GRASP_FRAME) @ np.linalg.inv(pose)
         shift_base = (moved @ center_base - center_base)[:3] / _STEP
@@ -91,4 +104,23 @@ def _linearise(plan, arm: str, wound: np.ndarray) -> RobotSensitivity:
         shift_w = rotation_w.T @ shift_base / _M_PER_MM
         # A turn about +y_W is clockwise in the suture plane (x_W, z_W).
         matrix[:, j] = (shift_w[0], shift_w[2], -(rotation_w.T @ omega_base)[1])
-    return RobotSensitivity(matrix, arm, f"linearised at the {arm} arm's mid-drive grasp pose")
+        if bite_base is not None:
+            along[j] = (rotation_w.T @ (moved @ bite_base - bite_base)[:3])[1] / _STEP / _M_PER_MM
+    return matrix, along
+
+
+def stitch_sensitivity(arm: str, q_drive: np.ndarray, frame_mm: np.ndarray, center_mm,
+                       bite_mm, robot: RavenArm | None = None) -> RobotSensitivity:
+    """The robot map of one wound stitch, linearised at its own driver's joints.
+
+    ``q_drive`` (7,): the driving ``arm``'s joints half-way through the drive (from the wound
+    planner's IK); ``frame_mm`` (4, 4): the stitch's wound frame as executed in raven_base
+    (translation mm); ``center_mm``, ``bite_mm``: the needle centre and the bite (mid-point of
+    entry and exit) in the suture plane (mm). ``robot``: the arm's model (default: the URDF's).
+    """
+    wound_m = np.array(frame_mm, dtype=float)
+    wound_m[:3, 3] *= _M_PER_MM
+    matrix, along = _joint_map(robot or _arm(arm), np.asarray(q_drive, float), wound_m,
+                               center_mm, bite_mm)
+    return RobotSensitivity(matrix, arm, f"linearised at this stitch's {arm} arm mid-drive "
+                                         f"joints", along)

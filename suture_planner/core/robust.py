@@ -78,7 +78,7 @@ def _cost(result, deviations: np.ndarray) -> np.ndarray:
     return np.tensordot(scale, shifted, axes=1)
 
 
-def _candidates(result) -> tuple[np.ndarray, list]:
+def candidate_rows(result) -> tuple[np.ndarray, list]:
     """Candidate rows ``(s0, l0, d_c, a_n)`` on a grid around every needle's optimum."""
     entries = [(result.needle, result.center_mm)]
     entries += [(a.needle, a.center_mm) for a in result.alternatives]
@@ -93,7 +93,7 @@ def _candidates(result) -> tuple[np.ndarray, list]:
     return np.vstack(rows), needles
 
 
-def _fine_grid(row: np.ndarray) -> np.ndarray:
+def fine_rows(row: np.ndarray) -> np.ndarray:
     """Rows around ``row`` at a quarter of the coarse grid's steps."""
     ds = 0.25 * (_S0_OFFSETS[1] - _S0_OFFSETS[0])
     dl = 0.25 * (_L0_OFFSETS[1] - _L0_OFFSETS[0])
@@ -104,7 +104,7 @@ def _fine_grid(row: np.ndarray) -> np.ndarray:
     return fine
 
 
-def _screen(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, seed: int,
+def screen_rows(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, seed: int,
             samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nominal feasibility, P(success) and expected cost of every candidate row."""
     tissue, limits = result.tissue, result.constraints
@@ -131,7 +131,7 @@ def robust_choice(result, model: ErrorModel, min_success: float = 0.95, seed: in
         return result
     stitch, note = stitch_of(result, model)
     nominal, nominal_expected = _assess(result, stitch, model, seed, note)
-    rows, needles = _candidates(result)
+    rows, needles = candidate_rows(result)
     order = _search(result, stitch, model, rows, needles, min_success, seed)
     rows, needles = order[1], order[2]
     best = None  # (prediction, expected cost, row index)
@@ -147,7 +147,7 @@ def robust_choice(result, model: ErrorModel, min_success: float = 0.95, seed: in
         chosen, prediction, expected_cost = result, nominal, nominal_expected
     else:  # the nominal plan is not robust enough, or a candidate is more probable
         prediction, expected_cost, k = best
-        chosen = _plan_at(result, needles[k], rows[k])
+        chosen = plan_at(result, needles[k], rows[k])
     reached = prediction.success_probability >= min_success
     p = prediction.success_probability
     message = (f"robust: P(success) {p:.3f} >= {min_success:g} at cost {chosen.cost:.4f} "
@@ -179,13 +179,13 @@ def _search(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, needles
             min_success: float, seed: int) -> tuple[np.ndarray, np.ndarray, list]:
     """Ranked candidate indices after a coarse screen and a finer one around its best, with
     the rows and needles they index."""
-    feasible, probability, expected = _screen(result, stitch, model, rows, seed,
+    feasible, probability, expected = screen_rows(result, stitch, model, rows, seed,
                                               SCREEN_SAMPLES)
     first = _ranked(feasible, probability, expected, min_success, SCREEN_SAMPLES)
     if first.size == 0:
         return first, rows, needles
-    fine = _fine_grid(rows[first[0]])
-    fine_screen = _screen(result, stitch, model, fine, seed, FINE_SAMPLES)
+    fine = fine_rows(rows[first[0]])
+    fine_screen = screen_rows(result, stitch, model, fine, seed, FINE_SAMPLES)
     order = _ranked(*fine_screen, min_success, FINE_SAMPLES)
     rows = np.vstack([fine, rows])
     needles = [needles[first[0]]] * len(fine) + needles
@@ -212,7 +212,7 @@ def _better(a: Prediction, b: Prediction, min_success: float) -> bool:
         a.success_probability > b.success_probability and b.success_probability < min_success)
 
 
-def _plan_at(result, needle, row: np.ndarray):
+def plan_at(result, needle, row: np.ndarray):
     """``result`` moved to another needle and centre: parameters, points, margins, cost."""
     ev = evaluate(result.tissue, result.constraints, *row)
     margins = {name: float(m) for name, m in ev.margins.items()}

@@ -18,6 +18,7 @@ import math
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +42,10 @@ from suture_planner.core.trajectory import (
     in_parent_frame,
 )
 from suture_planner.core.wound import StitchSite, Wound, stitch_layout
+
+if TYPE_CHECKING:
+    from suture_planner.core.wound_prediction import WoundPrediction
+    from suture_planner.core.wound_robust import WoundRobustOutcome
 
 ARM_ORDER = ("right", "left")
 #: Needle geometries tried on the robot, cheapest first: a wound none of the 6 cheapest can
@@ -122,6 +127,10 @@ class WoundPlan:
     frame_id: str
     elapsed_s: float
     ik_checks: int
+    #: Joint prediction under an error model (:mod:`suture_planner.core.wound_prediction`).
+    prediction: WoundPrediction | None = None
+    #: What the robust choice found (:mod:`suture_planner.core.wound_robust`).
+    robust: WoundRobustOutcome | None = None
 
     @property
     def ok(self) -> bool:
@@ -282,12 +291,15 @@ def _executable_frames(sites: Sequence[StitchSite], direction: int) -> list[np.n
 
 
 def _try_needle(search: _Search, sites: Sequence[StitchSite], optima: list[ModelStitch],
-                direction: int, stop_at_failure: bool) -> list[StitchPlan]:
+                direction: int, stop_at_failure: bool,
+                start: dict[str, object] | None = None) -> list[StitchPlan]:
+    """Each stitch on the robot in execution order; ``start``: the choices tried first."""
     ordered = list(zip(sites, optima, strict=True))
     if direction < 0:
         ordered.reverse()
     frames = _executable_frames(sites, direction)
     search.preferred.clear()
+    search.preferred.update(start or {})
     stitches = []
     for (site, model), frame in zip(ordered, frames, strict=True):
         stitch = _serve_stitch(search, site.index, site, frame, model)
@@ -392,3 +404,41 @@ def _answer(wound: Wound, name: str, optima: dict[str, list[ModelStitch]],
                    f"line; cost {cost:.4f}")
     return WoundPlan(not failed, message, needle, tuple(stitches), cost, direction,
                      wound.frame_id, time.perf_counter() - started, search.checks)
+
+
+def serve_placements(wound: Wound, placements: Sequence[ModelStitch],
+                     cell: RobotCell | None = None,
+                     trajectory_options: TrajectoryOptions | None = None,
+                     hint: WoundPlan | None = None) -> WoundPlan:
+    """The robot check of given model placements (one per stitch, along the line, one needle):
+    the first direction serving every stitch, else the one serving most, every stitch
+    evaluated. ``hint``: a plan of a nearby placement (the nominal one) whose direction and
+    first stitch's arms and grasps are tried first. Used by the robust choice."""
+    started = time.perf_counter()
+    cell = cell or RobotCell()
+    sites = stitch_layout(wound)
+    if len(placements) != len(sites):
+        raise InvalidInputError("placements", f"must be one per stitch ({len(sites)}), got "
+                                              f"{len(placements)}")
+    search = _Search(cell, trajectory_options or TrajectoryOptions(),
+                     grasp_options(cell.options.rolls))
+    name = next((m.needle.name for m in placements if m.needle is not None), "")
+    optima = {name: list(placements)}
+    directions, start = [1, -1], {}
+    if hint is not None and hint.stitches and hint.stitches[0].ok:
+        directions.sort(key=lambda d: d != hint.direction)
+        first = hint.stitches[0]
+        receiver = next(a for a in ARM_ORDER if a != first.driver_arm)
+        start = {"driver": first.driver_arm, f"driver:{first.driver_arm}": first.driver_grasp,
+                 f"receiver:{receiver}": first.receiver_grasp}
+    best: tuple[int, int] | None = None
+    for direction in directions:
+        stitches = _try_needle(search, sites, optima[name], direction, stop_at_failure=True,
+                               start=start if direction == directions[0] else None)
+        served = sum(s.reachable for s in stitches)
+        if served == len(sites):
+            return _answer(wound, name, optima, stitches, direction, search, started)
+        if best is None or served > best[0]:
+            best = (served, direction)
+    stitches = _try_needle(search, sites, optima[name], best[1], stop_at_failure=False)
+    return _answer(wound, name, optima, stitches, best[1], search, started)
