@@ -32,3 +32,13 @@ SutureParameters predicted
 float64 cost
 # The stitch's needle and grasp poses (empty if infeasible).
 NeedleTrajectory trajectory
+# Probability that this stitch meets every constraint of the model under the planner's error
+# model, robot errors linearised at this stitch's own driving arm (0 if it cannot be made).
+float64 success_probability
+# Predicted standard deviation of the six suture parameters (SI: m, rad; symmetry: of the
+# signed centre offset; grasp_length unused, 0).
+SutureParameters predicted_std
+# Names of the model's constraints, in the order of constraint_probabilities.
+string[] constraint_names
+# Probability that each constraint holds at this stitch.
+float64[] constraint_probabilities

@@ -29,6 +29,10 @@ from suture_planner.core.paper import PAPER_TISSUE
 from suture_planner.ros.command_line import CommandLineError, new_output_path, print_error
 from suture_planner.ros.ros_env import argument_parser, ensure_localhost_discovery
 
+DEFAULT_MIN_SUCCESS = 0.95
+#: Flags (dests) a wound plan cannot honour: its tissue comes from the wound file.
+WOUND_UNUSED = ("tissue_angle", "tissue_angle_deg", "entry_exit_distance", "wound_width",
+                "depth", "diameter_min", "diameter_max", "plot", "plot_best", "compare_paper")
 #: Figure formats of --plot (matplotlib writes each of them).
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 _WEIGHT_FIELDS = tuple(SutureWeights.__dataclass_fields__)
@@ -78,8 +82,12 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--robust", action="store_true",
                    help="choose the plan of least expected cost with P(success) >= "
                         "--min-success (else the most probable one)")
-    u.add_argument("--min-success", type=float, default=0.95, metavar="P",
-                   help="probability of success a robust plan needs, in (0, 1] (0.95)")
+    u.add_argument("--min-success", type=float, metavar="P",
+                   help="probability of success a robust plan needs, in (0, 1] (0.95); with "
+                        "--wound in (0, 1), for each stitch unless --whole-wound")
+    u.add_argument("--whole-wound", action="store_true",
+                   help="with --wound --robust: --min-success applies to the whole wound "
+                        "(every stitch succeeding) instead of to each stitch")
     u.add_argument("--error-model", metavar="FILE",
                    help="error model YAML (default: config/error_model.yaml's defaults)")
     o = p.add_argument_group("output")
@@ -178,6 +186,12 @@ def run(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.wound:
         return run_wound(args)
+    if args.whole_wound:
+        print("suture-plan: error: whole_wound: --whole-wound needs --wound and --robust",
+              file=sys.stderr)
+        return 2
+    if args.min_success is None:
+        args.min_success = DEFAULT_MIN_SUCCESS
     try:
         if args.plot:
             new_output_path(args.plot, "--plot", PLOT_SUFFIXES, overwrite=True)
@@ -209,23 +223,45 @@ def run(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _wound_refusal(args: argparse.Namespace) -> str:
+    """Why ``--wound`` cannot honour the given flags ("" when it can)."""
+    given = [f"--{key.replace('_', '-')}" for key in WOUND_UNUSED
+             if getattr(args, key, None) not in (None, False)]
+    if args.config:
+        given += [f"{key} (in --config)" for key in _load_config(args.config)
+                  if key in WOUND_UNUSED]
+    if given:
+        return (f"wound: {', '.join(given)} cannot be used with --wound (the tissue comes from "
+                f"the wound file; no plot or paper comparison of a wound)")
+    if not args.robust and (args.whole_wound or args.min_success is not None):
+        return "robust: --min-success and --whole-wound need --robust"
+    return ""
+
+
 def run_wound(args: argparse.Namespace) -> int:
-    """``--wound``: plan every stitch of the file's wound, robot-aware; print the plan."""
+    """``--wound``: plan every stitch of the file's wound, robot-aware, with its prediction
+    (and, with ``--robust``, the robust choice); print the plan."""
     from suture_planner.apps.wound_report import (
         format_wound_report,
         load_wound_file,
         wound_plan_to_dict,
     )
-    from suture_planner.core.wound_planner import plan_wound
+    from suture_planner.core.wound_robust import plan_wound_with_uncertainty
 
     try:
+        refusal = _wound_refusal(args)
+        if refusal:
+            raise CommandLineError(refusal)
         problem = problem_from_args(args)
-        result = plan_wound(load_wound_file(args.wound), weights=problem.weights,
-                            constraints=problem.constraints, mode=problem.mode,
-                            catalog=problem.catalog, needle_names=problem.needle_names)
-    except InvalidInputError as exc:
-        print(f"suture-plan: error: {exc}", file=sys.stderr)
-        return 2
+        error_model = ErrorModel.load(args.error_model) if args.error_model else ErrorModel()
+        result = plan_wound_with_uncertainty(
+            load_wound_file(args.wound), weights=problem.weights,
+            constraints=problem.constraints, mode=problem.mode, catalog=problem.catalog,
+            needle_names=problem.needle_names, error_model=error_model, robust=args.robust,
+            min_success=DEFAULT_MIN_SUCCESS if args.min_success is None else args.min_success,
+            scope="wound" if args.whole_wound else "stitch")
+    except (InvalidInputError, CommandLineError, OSError) as exc:
+        return print_error("suture-plan", exc)
     print(json.dumps(wound_plan_to_dict(result)) if args.json else format_wound_report(result))
     return 0
 

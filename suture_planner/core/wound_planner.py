@@ -254,7 +254,7 @@ def _serve_stitch(search: _Search, index: int, site: StitchSite, frame: np.ndarr
     if "driver" in search.preferred:
         arms.sort(key=lambda a: a != search.preferred["driver"])
     for driver in arms:
-        receiver = next(a for a in arms if a != driver)
+        receiver = next(a for a in ARM_ORDER if a != driver)
         drive, drive_grasp = _serve_role(search, driver, in_robot.driver_grasp_poses,
                                          in_robot.driver_grasping, "driver")
         if drive_grasp is None:
@@ -344,11 +344,13 @@ def plan_wound(
     trajectory_options: TrajectoryOptions | None = None,
     directions: Sequence[int] = (1, -1),
     max_needles: int = MAX_NEEDLES,
+    driver_arms: Sequence[str] = ARM_ORDER,
 ) -> WoundPlan:
     """The needle and the stitches of ``wound`` that the Raven II can execute (module doc).
 
     ``cell`` holds the arms (build one and reuse it: loading the model takes time);
-    ``max_needles`` bounds the needle geometries tried on the robot. Invalid
+    ``max_needles`` bounds the needle geometries tried on the robot; ``driver_arms`` the arms
+    allowed to drive, in the order tried (the other arm receives). Invalid
     input raises InvalidInputError; a wound the robot cannot serve is an answer, not an error.
     """
     started = time.perf_counter()
@@ -364,8 +366,11 @@ def plan_wound(
             needles = select_needles(needles, needle_names)
     else:
         raise InvalidInputError("mode", f"must be 'catalog' or 'continuous', got {mode!r}")
+    if not driver_arms or any(a not in ARM_ORDER for a in driver_arms):
+        raise InvalidInputError("driver_arms", f"must name arms of {ARM_ORDER}, got "
+                                               f"{list(driver_arms)}")
     search = _Search(cell, trajectory_options or TrajectoryOptions(),
-                     grasp_options(cell.options.rolls))
+                     grasp_options(cell.options.rolls), arm_order=tuple(driver_arms))
     optima = _model_stitches(sites, needles, weights, constraints) if needles else {}
     ranked = _ranked_needles(optima)
     every = _robot_candidates(optima, ranked, max_needles)

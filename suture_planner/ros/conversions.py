@@ -496,6 +496,32 @@ def wound_to_msg(wound: Wound) -> WoundMsg:
     return msg
 
 
+def std_to_msg(std) -> SutureParameters:
+    """Predicted std of the six parameters (mm, rad) as SutureParameters (SI; grasp_length 0)."""
+    return SutureParameters(
+        entry_angle=float(std.beta_in), entry_error=float(metres(std.e_in)),
+        depth=float(metres(std.d_h)), symmetry=float(metres(std.s_n)),
+        exit_angle=float(std.beta_out), exit_error=float(metres(std.e_out)))
+
+
+def wound_prediction_to_msg(plan, response) -> None:
+    """Fill a PlanWound response's prediction fields (SI), and each stitch's, from a wound
+    plan's joint prediction (mm, rad); nothing without one."""
+    prediction = plan.prediction
+    if prediction is None:
+        return
+    response.success_probability = float(prediction.success_probability)
+    response.spacing_std = [float(metres(v)) for v in prediction.spacing_std]
+    response.robust_reached = bool(plan.robust is not None and plan.robust.reached)
+    for msg, stitch in zip(response.stitches, prediction.stitches, strict=True):
+        msg.success_probability = float(stitch.success_probability)
+        if stitch.std is not None:
+            msg.predicted_std = std_to_msg(stitch.std)
+        msg.constraint_names = list(stitch.constraint_probability)
+        msg.constraint_probabilities = [float(v) for v in
+                                        stitch.constraint_probability.values()]
+
+
 def stitch_plan_to_msg(stitch: StitchPlan, header) -> StitchPlanMsg:
     """One planned stitch (mm, in the wound's frame) as a suture_msgs/StitchPlan (SI)."""
     frame_m = to_m_transform(stitch.frame)

@@ -1,6 +1,7 @@
 """What the planner node does with a PlanWound request, apart from ROS plumbing.
 
-The wound is planned in-process with the robot model (:func:`plan_wound`); a malformed request
+The wound is planned in-process with the robot model and predicted under the node's error
+model (:func:`plan_wound_with_uncertainty`; ``robust`` for the robust choice); a malformed request
 becomes ``success=False`` with a message naming the field, and a wound the robot cannot serve
 is answered with the reasons per stitch. Nothing published carries an empty frame_id: an empty
 wound frame means the robot base (``raven_base``), the only frame planned in (no tf lookup).
@@ -16,7 +17,8 @@ from suture_msgs.srv import PlanWound
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
 from suture_planner.core.reachability import RobotCell
 from suture_planner.core.workcell import ROBOT_FRAME
-from suture_planner.core.wound_planner import WoundPlan, plan_wound
+from suture_planner.core.wound_planner import WoundPlan
+from suture_planner.core.wound_robust import plan_wound_with_uncertainty
 from suture_planner.ros import conversions
 from suture_planner.ros.planner_service import PlannerSettings, request_weights_and_limits
 
@@ -54,6 +56,7 @@ def answer_wound_request(request: PlanWound.Request, planner: WoundPlanner, stam
     response.stitches = [conversions.stitch_plan_to_msg(s, header) for s in result.stitches]
     response.cost = float(result.cost)
     response.direction = int(result.direction)
+    conversions.wound_prediction_to_msg(result, response)
     return response, result
 
 
@@ -68,8 +71,14 @@ def _plan(request: PlanWound.Request, planner: WoundPlanner) -> WoundPlan:
     wound = conversions.wound_from_msg(request.wound)
     settings = planner.settings
     weights, constraints = request_weights_and_limits(request, settings)
+    if not request.robust and (request.min_success or request.whole_wound):
+        raise InvalidInputError("robust", "min_success and whole_wound apply to robust "
+                                          "requests only: set robust, or leave them 0/false")
     with conversions.field_prefix("request"):
-        return plan_wound(wound, weights=weights, constraints=constraints,
-                          mode=MODES[request.mode], catalog=settings.catalog,
-                          needle_names=list(request.needle_names) or None, cell=planner.cell,
-                          trajectory_options=settings.trajectory)
+        return plan_wound_with_uncertainty(
+            wound, weights=weights, constraints=constraints, mode=MODES[request.mode],
+            catalog=settings.catalog, needle_names=list(request.needle_names) or None,
+            cell=planner.cell, trajectory_options=settings.trajectory,
+            error_model=settings.error_model, robust=request.robust,
+            min_success=request.min_success or settings.min_success,
+            scope="wound" if request.whole_wound else "stitch")
