@@ -190,19 +190,26 @@ def stitch_frames(wound: Wound, arcs: np.ndarray) -> np.ndarray:
     return frames
 
 
+def stitch_tissues(wound: Wound, arcs: np.ndarray) -> list[TissueGeometry]:
+    """The tissue at arc positions ``arcs`` (mm); InvalidInputError names a bad one."""
+    values = {name: _interpolate(wound, np.asarray(arcs, float), getattr(wound, name))
+              for name in _PER_POINT}
+    tissues = []
+    for index in range(len(arcs)):
+        try:
+            tissues.append(TissueGeometry(
+                tissue_angle=float(values["tissue_angle"][index]),
+                entry_exit_distance=float(values["entry_exit_distance_mm"][index]),
+                wound_width=float(values["wound_width_mm"][index])))
+        except InvalidInputError as error:
+            raise InvalidInputError(f"{error.field} (stitch {index})", error.reason) from error
+    return tissues
+
+
 def stitch_layout(wound: Wound) -> tuple[StitchSite, ...]:
     """The wound's stitches, in order along the line; InvalidInputError names a bad tissue."""
     arcs = wound.stitch_arcs()
     frames = stitch_frames(wound, arcs)
-    values = {name: _interpolate(wound, arcs, getattr(wound, name)) for name in _PER_POINT}
-    sites = []
-    for index, arc in enumerate(arcs):
-        try:
-            tissue = TissueGeometry(
-                tissue_angle=float(values["tissue_angle"][index]),
-                entry_exit_distance=float(values["entry_exit_distance_mm"][index]),
-                wound_width=float(values["wound_width_mm"][index]))
-        except InvalidInputError as error:
-            raise InvalidInputError(f"{error.field} (stitch {index})", error.reason) from error
-        sites.append(StitchSite(index, float(arc), frames[index], tissue))
-    return tuple(sites)
+    return tuple(StitchSite(index, float(arc), frames[index], tissue)
+                 for index, (arc, tissue) in enumerate(zip(arcs, stitch_tissues(wound, arcs),
+                                                           strict=True)))

@@ -447,3 +447,22 @@ def serve_placements(wound: Wound, placements: Sequence[ModelStitch],
             best = (served, direction)
     stitches = _try_needle(search, sites, optima[name], best[1], stop_at_failure=False)
     return _answer(wound, name, optima, stitches, best[1], search, started)
+
+
+def needle_placement(needle: NeedleSpec, tissue: TissueGeometry, weights: SutureWeights,
+                     constraints: PlanningConstraints) -> ModelStitch:
+    """One needle's model optimum at one tissue (a ModelStitch without a needle if none)."""
+    return _needle_optima(tissue, (needle,), weights, constraints)[needle.name]
+
+
+def serve_in_order(jobs: Sequence[tuple[StitchSite, np.ndarray, ModelStitch]], cell: RobotCell,
+                   trajectory_options: TrajectoryOptions | None = None,
+                   start: dict[str, object] | None = None) -> tuple[list[StitchPlan], int]:
+    """The robot check of stitches given with their executed frames and placements, in that
+    order; ``start``: the choices (arm, grasps) tried first. Returns them and the IK checks."""
+    search = _Search(cell, trajectory_options or TrajectoryOptions(),
+                     grasp_options(cell.options.rolls))
+    search.preferred.update(start or {})
+    stitches = [_serve_stitch(search, site.index, site, frame, model)
+                for site, frame, model in jobs]
+    return stitches, search.checks

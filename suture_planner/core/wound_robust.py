@@ -125,7 +125,14 @@ class _Screen:
 
 
 def _screen(result, stitch: Stitch, model: ErrorModel, seed: int) -> _Screen:
+    """Score the grids of one needle per geometry (shape, arc length): needles of equal
+    geometry score alike in the model and move alike on the robot."""
     rows, needles = candidate_rows(result)
+    first: dict[tuple[float, float], str] = {}
+    for needle in needles:
+        first.setdefault((needle.shape, needle.arc_length_mm), needle.name)
+    keep = np.array([first[(n.shape, n.arc_length_mm)] == n.name for n in needles])
+    rows, needles = rows[keep], [n for n, k in zip(needles, keep, strict=True) if k]
     return _Screen(result, stitch, rows, needles,
                    *screen_rows(result, stitch, model, rows, seed, SCREEN_SAMPLES))
 
