@@ -46,12 +46,12 @@ from suture_planner.core.wound_planner import (
 @dataclass(frozen=True)
 class StitchMeasurement:
     """Where an executed stitch landed: its entry and exit points in the wound's frame (mm),
-    and the plane measurement they came from."""
+    and the plane measurement they came from (None when given otherwise)."""
 
     index: int
     entry_mm: np.ndarray
     exit_mm: np.ndarray
-    plane: Measurement
+    plane: Measurement | None = None
 
     @property
     def bite_mm(self) -> np.ndarray:
