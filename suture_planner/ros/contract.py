@@ -70,6 +70,7 @@ TRIAL_PLAN_RESPONSE_TOPIC = "/trial/plan_response"
 TRIAL_IK_TOPIC = "/trial/ik"
 TRIAL_WOUND_REQUEST_TOPIC = "/trial/wound_request"    # a wound trial's PlanWound request
 TRIAL_WOUND_RESPONSE_TOPIC = "/trial/wound_response"  # ... and its answer
+TRIAL_WOUND_REPLAN_TOPIC = "/trial/wound_replan"  # --replan: PlanWound response, reason in message
 TRIAL_TRUTH_TOPIC = "/trial/truth"                  # suture_msgs/msg/TrialTruth (--inject-errors)
 
 # --- QoS ---------------------------------------------------------------------------------------

@@ -345,11 +345,21 @@ def _ik_positions(trajectory, arm: str, samples: int, label: str) -> np.ndarray:
                      for point in trajectory.points])
 
 
-def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> TrialResult:
-    """Tip path and measured parameters of one trial (``measurement`` None if it failed).
+@dataclass(frozen=True)
+class MeasuredNeedle:
+    """A trial's needle as its measured joints carry it: poses (M, 4, 4, base frame, m), the
+    planned sample of each, the plan they follow and the tissue it is measured on."""
 
-    ``kinematics`` defaults to :func:`raven_kinematics`.
-    """
+    tissue: TissueGeometry
+    planned: PlannedMotion
+    poses: np.ndarray
+    index: np.ndarray
+
+
+def measured_needle(record: TrialRecord, kinematics: Kinematics | None = None
+                    ) -> MeasuredNeedle:
+    """The needle's measured poses of one trial, from its joint states through the forward
+    kinematics (``kinematics`` defaults to :func:`raven_kinematics`)."""
     kinematics = kinematics or raven_kinematics
     label = record.label
     if not record.response.success:
@@ -373,6 +383,18 @@ def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> 
     index = match_samples(np.hstack([driver_q, receiver_q]), planned_q, scale)
     needle = measured_needle_poses(planned, kinematics(record.driver_arm, driver_q),
                                    kinematics(receiver_arm, receiver_q), index)
+    return MeasuredNeedle(tissue, planned, needle, index)
+
+
+def analyze_trial(record: TrialRecord, kinematics: Kinematics | None = None) -> TrialResult:
+    """Tip path and measured parameters of one trial (``measurement`` None if it failed).
+
+    ``kinematics`` defaults to :func:`raven_kinematics`.
+    """
+    label = record.label
+    measured = measured_needle(record, kinematics)
+    tissue, planned, needle, index = (measured.tissue, measured.planned, measured.poses,
+                                      measured.index)
     tip, center = tip_and_center(needle, planned.wound_pose, planned.needle_radius_mm)
     planned_tip, _ = tip_and_center(planned.trajectory.needle_poses,
                                     planned.trajectory.wound_pose, planned.needle_radius_mm)

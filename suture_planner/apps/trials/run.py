@@ -137,6 +137,10 @@ class TrialOptions:
     robust: bool = False
     min_success: float = 0.0  # 0: the planner's default
     error_model: ErrorModel = field(default_factory=ErrorModel)
+    replan: bool = False  # wound trials: replan the remaining stitches after each one
+    #: Constant joint errors of each arm (rad, ins m) instead of the seeded draws: a systematic
+    #: offset injected on purpose (the closed loop's tests and benches).
+    joint_offsets: dict[str, tuple[float, ...]] | None = None
 
     def trial_errors(self, trial: int) -> TrialErrors | None:
         """The tissue and grasp errors of one trial (None unless ``inject_errors``)."""
@@ -153,8 +157,10 @@ class TrialOptions:
             "time_constant": self.time_constant,
             "noise_std": [scale * s for s in self.noise_std],
         }
-        offsets = {arm: scale * offset for arm, offset in
-                   trial_joint_offsets(self.seed, trial, self.joint_offset_std).items()}
+        offsets = ({arm: np.asarray(offset, float) for arm, offset in self.joint_offsets.items()}
+                   if self.joint_offsets is not None else
+                   {arm: scale * offset for arm, offset in
+                    trial_joint_offsets(self.seed, trial, self.joint_offset_std).items()})
         for arm, offset in offsets.items():
             parameters[f"{arm}.joint_offset"] = list(offset)
         # The driver checks tracking on the measured joints, which carry the constant error:
@@ -611,7 +617,8 @@ def _parser():
     parser.add_argument("--seed", type=number(int, minimum=0), default=1,
                         help="seed of the driver's errors (1)")
     parser.add_argument("--storage", choices=[s.value for s in Storage], default="mcap")
-    parser.add_argument("--driver-arm", choices=ARMS, default="right")
+    parser.add_argument("--driver-arm", choices=ARMS,
+                        help="arm driving the paper's stitch (right)")
     parser.add_argument("--no-noise", action="store_true",
                         help="ideal robot: no sensor noise and no constant joint errors")
     parser.add_argument("--offset-scale", type=number(minimum=0.0), default=1.0,
@@ -628,11 +635,29 @@ def _parser():
                         help="ask for robust plans (P(success) >= --min-success)")
     parser.add_argument("--min-success", type=float, default=0.0,
                         help="probability of success robust plans need (0: the planner's 0.95)")
+    parser.add_argument("--replan", action="store_true",
+                        help="with --wound: measure each stitch from the measured joints and "
+                             "replan the remaining stitches before the next (closed loop)")
     parser.add_argument("--use-running-nodes", action="store_true",
                         help="use planner_node, raven_ik_node and mock_raven_node already running "
                         "on the domain instead of refusing to start beside them (a running "
                         "driver is used for every trial, without the per-trial seeds)")
     return parser
+
+
+def _refusal(args) -> str:
+    """Why the flags cannot be honoured together ("" when they can)."""
+    if args.replan and not args.wound:
+        return "replan: --replan needs --wound (it replans a wound's remaining stitches)"
+    if args.wound and args.inject_errors:
+        return ("inject_errors: --inject-errors is not available with --wound (the injected "
+                "tissue and grasp errors are drawn for the paper's single stitch)")
+    if args.wound and args.driver_arm:
+        return "driver_arm: --driver-arm cannot be used with --wound (the planner picks the " \
+               "driving arm of every stitch)"
+    if args.min_success and not args.robust:
+        return "min_success: --min-success needs --robust"
+    return ""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -642,12 +667,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         new_output_path(args.out, "--out", create_parents=True)
     except CommandLineError as error:
         return print_error("suture_trials", error)
+    refusal = _refusal(args)
+    if refusal:
+        return print_error("suture_trials", CommandLineError(refusal))
     options = TrialOptions(
         trials=args.trials, seed=args.seed, storage=Storage(args.storage),
-        driver_arm=args.driver_arm, noise=not args.no_noise,
+        driver_arm=args.driver_arm or "right", noise=not args.no_noise,
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
         angular_speed=math.radians(args.angular_speed_deg), inject_errors=args.inject_errors,
-        robust=args.robust, min_success=args.min_success)
+        robust=args.robust, min_success=args.min_success, replan=args.replan)
     progress, report = Progress(), RunReport()
     if args.wound:
         from suture_planner.apps.trials.wound_trial import main_for_wound

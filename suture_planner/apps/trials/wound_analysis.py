@@ -2,8 +2,9 @@
 
 A wound trial records each stitch as a trial of its own (wound_trial.py): its START marker's
 ``trial_index`` is the stitch's index and its plan is a PlanSuture request in the stitch's wound
-frame. Records are grouped into stitches by that frame and tissue; a bag of single-stitch trials
-is one group, and :func:`analyze_records` then gives the plain Table I.
+frame. Records are grouped into stitches by that frame and tissue, and groups of one stitch
+index are merged (a replanned stitch has a frame of its own in every trial); a bag of
+single-stitch trials is one group, and :func:`analyze_records` then gives the plain Table I.
 """
 
 from __future__ import annotations
@@ -39,11 +40,15 @@ def stitch_index(record: TrialRecord) -> int:
 
 
 def group_by_stitch(records: Iterable[TrialRecord]) -> dict[int, list[TrialRecord]]:
-    """Records of the same stitch together, keyed by the first one's stitch index."""
+    """Records of the same stitch together, keyed by the first one's stitch index. Groups of
+    one index are one stitch: a replanned stitch (``--replan``) has its own frame per trial."""
     groups: dict[tuple, list[TrialRecord]] = {}
     for record in records:
         groups.setdefault(_stitch_key(record), []).append(record)
-    return {stitch_index(group[0]): group for group in groups.values()}
+    by_index: dict[int, list[TrialRecord]] = {}
+    for group in groups.values():
+        by_index.setdefault(stitch_index(group[0]), []).extend(group)
+    return by_index
 
 
 @dataclass(frozen=True)
