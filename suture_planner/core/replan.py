@@ -60,23 +60,31 @@ class StitchMeasurement:
 
 
 def measure_stitch(stitch: StitchPlan, tip_path_mm: np.ndarray) -> StitchMeasurement:
-    """Measure an executed stitch from its tip path (N, 3) in the wound's frame (mm): the
-    plane measurement in the stitch's executed frame, and the crossings along the line."""
+    """Measure an executed stitch from its tip path (N, 3) in the wound's frame (mm)."""
+    return measure_landing(stitch.index, stitch.frame, stitch.site.tissue, tip_path_mm)
+
+
+def measure_landing(index: int, frame_mm: np.ndarray, tissue: TissueGeometry,
+                    tip_path_mm: np.ndarray) -> StitchMeasurement:
+    """Where a stitch planned in ``frame_mm`` (its executed wound frame, mm) landed, from its
+    tip path (N, 3, mm, same parent frame): the plane measurement in that frame, and the tip's
+    position along the line at the entry and exit crossings."""
     path = np.asarray(tip_path_mm, dtype=float)
     if path.ndim != 2 or path.shape[1] != 3:
         raise InvalidInputError("tip_path", f"must be (N, 3) points, got shape {path.shape}")
-    local = (path - stitch.frame[:3, 3]) @ stitch.frame[:3, :3]  # in the executed frame
+    frame = np.asarray(frame_mm, dtype=float)
+    local = (path - frame[:3, 3]) @ frame[:3, :3]  # in the executed frame
     plane = local[:, [0, 2]]
-    measured = measure(stitch.site.tissue, plane)
+    measured = measure(tissue, plane)
 
-    def crossing(index: int, point: np.ndarray) -> np.ndarray:
-        step = plane[index + 1] - plane[index]
-        fraction = float(np.clip(np.dot(point - plane[index], step) / max(
+    def crossing(k: int, point: np.ndarray) -> np.ndarray:
+        step = plane[k + 1] - plane[k]
+        fraction = float(np.clip(np.dot(point - plane[k], step) / max(
             float(np.dot(step, step)), 1e-12), 0.0, 1.0))
-        along = local[index, 1] + fraction * (local[index + 1, 1] - local[index, 1])
-        return stitch.frame[:3, :3] @ np.array([point[0], along, point[1]]) + stitch.frame[:3, 3]
+        along = local[k, 1] + fraction * (local[k + 1, 1] - local[k, 1])
+        return frame[:3, :3] @ np.array([point[0], along, point[1]]) + frame[:3, 3]
 
-    return StitchMeasurement(stitch.index, crossing(measured.entry_index, measured.entry_point),
+    return StitchMeasurement(index, crossing(measured.entry_index, measured.entry_point),
                              crossing(measured.exit_index, measured.exit_point), measured)
 
 
@@ -105,7 +113,7 @@ class Replan:
         return self.plan.ok
 
 
-def _line_arc(wound: Wound, point: np.ndarray) -> float:
+def line_arc(wound: Wound, point: np.ndarray) -> float:
     """Arc position (mm) of the point of the wound line nearest ``point``."""
     starts, ends = wound.points_mm[:-1], wound.points_mm[1:]
     steps = ends - starts
@@ -142,7 +150,7 @@ def replan_remaining(wound: Wound, plan: WoundPlan, measured: Sequence[StitchMea
         raise InvalidInputError("measured", "must be the plan's first stitches, in order")
     arcs = np.array([s.site.arc_mm for s in plan.stitches])
     step = arcs[count] - arcs[count - 1]  # signed: the direction of travel along the line
-    landed = _line_arc(wound, measured[-1].bite_mm)
+    landed = line_arc(wound, measured[-1].bite_mm)
     bias = _bias(done, measured)
     new_arcs = np.clip(landed + step * np.arange(1, len(plan.stitches) - count + 1), 0.0,
                        wound.length_mm)

@@ -524,6 +524,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         analysis = analyze_records(*read_records(args.bags))
         if isinstance(analysis, WoundAnalysis):
+            from suture_planner.apps.trials.wound_outcome import wound_report
+
+            analysis = replace(analysis, outcome=wound_report(args.bags))
             paths = analysis.write(args.out)
         else:
             paths = write_outputs(analysis, args.out)

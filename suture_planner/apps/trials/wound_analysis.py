@@ -58,6 +58,8 @@ class WoundAnalysis:
     stitches: dict[int, Analysis]
     pooled: TableI | None
     skipped: tuple[str, ...]
+    #: Whole wounds predicted against measured (wound_outcome.py; "" when not made).
+    outcome: str = ""
 
     def to_markdown(self) -> str:
         parts = [f"### Stitch {index}\n\n{analysis.table.to_markdown()}"
@@ -67,6 +69,8 @@ class WoundAnalysis:
                          f"{self.pooled.to_markdown()}")
         else:
             parts.append("(no table over all stitches: their tissue or prediction differ)\n")
+        if self.outcome:
+            parts.append(self.outcome)
         return "\n".join(parts)
 
     def write(self, directory: Path | str) -> dict[str, Path]:

@@ -13,7 +13,7 @@ the whole wound's request and answer go on ``/trial/wound_request`` and
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -296,6 +296,9 @@ def main_for_wound(args, options: TrialOptions, progress: Progress) -> int:
         print(f"suture_trials: analysis: {error}", file=sys.stderr)
         return 1
     if isinstance(analysis, WoundAnalysis):
+        from suture_planner.apps.trials.wound_outcome import wound_report
+
+        analysis = replace(analysis, outcome=wound_report(bags))
         paths = analysis.write(args.out)
         print(analysis.to_markdown(), end="")
     else:  # a wound of one stitch

@@ -13,9 +13,11 @@ import math
 import numpy as np
 import pytest
 
+from suture_planner.apps.trials.analyze import main as analyze_main
 from suture_planner.apps.trials.bag_reader import BagReader
 from suture_planner.apps.trials.progress import Progress
 from suture_planner.apps.trials.run import TrialOptions, main
+from suture_planner.apps.trials.wound_outcome import read_wound_trial
 from suture_planner.apps.trials.wound_replan import REPLAN_TOPIC
 from suture_planner.apps.trials.wound_trial import WOUND_RESPONSE, run_wound_trials
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
@@ -23,7 +25,6 @@ from suture_planner.core.reachability import RobotCell
 from suture_planner.core.wound import Wound
 from suture_planner.core.wound_planner import plan_wound
 from suture_planner.core.wound_prediction import stitch_robot_map
-from suture_planner.ros import conversions
 
 FAST = {"angular_speed": math.radians(90.0), "approach_speed": 0.02, "handoff_dwell": 0.2}
 SPACING_MM = 6.0
@@ -55,37 +56,26 @@ def replanned_bag(tmp_path_factory):
     return bag
 
 
-def _bites_along(bag) -> list[float]:
-    """Each stitch's measured bite (entry-exit mid-point) along the line (mm from START)."""
-    from suture_planner.apps.trials.analyze import measured_needle, read_records
-
-    records, _ = read_records([bag])
-    direction = (END - START) / np.linalg.norm(END - START)
-    bites = []
-    for record in records:
-        from suture_planner.core.measurement import measure
-
-        needle = measured_needle(record)
-        wound_frame = conversions.to_mm_transform(needle.planned.wound_pose)
-        in_wound = np.linalg.inv(wound_frame) @ conversions.to_mm_transform(needle.poses)
-        tips = in_wound[:, :3, 3] + needle.planned.needle_radius_mm * in_wound[:, :3, 0]
-        measured = measure(needle.tissue, tips[:, [0, 2]])
-        y = [tips[k, 1] for k in (measured.entry_index, measured.exit_index)]
-        bite = wound_frame[:3, :3] @ np.array([0.0, float(np.mean(y)), 0.0]) + wound_frame[:3, 3]
-        bites.append(float((bite - START) @ direction))
-    return bites
-
-
 def test_the_second_stitch_lands_one_spacing_from_where_the_first_landed(replanned_bag):
     with BagReader(replanned_bag) as reader:
         (plan,) = [m.message for m in reader.messages([WOUND_RESPONSE])]
         (replan,) = [m.message for m in reader.messages([REPLAN_TOPIC])]
     assert plan.success and len(plan.stitches) == 2
     assert replan.success and "after stitch" in replan.message and "bias" in replan.message
-    first, second = _bites_along(replanned_bag)
+    trial = read_wound_trial(replanned_bag)
+    assert trial.replanned and all(trial.stitch_success)
+    first, second = trial.bites_mm
     planned_first = plan.stitches[0].arc_position * 1e3
     assert abs(first - planned_first) > 0.7  # the offset moved it about 1 mm
     assert second - first == pytest.approx(SPACING_MM, abs=0.1)
+    assert trial.spacing_error_mm[0] == pytest.approx(0.0, abs=0.1)
+
+
+def test_suture_analyze_reports_the_wound_predicted_against_measured(replanned_bag, tmp_path):
+    assert analyze_main([str(replanned_bag), "--out", str(tmp_path / "analysis")]) == 0
+    report = (tmp_path / "analysis" / "wound.md").read_text()
+    assert "**replanned** (1 wound trials)" in report
+    assert "P(every stitch) predicted" in report and "predicted spacing std" in report
 
 
 def test_replan_without_a_wound_is_refused(tmp_path, capsys):
