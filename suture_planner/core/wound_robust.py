@@ -25,6 +25,7 @@ See docs/wound.md.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 
@@ -323,7 +324,9 @@ def plan_wound_with_uncertainty(
 ) -> WoundPlan:
     """:func:`plan_wound` with its joint prediction; with ``robust``, the robust wound choice
     (module doc). ``tissue``: a wound estimate's uncertainty (replaces the tissue terms).
+    ``elapsed_s`` of the answer is the whole call's.
     Robust planning needs catalogue mode; invalid input raises InvalidInputError."""
+    started = time.perf_counter()
     model = ErrorModel() if error_model is None else error_model
     if not isinstance(model, ErrorModel):
         raise InvalidInputError("error_model", f"must be an ErrorModel, got {model!r}")
@@ -342,7 +345,8 @@ def plan_wound_with_uncertainty(
                          trajectory_options)
     nominal_prediction = predict_wound(nominal, model, samples, seed)
     if not robust:
-        return replace(nominal, prediction=nominal_prediction)
+        return replace(nominal, prediction=nominal_prediction,
+                       elapsed_s=time.perf_counter() - started)
     if _reaches(nominal_prediction, min_success, scope) or nominal.needle is None:
         chosen, prediction, expected = nominal, nominal_prediction, math.nan
     else:
@@ -371,4 +375,4 @@ def plan_wound_with_uncertainty(
                                  nominal_prediction.success_probability,
                                  nominal_prediction.min_stitch_probability, expected, text)
     return replace(chosen, prediction=prediction, robust=outcome,
-                   message=f"{chosen.message}; {text}")
+                   message=f"{chosen.message}; {text}", elapsed_s=time.perf_counter() - started)

@@ -78,6 +78,14 @@ def test_suture_analyze_reports_the_wound_predicted_against_measured(replanned_b
     assert "P(every stitch) predicted" in report and "predicted spacing std" in report
 
 
-def test_replan_without_a_wound_is_refused(tmp_path, capsys):
-    assert main(["--replan", "--out", str(tmp_path / "runs")]) == 2
-    assert "--wound" in capsys.readouterr().err
+@pytest.mark.parametrize(("flags", "named"), [
+    (["--replan"], "--wound"),
+    (["--wound", "config/wound_straight.yaml", "--inject-errors"], "inject_errors"),
+    (["--wound", "config/wound_straight.yaml", "--driver-arm", "left"], "driver_arm"),
+    (["--min-success", "0.9"], "--robust"),
+])
+def test_flags_a_trial_cannot_honour_are_refused_before_anything_starts(flags, named, tmp_path,
+                                                                         capsys):
+    assert main([*flags, "--out", str(tmp_path / "runs")]) == 2
+    assert named in capsys.readouterr().err
+    assert not (tmp_path / "runs" / "logs").exists()  # no node was started
