@@ -291,7 +291,7 @@ def _own_maps(wound: Wound, candidate: WoundPlan, prediction: WoundPrediction,
     moved = list(placements)
     for index, stitch in missing.items():
         site = stitch.site
-        own = replace(model_stitch(stitch, stitch_robot_map(stitch).matrix))
+        own = model_stitch(stitch, stitch_robot_map(stitch).matrix)
         screen = _screen(results[site.tissue], own, model, seed)
         pick = _pick(screen, needle.name, target, model, seed)
         if pick is not None:
