@@ -14,6 +14,7 @@ measured/predicted in [0.7, 1.4]; --replan at least halves the spacing error std
 per-stitch success.
 
 Usage: python bench/wound_calibration_bench.py --out DIR [--trials N] [--seed S]
+(a kind whose directory exists under DIR is analysed again from its bags, not run again)
 """
 
 from __future__ import annotations
@@ -56,7 +57,11 @@ def main() -> None:
     kinds = {}
     for label, replan in (("open loop", False), ("replanned", True)):
         out = args.out / label.replace(" ", "_")
-        bags = run_wound_trials(replace(base, replan=replan), wound, out, Progress())
+        if out.exists():  # recorded by an earlier run of this bench: analysed again
+            bags = sorted(out.glob("trial_*"))
+            print(f"{label}: reusing the {len(bags)} bags in {out}")
+        else:
+            bags = run_wound_trials(replace(base, replan=replan), wound, out, Progress())
         trials = [t for t in (read_wound_trial(b) for b in bags) if t is not None]
         kinds[label] = compare(trials, label)
         print(f"{label}: {len(trials)} of {args.trials} wound trials completed and measured")

@@ -160,7 +160,9 @@ def replan_remaining(wound: Wound, plan: WoundPlan, measured: Sequence[StitchMea
     for stitch, arc, frame, tissue in zip(plan.stitches[count:], new_arcs, frames, tissues,
                                           strict=True):
         site = StitchSite(stitch.site.index, float(arc), frame, tissue)
-        executed = frame @ np.linalg.inv(stitch.site.frame) @ stitch.frame  # same turn
+        turn = np.linalg.inv(stitch.site.frame) @ stitch.frame  # direction of travel ...
+        turn[:3, 3] = 0.0  # ... without an earlier replan's aim
+        executed = frame @ turn
         aimed = executed.copy()
         aimed[:3, 3] -= executed[:3, :3] @ np.array([bias[0], bias[1], 0.0])
         jobs.append((site, aimed, _placement(stitch.model, tissue, stitch.site.tissue,

@@ -101,6 +101,23 @@ def test_a_stitch_landing_1mm_off_moves_the_next_so_the_spacing_holds(wound_plan
     assert len(updated.stitches) == len(result.stitches)
 
 
+def test_replanning_after_every_stitch_keeps_the_spacing_under_a_constant_offset(wound_plan,
+                                                                                    cell):
+    wound, result = wound_plan
+    offset = offset_moving_along_the_line(result.stitches[0], 1.0)
+    plan, measured, landed = result, [], []
+    for number in range(len(result.stitches)):
+        stitch = plan.stitches[number]
+        measured.append(measure_stitch(stitch, executed_tip_path(stitch, cell, offset)))
+        landed.append(along_line(wound, measured[-1].bite_mm))
+        if number + 1 < len(result.stitches):
+            replan = replan_remaining(wound, plan, measured, constraints=PAPER_CONSTRAINTS,
+                                      cell=cell)
+            assert replan.ok, replan.reason
+            plan = replace_remaining(plan, replan)
+    assert np.diff(landed) == pytest.approx([STRAIGHT["spacing_mm"]] * 3, abs=0.1)
+
+
 def test_replanning_refuses_measurements_that_are_not_the_plans_first_stitches(wound_plan,
                                                                                 cell):
     wound, result = wound_plan
