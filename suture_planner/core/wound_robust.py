@@ -95,8 +95,9 @@ def check_wound_min_success(value: object) -> float:
 
 
 def check_scope(value: object) -> str:
+    """``scope``: what ``min_success`` applies to, each stitch or the whole wound."""
     if value not in SCOPES:
-        raise InvalidInputError("success_scope", f"must be one of {SCOPES}, got {value!r}")
+        raise InvalidInputError("scope", f"must be one of {SCOPES}, got {value!r}")
     return str(value)
 
 

@@ -84,7 +84,7 @@ def test_min_success_outside_zero_one_is_refused(value):
 
 
 def test_what_the_robust_wound_cannot_honour_is_refused():
-    with pytest.raises(InvalidInputError, match="success_scope"):
+    with pytest.raises(InvalidInputError, match="scope"):
         plan_wound_with_uncertainty(Wound(**STRAIGHT), robust=True, scope="each")
     with pytest.raises(InvalidInputError, match=r"mode.*catalogue"):
         plan_wound_with_uncertainty(Wound(**STRAIGHT), robust=True, mode="continuous")
