@@ -18,6 +18,7 @@ import math
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +42,10 @@ from suture_planner.core.trajectory import (
     in_parent_frame,
 )
 from suture_planner.core.wound import StitchSite, Wound, stitch_layout
+
+if TYPE_CHECKING:
+    from suture_planner.core.wound_prediction import WoundPrediction
+    from suture_planner.core.wound_robust import WoundRobustOutcome
 
 ARM_ORDER = ("right", "left")
 #: Needle geometries tried on the robot, cheapest first: a wound none of the 6 cheapest can
@@ -122,6 +127,10 @@ class WoundPlan:
     frame_id: str
     elapsed_s: float
     ik_checks: int
+    #: Joint prediction under an error model (:mod:`suture_planner.core.wound_prediction`).
+    prediction: WoundPrediction | None = None
+    #: What the robust choice found (:mod:`suture_planner.core.wound_robust`).
+    robust: WoundRobustOutcome | None = None
 
     @property
     def ok(self) -> bool:
@@ -245,7 +254,7 @@ def _serve_stitch(search: _Search, index: int, site: StitchSite, frame: np.ndarr
     if "driver" in search.preferred:
         arms.sort(key=lambda a: a != search.preferred["driver"])
     for driver in arms:
-        receiver = next(a for a in arms if a != driver)
+        receiver = next(a for a in ARM_ORDER if a != driver)
         drive, drive_grasp = _serve_role(search, driver, in_robot.driver_grasp_poses,
                                          in_robot.driver_grasping, "driver")
         if drive_grasp is None:
@@ -282,12 +291,15 @@ def _executable_frames(sites: Sequence[StitchSite], direction: int) -> list[np.n
 
 
 def _try_needle(search: _Search, sites: Sequence[StitchSite], optima: list[ModelStitch],
-                direction: int, stop_at_failure: bool) -> list[StitchPlan]:
+                direction: int, stop_at_failure: bool,
+                start: dict[str, object] | None = None) -> list[StitchPlan]:
+    """Each stitch on the robot in execution order; ``start``: the choices tried first."""
     ordered = list(zip(sites, optima, strict=True))
     if direction < 0:
         ordered.reverse()
     frames = _executable_frames(sites, direction)
     search.preferred.clear()
+    search.preferred.update(start or {})
     stitches = []
     for (site, model), frame in zip(ordered, frames, strict=True):
         stitch = _serve_stitch(search, site.index, site, frame, model)
@@ -332,11 +344,13 @@ def plan_wound(
     trajectory_options: TrajectoryOptions | None = None,
     directions: Sequence[int] = (1, -1),
     max_needles: int = MAX_NEEDLES,
+    driver_arms: Sequence[str] = ARM_ORDER,
 ) -> WoundPlan:
     """The needle and the stitches of ``wound`` that the Raven II can execute (module doc).
 
     ``cell`` holds the arms (build one and reuse it: loading the model takes time);
-    ``max_needles`` bounds the needle geometries tried on the robot. Invalid
+    ``max_needles`` bounds the needle geometries tried on the robot; ``driver_arms`` the arms
+    allowed to drive, in the order tried (the other arm receives). Invalid
     input raises InvalidInputError; a wound the robot cannot serve is an answer, not an error.
     """
     started = time.perf_counter()
@@ -352,8 +366,11 @@ def plan_wound(
             needles = select_needles(needles, needle_names)
     else:
         raise InvalidInputError("mode", f"must be 'catalog' or 'continuous', got {mode!r}")
+    if not driver_arms or any(a not in ARM_ORDER for a in driver_arms):
+        raise InvalidInputError("driver_arms", f"must name arms of {ARM_ORDER}, got "
+                                               f"{list(driver_arms)}")
     search = _Search(cell, trajectory_options or TrajectoryOptions(),
-                     grasp_options(cell.options.rolls))
+                     grasp_options(cell.options.rolls), arm_order=tuple(driver_arms))
     optima = _model_stitches(sites, needles, weights, constraints) if needles else {}
     ranked = _ranked_needles(optima)
     every = _robot_candidates(optima, ranked, max_needles)
@@ -392,3 +409,60 @@ def _answer(wound: Wound, name: str, optima: dict[str, list[ModelStitch]],
                    f"line; cost {cost:.4f}")
     return WoundPlan(not failed, message, needle, tuple(stitches), cost, direction,
                      wound.frame_id, time.perf_counter() - started, search.checks)
+
+
+def serve_placements(wound: Wound, placements: Sequence[ModelStitch],
+                     cell: RobotCell | None = None,
+                     trajectory_options: TrajectoryOptions | None = None,
+                     hint: WoundPlan | None = None) -> WoundPlan:
+    """The robot check of given model placements (one per stitch, along the line, one needle):
+    the first direction serving every stitch, else the one serving most, every stitch
+    evaluated. ``hint``: a plan of a nearby placement (the nominal one) whose direction and
+    first stitch's arms and grasps are tried first. Used by the robust choice."""
+    started = time.perf_counter()
+    cell = cell or RobotCell()
+    sites = stitch_layout(wound)
+    if len(placements) != len(sites):
+        raise InvalidInputError("placements", f"must be one per stitch ({len(sites)}), got "
+                                              f"{len(placements)}")
+    search = _Search(cell, trajectory_options or TrajectoryOptions(),
+                     grasp_options(cell.options.rolls))
+    name = next((m.needle.name for m in placements if m.needle is not None), "")
+    optima = {name: list(placements)}
+    directions, start = [1, -1], {}
+    if hint is not None and hint.stitches and hint.stitches[0].ok:
+        directions.sort(key=lambda d: d != hint.direction)
+        first = hint.stitches[0]
+        receiver = next(a for a in ARM_ORDER if a != first.driver_arm)
+        start = {"driver": first.driver_arm, f"driver:{first.driver_arm}": first.driver_grasp,
+                 f"receiver:{receiver}": first.receiver_grasp}
+    best: tuple[int, int] | None = None
+    for direction in directions:
+        stitches = _try_needle(search, sites, optima[name], direction, stop_at_failure=True,
+                               start=start if direction == directions[0] else None)
+        served = sum(s.reachable for s in stitches)
+        if served == len(sites):
+            return _answer(wound, name, optima, stitches, direction, search, started)
+        if best is None or served > best[0]:
+            best = (served, direction)
+    stitches = _try_needle(search, sites, optima[name], best[1], stop_at_failure=False)
+    return _answer(wound, name, optima, stitches, best[1], search, started)
+
+
+def needle_placement(needle: NeedleSpec, tissue: TissueGeometry, weights: SutureWeights,
+                     constraints: PlanningConstraints) -> ModelStitch:
+    """One needle's model optimum at one tissue (a ModelStitch without a needle if none)."""
+    return _needle_optima(tissue, (needle,), weights, constraints)[needle.name]
+
+
+def serve_in_order(jobs: Sequence[tuple[StitchSite, np.ndarray, ModelStitch]], cell: RobotCell,
+                   trajectory_options: TrajectoryOptions | None = None,
+                   start: dict[str, object] | None = None) -> tuple[list[StitchPlan], int]:
+    """The robot check of stitches given with their executed frames and placements, in that
+    order; ``start``: the choices (arm, grasps) tried first. Returns them and the IK checks."""
+    search = _Search(cell, trajectory_options or TrajectoryOptions(),
+                     grasp_options(cell.options.rolls))
+    search.preferred.update(start or {})
+    stitches = [_serve_stitch(search, site.index, site, frame, model)
+                for site, frame, model in jobs]
+    return stitches, search.checks
