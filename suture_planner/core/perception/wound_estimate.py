@@ -431,7 +431,7 @@ def _measure(cloud: np.ndarray, local: np.ndarray, centre: np.ndarray, axes: np.
     length = float(curve.arc_of(np.array([curve.a_range[1]]))[0])
     inside = (foot >= curve.a_range[0]) & (foot <= curve.a_range[1])
     half0 = 0.5 * gap.width
-    run = 0.5 * l_io - half0
+    run = max(0.5 * l_io - half0, EDGE_CLEARANCE_MM + 2.0)  # the surface fitted on each side
     station_count = max(2, round(length / STATION_STEP_MM) + 1)
     step = length / (station_count - 1)
     stations = np.clip(np.rint(arc / step).astype(int), 0, station_count - 1)
