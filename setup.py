@@ -31,6 +31,8 @@ setup(
             "suture-plan = suture_planner.apps.cli:main",
             "suture-catalog = suture_planner.apps.catalog_cli:main",
             "suture-map = suture_planner.apps.map_cli:main",
+            "suture-wound = suture_planner.apps.wound_cli:main",
+            "suture-phantom = suture_planner.apps.phantom_cli:main",
             "planner_node = suture_planner.ros.planner_node:main",
             "suture_console = suture_planner.apps.console:main",
             "raven_ik_node = raven_bridge.nodes.ik_node:main",

@@ -74,6 +74,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wound", metavar="FILE.yaml",
                    help="plan a whole wound on the Raven II instead of one stitch (docs/wound.md);"
                         " the tissue flags are then taken from the file")
+    p.add_argument("--cloud", metavar="FILE",
+                   help="read the wound from a point cloud (PLY, PCD, .npy; m; "
+                        "docs/perception.md) and plan it as --wound does")
+    from suture_planner.apps.wound_cli import add_cloud_arguments
+
+    add_cloud_arguments(p, distance=False)
     u = p.add_argument_group("uncertainty (docs/uncertainty.md)")
     u.add_argument("--robust", action="store_true",
                    help="choose the plan of least expected cost with P(success) >= "
@@ -176,7 +182,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv``, plan, print; returns the exit status."""
     ensure_localhost_discovery()
     args = _parser().parse_args(argv)
-    if args.wound:
+    if args.wound or args.cloud:
         return run_wound(args)
     try:
         if args.plot:
@@ -209,8 +215,18 @@ def run(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _cloud_wound(args: argparse.Namespace, problem: Problem):
+    """``--cloud``: the wound read from the cloud (l_io from --entry-exit-distance, mm)."""
+    from suture_planner.apps.wound_cli import estimate_from_args
+
+    estimate = estimate_from_args(args, problem.tissue.entry_exit_distance)
+    if not estimate.ok:
+        raise InvalidInputError("cloud", f"no wound: {estimate.reason}")
+    return estimate.wound
+
+
 def run_wound(args: argparse.Namespace) -> int:
-    """``--wound``: plan every stitch of the file's wound, robot-aware; print the plan."""
+    """``--wound`` / ``--cloud``: plan every stitch of the wound, robot-aware; print the plan."""
     from suture_planner.apps.wound_report import (
         format_wound_report,
         load_wound_file,
@@ -220,7 +236,8 @@ def run_wound(args: argparse.Namespace) -> int:
 
     try:
         problem = problem_from_args(args)
-        result = plan_wound(load_wound_file(args.wound), weights=problem.weights,
+        wound = _cloud_wound(args, problem) if args.cloud else load_wound_file(args.wound)
+        result = plan_wound(wound, weights=problem.weights,
                             constraints=problem.constraints, mode=problem.mode,
                             catalog=problem.catalog, needle_names=problem.needle_names)
     except InvalidInputError as exc:

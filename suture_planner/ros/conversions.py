@@ -33,6 +33,7 @@ from suture_planner.core.trajectory import NeedleTrajectory, Phase
 from suture_planner.core.wound import DEFAULT_FRAME, Wound
 
 if TYPE_CHECKING:  # the planner pulls in the robot model, which only wound answers need
+    from suture_planner.core.perception.wound_estimate import WoundEstimate
     from suture_planner.core.wound_planner import StitchPlan
 
 MM_PER_M = 1000.0
@@ -406,6 +407,8 @@ def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
 
 WOUND_KEYS = ("frame_id", "points", "normal", "tissue_angle", "entry_exit_distance",
               "wound_width", "spacing", "count", "end_margin")
+#: Keys a wound read from a cloud adds (suture-wound): accepted in a wound file, not planned.
+ESTIMATE_KEYS = ("edges", "uncertainty")
 
 
 def _scalar_or_list(value: Any) -> Any:
@@ -420,7 +423,7 @@ def wound_from_mapping(values: Any, field: str = "wound") -> Wound:
     with field_prefix(field):
         if not isinstance(values, dict):
             raise InvalidInputError("", f"must be a mapping of {', '.join(WOUND_KEYS)}")
-        unknown = sorted(set(values) - set(WOUND_KEYS))
+        unknown = sorted(set(values) - set(WOUND_KEYS) - set(ESTIMATE_KEYS))
         if unknown:
             raise InvalidInputError(unknown[0], f"unknown key; expected {', '.join(WOUND_KEYS)}")
         for key in ("points", "normal", "tissue_angle", "entry_exit_distance", "wound_width"):
@@ -514,3 +517,34 @@ def stitch_plan_to_msg(stitch: StitchPlan, header) -> StitchPlanMsg:
     if stitch.trajectory is not None:
         msg.trajectory = trajectory_to_msg(stitch.trajectory, frame_m, header)
     return msg
+
+
+def cloud_to_mm(points_m: np.ndarray) -> np.ndarray:
+    """A point cloud (N, 3) in metres as millimetres, for the estimator."""
+    return np.asarray(points_m, dtype=float) * MM_PER_M
+
+
+def wound_estimate_to_mapping(estimate: WoundEstimate) -> dict[str, Any]:
+    """A wound read from a cloud as the wound file's keys (SI, docs/wound.md) plus ``edges``
+    (the measured entry and exit edges) and ``uncertainty``, which :func:`wound_from_mapping`
+    accepts and leaves out (:data:`ESTIMATE_KEYS`)."""
+    wound = estimate.wound
+    mapping: dict[str, Any] = {
+        "frame_id": wound.frame_id,
+        "points": (wound.points_mm / MM_PER_M).tolist(),
+        "normal": wound.normal.tolist(),
+        "tissue_angle": np.asarray(wound.tissue_angle).tolist(),
+        "entry_exit_distance": float(np.asarray(wound.entry_exit_distance_mm)[0]) / MM_PER_M,
+        "wound_width": (np.asarray(wound.wound_width_mm) / MM_PER_M).tolist(),
+    }
+    if wound.count is not None:
+        mapping["count"] = wound.count
+    else:
+        mapping["spacing"] = wound.spacing_mm / MM_PER_M
+    mapping["end_margin"] = wound.end_margin_mm / MM_PER_M
+    mapping["edges"] = {"entry": (estimate.entry_edge_mm / MM_PER_M).tolist(),
+                        "exit": (estimate.exit_edge_mm / MM_PER_M).tolist()}
+    mapping["uncertainty"] = {"tissue_angle_std": estimate.tissue_angle_std,
+                              "wound_width_std": estimate.wound_width_std_mm / MM_PER_M,
+                              "line_rms": estimate.line_rms_mm / MM_PER_M}
+    return mapping
