@@ -28,7 +28,7 @@ from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.workcell import ROBOT_FRAME, default_wound_pose
 
 #: Stations of the truth along the line (mm between them).
-TRUTH_STEP_MM = 1.0
+TRUTH_STEP_MM = 0.1
 
 
 def default_pose_mm() -> np.ndarray:

@@ -42,6 +42,8 @@ from suture_planner.core.wound import Wound
 
 #: Fewer finite points than this is refused.
 MIN_POINTS = 500
+#: The gap is looked for in a random subset of this many points (all are measured).
+DETECTION_POINTS = 30_000
 #: Points per height-map cell aimed at.
 POINTS_PER_CELL = 10.0
 #: A map cell this far (mm) below its closing is inside the gap.
@@ -161,15 +163,22 @@ def _grid(uv: np.ndarray, cell: float, pad: int) -> _Grid:
     return _Grid(cell, origin, shape, ij[:, 0] * shape[1] + ij[:, 1])
 
 
-def _gap_mask(grid: _Grid, height: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Cells of the gap (inside the closed footprint, empty or deeper than GAP_DEPTH_MM) and
-    each cell's depth below the closing (inf where empty, NaN outside the footprint)."""
+def _cell_tops(grid: _Grid, height: np.ndarray) -> dict[float, np.ndarray]:
+    """The highest point of each cell, seen with +height and with -height up (-inf: empty)."""
     order = np.argsort(grid.index, kind="stable")
     index = grid.index[order]
     starts = np.flatnonzero(np.concatenate(([True], index[1:] != index[:-1])))
-    top = np.full(grid.shape[0] * grid.shape[1], -np.inf)
-    top[index[starts]] = np.maximum.reduceat(height[order], starts)
-    top = top.reshape(grid.shape)
+    tops = {}
+    for sign, reduce in ((1.0, np.maximum), (-1.0, np.minimum)):
+        top = np.full(grid.shape[0] * grid.shape[1], -np.inf)
+        top[index[starts]] = sign * reduce.reduceat(height[order], starts)
+        tops[sign] = top.reshape(grid.shape)
+    return tops
+
+
+def _gap_mask(grid: _Grid, top: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cells of the gap (inside the closed footprint, empty or deeper than GAP_DEPTH_MM) and
+    each cell's depth below the closing (inf where empty, NaN outside the footprint)."""
     closed = ndimage.grey_closing(top, size=(window, window), mode="constant", cval=-np.inf)
     inside = np.isfinite(closed)
     with np.errstate(invalid="ignore"):
@@ -186,9 +195,9 @@ class _Gap:
     sharpness: float = 0.0  # share of its border cells empty or 2 GAP_DEPTH_MM deep
 
 
-def _gaps(grid: _Grid, height: np.ndarray, window: int) -> list[_Gap]:
-    """The elongated connected gap regions seen with ``height`` up, longest first."""
-    mask, depth = _gap_mask(grid, height, window)
+def _gaps(grid: _Grid, top: np.ndarray, window: int) -> list[_Gap]:
+    """The elongated connected gap regions of the height map ``top``, longest first."""
+    mask, depth = _gap_mask(grid, top, window)
     labels, count = ndimage.label(mask, structure=np.ones((3, 3)))
     if count == 0:
         return []
@@ -208,7 +217,7 @@ def _gaps(grid: _Grid, height: np.ndarray, window: int) -> list[_Gap]:
         width = len(members) * area / length
         component = labels == k + 1
         ring = ndimage.binary_dilation(component, iterations=3) & ~component
-        if np.mean(np.isnan(depth[ring])) > 0.25:
+        if np.mean(np.isnan(depth[ring])) > 0.4:
             continue  # a bay of the cloud's outline, open to the outside along its length
         if length >= MIN_GAP_LENGTH_MM and length >= MIN_ELONGATION * width:
             border = component & ~ndimage.binary_erosion(component)
@@ -342,48 +351,72 @@ def estimate_wound(points_mm: np.ndarray, frame_id: str, entry_exit_distance_mm:
     if len(cloud) < MIN_POINTS:
         return _refuse(f"too few points: {len(cloud)} finite, at least {MIN_POINTS} needed",
                        frame_id, len(cloud))
-    centre, axes = _plane_axes(cloud)
-    local = (cloud - centre) @ axes.T
+    # Finding the gap needs fewer points than measuring it: a random subset finds it.
+    sample = cloud
+    if len(cloud) > DETECTION_POINTS:
+        sample = cloud[np.random.default_rng(0).choice(len(cloud), DETECTION_POINTS,
+                                                       replace=False)]
+    centre, axes = _plane_axes(sample)
+    local = (sample - centre) @ axes.T
     square = np.floor(local[:, :2]).astype(np.int64)
     square -= square.min(axis=0)
     occupied = np.unique(square[:, 0] * (square[:, 1].max() + 1) + square[:, 1])
-    cell = float(np.clip(math.sqrt(POINTS_PER_CELL * len(occupied) / len(cloud)), 0.15, 2.0))
+    cell = float(np.clip(math.sqrt(POINTS_PER_CELL * len(occupied) / len(sample)), 0.15, 2.0))
     dense = _dense(local, 1.2 * cell)
-    cloud, local = cloud[dense], local[dense]
-    if len(cloud) < MIN_POINTS:
-        return _refuse(f"too few points after dropping isolated ones: {len(cloud)}, at least "
+    if dense.sum() < MIN_POINTS:
+        return _refuse(f"too few points after dropping isolated ones: {dense.sum()}, at least "
                        f"{MIN_POINTS} needed", frame_id, len(cloud))
-    centre, axes = _plane_axes(cloud)
-    local = (cloud - centre) @ axes.T
+    centre, axes = _plane_axes(sample[dense])
+    local = (sample[dense] - centre) @ axes.T
     window = math.ceil((max(l_io, MAX_GAP_MM) + 2.0) / cell) | 1
     grid = _grid(local[:, :2], cell, pad=window // 2 + 1)
-    found = {sign: _gaps(grid, sign * local[:, 2], window) for sign in (1.0, -1.0)}
+    tops = _cell_tops(grid, local[:, 2])
+    found = {sign: _gaps(grid, tops[sign], window) for sign in (1.0, -1.0)}
     sign = _outward_sign(found, grid, local, axes)
     gaps = found[sign]
     if not gaps:
         return _refuse("no gap found: the cloud looks like unbroken tissue (no elongated "
                        f"region empty or deeper than {GAP_DEPTH_MM:g} mm, at most "
                        f"{max(l_io, MAX_GAP_MM):g} mm wide)", frame_id, len(cloud))
-    gap = gaps[0]
-    curve = _curve(gap, cell)
-    for other in gaps[1:]:
-        _, distance = curve.project(other.cells)
-        if other.length >= 0.3 * gap.length and np.median(np.abs(distance)) > gap.width:
-            return _refuse(f"two gaps: wound-like regions {gap.length:.1f} mm and "
-                           f"{other.length:.1f} mm long, {np.median(np.abs(distance)):.1f} mm "
-                           "apart; crop the cloud to one wound", frame_id, len(cloud))
+    gap, curve, apart = _join_pieces(gaps, cell)
+    if apart is not None:
+        return _refuse(f"two gaps: wound-like regions {gap.length:.1f} mm and "
+                       f"{apart.length:.1f} mm long, side by side; crop the cloud to one wound",
+                       frame_id, len(cloud))
     if gap.width >= l_io:
         return _refuse(f"the gap ({gap.width:.1f} mm) is wider than the model allows (less "
                        f"than the entry-exit distance, {l_io:g} mm)", frame_id, len(cloud))
     if sign < 0:
         axes = axes * np.array([[1.0], [-1.0], [-1.0]])  # keep a right-handed frame
-        local = local * np.array([1.0, -1.0, -1.0])
         curve = _curve(_Gap(gap.cells * np.array([1.0, -1.0]), gap.length, gap.width), cell)
+    local = (cloud - centre) @ axes.T
     try:
         return _measure(cloud, local, centre, axes, curve, gap, frame_id, l_io,
                         spacing_mm, count, end_margin_mm)
     except InvalidInputError as error:
         return _refuse(f"the estimate is not a valid wound: {error}", frame_id, len(cloud))
+
+
+def _join_pieces(gaps: list[_Gap], cell: float) -> tuple[_Gap, _Curve, _Gap | None]:
+    """The longest gap with the pieces on its line (a gap broken by a bridge of points), its
+    curve, and the first long gap beside it (two wounds), if any."""
+    gap = gaps[0]
+    curve = _curve(gap, cell)
+    pieces = [gap]
+    for other in gaps[1:]:
+        _, distance = curve.project(other.cells)
+        if np.median(np.abs(distance)) <= 0.5 * gap.width + 1.0:
+            pieces.append(other)
+        elif other.length >= 0.3 * gap.length:
+            return gap, curve, other
+    if len(pieces) > 1:
+        cells = np.vstack([piece.cells for piece in pieces])
+        area = sum(piece.length * piece.width for piece in pieces)
+        along = (cells - curve.centre) @ curve.along
+        length = float(np.ptp(along)) + cell
+        gap = _Gap(cells, length, area / length, gap.sharpness)
+        curve = _curve(gap, cell)
+    return gap, curve, None
 
 
 def _outward_sign(found: dict, grid: _Grid, local: np.ndarray, axes: np.ndarray) -> float:
@@ -441,8 +474,9 @@ def _measure(cloud: np.ndarray, local: np.ndarray, centre: np.ndarray, axes: np.
         outward = side * d
         band = inside & (outward > half0 - 2.0) & (outward < half0 + run + 1.0)
         surface = band & (outward > half0 + EDGE_CLEARANCE_MM)
-        coefficients, sigma = _robust_plane(arc[surface] - 0.5 * length,
-                                            outward[surface], h[surface])
+        chosen = np.flatnonzero(surface)[:: max(1, int(surface.sum()) // 8000)]
+        coefficients, sigma = _robust_plane(arc[chosen] - 0.5 * length, outward[chosen],
+                                            h[chosen])
         s_c = arc - 0.5 * length
         model = (coefficients[0] + coefficients[1] * outward + coefficients[2] * s_c
                  + coefficients[3] * s_c * s_c + coefficients[4] * s_c * outward)
