@@ -247,7 +247,7 @@ class _Curve:
             f, f1, f2 = p.polyval(a, self.coefficients), p.polyval(a, d1), p.polyval(a, d2)
             a -= ((a - a0) + (f - b0) * f1) / (1 + f1 * f1 + (f - b0) * f2)
         slope = p.polyval(a, d1)
-        distance = (b0 - p.polyval(a, self.coefficients)) / np.sqrt(1 + slope * slope)
+        distance = (b0 - p.polyval(a, self.coefficients)) * np.sqrt(1 + slope * slope)
         return a, distance
 
     def frame(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -286,20 +286,21 @@ def _robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int) -> np.ndarray:
     return coefficients
 
 
-def _curve(gap: _Gap, cell: float) -> _Curve:
+def _curve(gap: _Gap, cell: float, max_degree: int = 4) -> _Curve:
     centre = gap.cells.mean(axis=0)
     _, axes = _plane_axes(np.column_stack((gap.cells, np.zeros(len(gap.cells)))))
     along = axes[0, :2] / np.linalg.norm(axes[0, :2])
     across = np.array([-along[1], along[0]])
     a = (gap.cells - centre) @ along
     b = (gap.cells - centre) @ across
-    # The middle of the gap per 1 mm slice: the mean of the slice's cells.
+    # The middle of the gap per 1 mm slice: the mean of the slice's cells, over the slices
+    # that cross the whole gap (at a cropped end the cloud's border cuts slices short).
     slices = np.floor((a - a.min()) / 1.0).astype(int)
     count = np.bincount(slices)
-    used = count > 0
+    used = count >= 0.6 * np.median(count[count > 0])
     a_mid = (np.bincount(slices, a) / np.maximum(count, 1))[used]
     b_mid = (np.bincount(slices, b) / np.maximum(count, 1))[used]
-    degree = 3 if len(a_mid) >= 8 else 1
+    degree = min(max_degree, 4 if len(a_mid) >= 10 else (2 if len(a_mid) >= 5 else 1))
     coefficients = _robust_polyfit(a_mid, b_mid, degree)
     return _Curve(centre, along, across, coefficients,
                   (float(a.min()) + 0.5 * cell, float(a.max()) - 0.5 * cell))
@@ -402,9 +403,10 @@ def _join_pieces(gaps: list[_Gap], cell: float) -> tuple[_Gap, _Curve, _Gap | No
     curve, and the first long gap beside it (two wounds), if any."""
     gap = gaps[0]
     curve = _curve(gap, cell)
+    line = _curve(gap, cell, max_degree=1)  # extrapolates to the other pieces sanely
     pieces = [gap]
     for other in gaps[1:]:
-        _, distance = curve.project(other.cells)
+        _, distance = line.project(other.cells)
         if np.median(np.abs(distance)) <= 0.5 * gap.width + 1.0:
             pieces.append(other)
         elif other.length >= 0.3 * gap.length:
