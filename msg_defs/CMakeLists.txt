@@ -7,6 +7,7 @@ find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
+find_package(sensor_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Needle.msg"
@@ -24,7 +25,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveTrajectoryIK.srv"
   "srv/PlanWound.srv"
   "action/ExecuteTrajectory.action"
-  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs trajectory_msgs sensor_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

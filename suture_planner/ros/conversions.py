@@ -548,3 +548,31 @@ def wound_estimate_to_mapping(estimate: WoundEstimate) -> dict[str, Any]:
                               "wound_width_std": estimate.wound_width_std_mm / MM_PER_M,
                               "line_rms": estimate.line_rms_mm / MM_PER_M}
     return mapping
+
+
+def points_to_msg(points_mm: np.ndarray) -> list[Point]:
+    """Points (N, 3) in mm as geometry_msgs/Point in m."""
+    return [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in metres(points_mm)]
+
+
+#: The surgeon's defaults when a wound is read from a cloud (m): the paper's l_io, 6 mm apart.
+CLOUD_DEFAULT_ENTRY_EXIT_DISTANCE_M = 0.016
+CLOUD_DEFAULT_SPACING_M = 0.006
+
+
+def cloud_wound_choices(msg: WoundMsg, field: str = "wound") -> dict[str, Any]:
+    """The surgeon's choices of a Wound message, for a wound read from a cloud: keyword
+    arguments of ``estimate_wound`` (mm); InvalidInputError names a bad field."""
+    with field_prefix(field):
+        distances = list(msg.entry_exit_distance)
+        l_io = distances[0] if distances and distances[0] else CLOUD_DEFAULT_ENTRY_EXIT_DISTANCE_M
+        validation.positive("entry_exit_distance", l_io, "m")
+        if msg.spacing != 0.0 and msg.count != 0:
+            raise InvalidInputError("spacing", "give spacing or count, not both (the other 0)")
+        spacing = None if msg.count else (msg.spacing or CLOUD_DEFAULT_SPACING_M)
+        if spacing is not None and not spacing > 0.0:
+            raise InvalidInputError("spacing", f"must be > 0 (or give count), got {spacing!r}")
+        return {"entry_exit_distance_mm": l_io * MM_PER_M,
+                "spacing_mm": None if spacing is None else spacing * MM_PER_M,
+                "count": int(msg.count) or None,
+                "end_margin_mm": _number("end_margin", msg.end_margin) * MM_PER_M}

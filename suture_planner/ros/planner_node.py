@@ -26,7 +26,7 @@ from suture_planner.ros.planner_service import (
     settings_from_parameters,
 )
 from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
-from suture_planner.ros.visualization import plan_markers, tip_path
+from suture_planner.ros.visualization import plan_markers, tip_path, wound_estimate_markers
 from suture_planner.ros.wound_service import WoundPlanner, answer_wound_request
 
 #: RViz output goes out once no request has arrived for IDLE_S, or MAX_DELAY_S after its plan.
@@ -72,9 +72,12 @@ class PlannerNode(Node):
 
     def _serve_wound(self, request: PlanWound.Request, _response) -> PlanWound.Response:
         stamp = self.get_clock().now().to_msg()
-        answer, _ = answer_safely(
+        answer, outcome = answer_safely(
             self.get_logger(), lambda: answer_wound_request(request, self.wound_planner, stamp),
             lambda reason: (PlanWound.Response(success=False, message=reason), None))
+        if outcome is not None and outcome.estimate is not None:
+            header = Header(stamp=stamp, frame_id=outcome.estimate.frame_id)
+            self.marker_publisher.publish(wound_estimate_markers(outcome.estimate, header))
         if answer.success:  # (rclpy: one log call site, one severity)
             self.get_logger().info(f"{contract.PLAN_WOUND_SERVICE}: {answer.message}")
         else:

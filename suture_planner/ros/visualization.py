@@ -1,4 +1,5 @@
-"""RViz output of a plan: the needle tip path and markers of the suture plane.
+"""RViz output of a plan: the needle tip path and markers of the suture plane; and of a wound
+read from a cloud: its fitted surfaces, edges and line.
 
 Geometry comes from the plan in the wound frame (mm) and is moved into the wound's parent
 frame (m) through :mod:`suture_planner.ros.conversions`, like every other message.
@@ -12,6 +13,7 @@ from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
+from suture_planner.core.perception.wound_estimate import WoundEstimate
 from suture_planner.core.trajectory import Phase
 from suture_planner.ros import conversions
 from suture_planner.ros.planner_service import PlanOutcome
@@ -81,4 +83,29 @@ def plan_markers(outcome: PlanOutcome, header: Header) -> MarkerArray:
         _marker(header, 5, Marker.SPHERE_LIST, (0.1, 0.8, 0.2, 1.0),
                 _suture_plane_points(outcome, actual), 0.0012),
     ]
+    return MarkerArray(markers=markers)
+
+
+#: Marker namespace of a wound read from a cloud.
+CLOUD_NAMESPACE = "wound_from_cloud"
+
+
+def wound_estimate_markers(estimate: WoundEstimate, header: Header) -> MarkerArray:
+    """A wound read from a cloud: its two fitted surfaces (triangles, from each edge to the
+    desired point), its entry and exit edges and the stitch line (the wound's points)."""
+    markers = []
+    for marker_id, strip in enumerate(estimate.surfaces_mm):
+        near, far = strip[:, 0], strip[:, 1]
+        triangles = np.stack([near[:-1], far[:-1], far[1:], near[:-1], far[1:], near[1:]],
+                             axis=1).reshape(-1, 3)
+        markers.append(_marker(header, marker_id, Marker.TRIANGLE_LIST, (0.9, 0.6, 0.5, 0.5),
+                               conversions.points_to_msg(triangles), 1.0))
+    for marker_id, (points, rgba, width) in enumerate(
+            ((estimate.entry_edge_mm, (0.9, 0.1, 0.1, 1.0), 0.0004),
+             (estimate.exit_edge_mm, (0.1, 0.3, 0.9, 1.0), 0.0004),
+             (estimate.wound.points_mm, (0.1, 0.1, 0.1, 1.0), 0.0006)), start=2):
+        markers.append(_marker(header, marker_id, Marker.LINE_STRIP, rgba,
+                               conversions.points_to_msg(points), width))
+    for marker in markers:
+        marker.ns = CLOUD_NAMESPACE
     return MarkerArray(markers=markers)

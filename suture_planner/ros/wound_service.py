@@ -2,8 +2,11 @@
 
 The wound is planned in-process with the robot model (:func:`plan_wound`); a malformed request
 becomes ``success=False`` with a message naming the field, and a wound the robot cannot serve
-is answered with the reasons per stitch. Nothing published carries an empty frame_id: an empty
-wound frame means the robot base (``raven_base``), the only frame planned in (no tf lookup).
+is answered with the reasons per stitch. With ``use_cloud`` the wound is first read from the
+request's PointCloud2 (:func:`estimate_wound`); a cloud holding no wound is refused with the
+reason, and the answer carries the wound read, its edges and its uncertainty. Nothing
+published carries an empty frame_id: an empty wound frame means the robot base
+(``raven_base``), the only frame planned in (no tf lookup).
 """
 
 from __future__ import annotations
@@ -14,10 +17,12 @@ from std_msgs.msg import Header
 from suture_msgs.srv import PlanWound
 
 from suture_planner.core.errors import InvalidInputError, SuturePlannerError
+from suture_planner.core.perception.wound_estimate import WoundEstimate, estimate_wound
 from suture_planner.core.reachability import RobotCell
 from suture_planner.core.workcell import ROBOT_FRAME
+from suture_planner.core.wound import Wound
 from suture_planner.core.wound_planner import WoundPlan, plan_wound
-from suture_planner.ros import conversions
+from suture_planner.ros import conversions, point_clouds
 from suture_planner.ros.planner_service import PlannerSettings, request_weights_and_limits
 
 MODES = {PlanWound.Request.MODE_CATALOG: "catalog",
@@ -36,12 +41,21 @@ class WoundPlanner:
         return cls(settings, RobotCell(settings.reach))
 
 
+@dataclass(frozen=True)
+class WoundAnswer:
+    """What a PlanWound request gave: the plan, and the wound read from the cloud if any."""
+
+    plan: WoundPlan
+    estimate: WoundEstimate | None
+
+
 def answer_wound_request(request: PlanWound.Request, planner: WoundPlanner, stamp
-                         ) -> tuple[PlanWound.Response, WoundPlan | None]:
+                         ) -> tuple[PlanWound.Response, WoundAnswer | None]:
     """Plan the requested wound; never raises for a bad request."""
     response = PlanWound.Response()
     try:
-        result = _plan(request, planner)
+        wound, estimate = _wound(request)
+        result = _plan(request, wound, planner)
     except (SuturePlannerError, ValueError) as error:
         response.success = False
         response.message = f"invalid request: {error}"
@@ -54,18 +68,43 @@ def answer_wound_request(request: PlanWound.Request, planner: WoundPlanner, stam
     response.stitches = [conversions.stitch_plan_to_msg(s, header) for s in result.stitches]
     response.cost = float(result.cost)
     response.direction = int(result.direction)
-    return response, result
+    response.wound = conversions.wound_to_msg(wound)
+    if estimate is not None:
+        response.entry_edge = conversions.points_to_msg(estimate.entry_edge_mm)
+        response.exit_edge = conversions.points_to_msg(estimate.exit_edge_mm)
+        response.tissue_angle_std = estimate.tissue_angle_std
+        response.wound_width_std = float(conversions.metres(estimate.wound_width_std_mm))
+        response.line_rms = float(conversions.metres(estimate.line_rms_mm))
+    return response, WoundAnswer(result, estimate)
 
 
-def _plan(request: PlanWound.Request, planner: WoundPlanner) -> WoundPlan:
+def _frame(frame_id: str, field: str) -> str:
+    if frame_id not in ("", ROBOT_FRAME):
+        raise InvalidInputError(field, f"unknown frame {frame_id!r}: the planner plans in "
+                                       f"{ROBOT_FRAME!r} (no tf lookup)")
+    return frame_id or ROBOT_FRAME
+
+
+def _wound(request: PlanWound.Request) -> tuple[Wound, WoundEstimate | None]:
+    """The request's wound, or the one read from its cloud."""
+    if not request.use_cloud:
+        _frame(request.wound.header.frame_id, "wound.header.frame_id")
+        return conversions.wound_from_msg(request.wound), None
+    frame_id = _frame(request.cloud.header.frame_id, "cloud.header.frame_id")
+    points = conversions.cloud_to_mm(point_clouds.cloud_from_msg(request.cloud, "cloud"))
+    sent = request.cloud.width * request.cloud.height
+    if sent and not len(points):
+        raise InvalidInputError("cloud", f"no finite point: all {sent} are NaN or infinite")
+    estimate = estimate_wound(points, frame_id, **conversions.cloud_wound_choices(request.wound))
+    if not estimate.ok:
+        raise InvalidInputError("cloud", f"no wound: {estimate.reason}")
+    return estimate.wound, estimate
+
+
+def _plan(request: PlanWound.Request, wound: Wound, planner: WoundPlanner) -> WoundPlan:
     if request.mode not in MODES:
         raise InvalidInputError("mode", f"must be MODE_CATALOG (0) or MODE_CONTINUOUS (1), "
                                         f"got {request.mode}")
-    frame_id = request.wound.header.frame_id
-    if frame_id not in ("", ROBOT_FRAME):
-        raise InvalidInputError("wound.header.frame_id", f"unknown frame {frame_id!r}: the "
-                                f"planner plans in {ROBOT_FRAME!r} (no tf lookup)")
-    wound = conversions.wound_from_msg(request.wound)
     settings = planner.settings
     weights, constraints = request_weights_and_limits(request, settings)
     with conversions.field_prefix("request"):
