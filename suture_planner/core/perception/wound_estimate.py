@@ -10,7 +10,7 @@ method (docs/perception.md), all vectorised:
 2. a height map over the plane (cell ~ 10 points): the highest point per cell; a grey closing
    wider than the widest gap the model allows fills the gap, so the gap is where the map is
    empty or lies deeper than 1 mm below its closing. Both signs of n0 are tried; the one with
-   the larger gap faces out of the tissue;
+   the one whose gap has the sharper border faces out of the tissue;
 3. the connected, elongated gap regions: none is "no gap", two apart is "two gaps"; a cubic
    through the gap's middle is the first wound line; every point gets its arc length s along
    it and its signed distance d across it;
@@ -53,7 +53,7 @@ STATION_STEP_MM = 2.0
 STATION_HALF_WINDOW_MM = 3.0
 #: The shortest gap taken for a wound (mm) and how much longer than wide it must be.
 MIN_GAP_LENGTH_MM = 6.0
-MIN_ELONGATION = 2.5
+MIN_ELONGATION = 1.5
 #: Gaps up to this width (mm, or the entry-exit distance if larger) are found, then refused
 #: if not narrower than the entry-exit distance.
 MAX_GAP_MM = 16.0
@@ -400,17 +400,18 @@ def estimate_wound(points_mm: np.ndarray, frame_id: str, entry_exit_distance_mm:
 
 def _join_pieces(gaps: list[_Gap], cell: float) -> tuple[_Gap, _Curve, _Gap | None]:
     """The longest gap with the pieces on its line (a gap broken by a bridge of points), its
-    curve, and the first long gap beside it (two wounds), if any."""
+    curve, and the first long gap running beside it (two wounds), if any; a region across
+    the line (a shadow, a hole's trail) is neither."""
     gap = gaps[0]
     curve = _curve(gap, cell)
-    line = _curve(gap, cell, max_degree=1)  # extrapolates to the other pieces sanely
+    line = _curve(gap, cell, max_degree=2)  # extrapolates to the other pieces sanely
     pieces = [gap]
     for other in gaps[1:]:
-        _, distance = line.project(other.cells)
-        if np.median(np.abs(distance)) <= 0.5 * gap.width + 1.0:
+        foot, distance = line.project(other.cells)
+        if np.median(np.abs(distance)) <= 0.5 * gap.width + 1.5:
             pieces.append(other)
-        elif other.length >= 0.3 * gap.length:
-            return gap, curve, other
+        elif other.length >= 0.3 * gap.length and np.ptp(foot) >= 0.7 * other.length:
+            return gap, curve, other  # long and running beside the first: a second wound
     if len(pieces) > 1:
         cells = np.vstack([piece.cells for piece in pieces])
         area = sum(piece.length * piece.width for piece in pieces)
@@ -423,14 +424,14 @@ def _join_pieces(gaps: list[_Gap], cell: float) -> tuple[_Gap, _Curve, _Gap | No
 
 def _outward_sign(found: dict, grid: _Grid, local: np.ndarray, axes: np.ndarray) -> float:
     """+1 if n0 faces out of the tissue (module doc): the gap with the sharper border (a wall
-    drops, a valley seen from below sinks gently), then the larger gap, then the ridge, then
+    drops, a valley seen from below sinks gently), then the longer gap, then the ridge, then
     the frame's +z."""
     sharp = {s: gaps[0].sharpness if gaps else -1.0 for s, gaps in found.items()}
     if abs(sharp[1.0] - sharp[-1.0]) > 0.15:
         return max(sharp, key=sharp.get)
-    size = {s: len(gaps[0].cells) if gaps else 0 for s, gaps in found.items()}
-    if max(size.values()) > 1.05 * min(size.values()) + 2:
-        return max(size, key=size.get)
+    length = {s: gaps[0].length if gaps else 0.0 for s, gaps in found.items()}
+    if max(length.values()) > 1.1 * min(length.values()):
+        return max(length, key=length.get)
     gaps = found[1.0] or found[-1.0]
     if gaps:
         cells = gaps[0].cells
