@@ -51,6 +51,19 @@ CORPUS = [
     case("suture-plan", "--config", "unknown_key.yaml", names="no_such_option"),
     case("suture-plan", "--catalog", "bad.csv", names="bad.csv"),
     case("suture-plan", "--catalog", f"{MISSING}.csv", status=1, names=f"{MISSING}.csv"),
+    case("suture-plan", "--cloud", f"{MISSING}.ply", status=1, names=f"{MISSING}.ply"),
+    # suture-wound
+    case("suture-wound", "--cloud", "w.ply", "--bogus", names="--bogus"),
+    case("suture-wound", names="--cloud"),
+    case("suture-wound", "--cloud", f"{MISSING}.ply", status=1, names=f"{MISSING}.ply"),
+    case("suture-wound", "--cloud", "a_file", names="not a cloud file"),
+    case("suture-wound", "--cloud", "bad.yaml", names="bad.yaml"),
+    # suture-phantom
+    case("suture-phantom", "--out", "w.ply", "--bogus", names="--bogus"),
+    case("suture-phantom", names="--out"),
+    case("suture-phantom", "--out", "cloud.txt", names="cloud.txt"),
+    case("suture-phantom", "--out", "missing_dir/w.ply", names="missing_dir"),
+    case("suture-phantom", "--out", "w.ply", "--tissue-angle-deg", "200", names="tissue_angle"),
     # suture-catalog
     case("suture-catalog", names="command"),
     case("suture-catalog", "check", "--bogus", names="--bogus"),

@@ -240,9 +240,8 @@ def run_wound(args: argparse.Namespace) -> int:
         result = plan_wound(wound, weights=problem.weights,
                             constraints=problem.constraints, mode=problem.mode,
                             catalog=problem.catalog, needle_names=problem.needle_names)
-    except InvalidInputError as exc:
-        print(f"suture-plan: error: {exc}", file=sys.stderr)
-        return 2
+    except (InvalidInputError, OSError) as exc:
+        return print_error("suture-plan", exc)
     print(json.dumps(wound_plan_to_dict(result)) if args.json else format_wound_report(result))
     return 0
 
