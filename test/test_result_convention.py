@@ -70,3 +70,16 @@ def arm_limits(arm: RavenArm):
     from raven_bridge.robot.trajectory_checks import JointLimits
 
     return JointLimits(tuple(arm.joint_names), arm.lower, arm.upper, arm.velocity_limit)
+
+
+def test_wound_estimates_say_ok_and_why_not() -> None:
+    from suture_planner.core.perception.phantom import PhantomSpec, make_phantom
+    from suture_planner.core.perception.wound_estimate import estimate_wound
+
+    cloud = make_phantom(PhantomSpec(point_count=20_000)).points_mm
+    _assert_convention(estimate_wound(cloud, "raven_base"), ok=True)
+    flat = np.column_stack((np.random.default_rng(0).uniform(-10, 10, (5000, 2)),
+                            np.zeros(5000)))
+    refused = estimate_wound(flat, "raven_base")
+    _assert_convention(refused, ok=False)
+    assert "no gap" in refused.reason
