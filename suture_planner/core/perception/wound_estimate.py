@@ -346,7 +346,9 @@ def estimate_wound(points_mm: np.ndarray, frame_id: str, entry_exit_distance_mm:
     if cloud.ndim != 2 or cloud.shape[1] != 3:
         raise InvalidInputError("points", f"must be N x 3, got shape {cloud.shape}")
     total = len(cloud)
-    cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
+    finite = np.isfinite(cloud).all(axis=1)
+    if not finite.all():
+        cloud = cloud[finite]
     if len(cloud) == 0:
         return _refuse(f"no finite point: all {total} are NaN or infinite", frame_id, total)
     if len(cloud) < MIN_POINTS:
@@ -462,12 +464,14 @@ def _measure(cloud: np.ndarray, local: np.ndarray, centre: np.ndarray, axes: np.
              count: int | None, end_margin_mm: float) -> WoundEstimate:
     """Edges, surfaces, gamma, w_w and the line along ``curve`` (steps 3-6 of the module)."""
     foot, d = curve.project(local[:, :2])
-    h = local[:, 2]
-    arc = curve.arc_of(foot)
-    length = float(curve.arc_of(np.array([curve.a_range[1]]))[0])
-    inside = (foot >= curve.a_range[0]) & (foot <= curve.a_range[1])
     half0 = 0.5 * gap.width
     run = max(0.5 * l_io - half0, EDGE_CLEARANCE_MM + 2.0)  # the surface fitted on each side
+    # Only the points beside the line, out to the fitted surfaces' far ends, are measured.
+    near = np.flatnonzero((foot >= curve.a_range[0]) & (foot <= curve.a_range[1])
+                          & (np.abs(d) < half0 + run + 1.0))
+    foot, d, h = foot[near], d[near], local[near, 2]
+    arc = curve.arc_of(foot)
+    length = float(curve.arc_of(np.array([curve.a_range[1]]))[0])
     station_count = max(2, round(length / STATION_STEP_MM) + 1)
     step = length / (station_count - 1)
     stations = np.clip(np.rint(arc / step).astype(int), 0, station_count - 1)
@@ -475,7 +479,7 @@ def _measure(cloud: np.ndarray, local: np.ndarray, centre: np.ndarray, axes: np.
     sides = {}
     for side in (1.0, -1.0):
         outward = side * d
-        band = inside & (outward > half0 - 2.0) & (outward < half0 + run + 1.0)
+        band = (outward > half0 - 2.0) & (outward < half0 + run + 1.0)
         surface = band & (outward > half0 + EDGE_CLEARANCE_MM)
         chosen = np.flatnonzero(surface)[:: max(1, int(surface.sum()) // 8000)]
         coefficients, sigma = _robust_plane(arc[chosen] - 0.5 * length, outward[chosen],
