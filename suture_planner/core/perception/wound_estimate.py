@@ -66,9 +66,10 @@ LOWER_CUT = 1.0
 #: Depth (mm) below the surface's residual window in which the wall's density is measured.
 WALL_BAND_MM = 1.5
 #: Floors added (in quadrature) to the fitted stds: what the fit does not see (the line's
-#: polynomial, the plane's flatness); set from bench/cloud_bench.py.
+#: polynomial, the plane's flatness, for w_w the sliver of a wall seen edge-on, which reads
+#: as surface); set from bench/cloud_bench.py (docs/perception.md).
 GAMMA_STD_FLOOR = math.radians(0.2)
-WIDTH_STD_FLOOR_MM = 0.03
+WIDTH_STD_FLOOR_MM = 0.07
 
 
 @dataclass(frozen=True)
