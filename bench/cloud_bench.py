@@ -10,7 +10,7 @@ mm, straight lines and arcs of 30-100 mm radius, 15-30 mm long, noise 0.2 mm, 5 
 * normal error per station (median, p95);
 * the needle planned (catalogue mode) from the estimate's mean gamma and w_w equals the one
   planned from the truth (share of phantoms);
-* time of one estimate of a 100,000-point cloud (median over runs);
+* time of one estimate of a 100,000-point cloud (median over runs), wall and CPU;
 * calibration: the std of error / reported std, per station, for gamma and w_w.
 
 Targets: gamma <= 1 deg median, <= 3 deg p95; w_w <= 0.15 mm median, <= 0.4 mm p95; line <=
@@ -130,17 +130,21 @@ def report(results: list) -> None:
 
 
 def time_estimate(runs: int) -> None:
+    """Wall and CPU time of one estimate of 100,000 points (CPU time is what a loaded machine
+    does not inflate: the estimator runs on one core)."""
     rng = np.random.default_rng(7)
-    times = []
+    wall, cpu = [], []
     for k in range(runs):
         phantom = make_phantom(random_spec(rng, 900 + k, points=100_000))
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         estimate_wound(phantom.points_mm, "raven_base")
-        times.append(time.perf_counter() - started)
-    median = 1e3 * float(np.median(times))
-    print(f"{'estimate of 100,000 points':<34} median {median:7.1f} ms  p95 "
-          f"{1e3 * np.percentile(times, 95):7.1f} ms  (target <= 150 ms: "
-          f"{'met' if median <= 150 else 'MISSED'})")
+        wall.append(time.perf_counter() - started)
+        cpu.append(time.process_time() - started_cpu)
+    for label, times in (("wall", wall), ("CPU", cpu)):
+        median = 1e3 * float(np.median(times))
+        print(f"{'estimate of 100,000 points, ' + label:<34} median {median:7.1f} ms  p95 "
+              f"{1e3 * np.percentile(times, 95):7.1f} ms  (target <= 150 ms: "
+              f"{'met' if median <= 150 else 'MISSED'})")
 
 
 def noise_plot(path: str, count: int) -> None:

@@ -241,15 +241,12 @@ class _Curve:
         """The foot (its a) and the signed distance (+ toward +across) of each point."""
         rel = uv - self.centre
         a0, b0 = rel @ self.along, rel @ self.across
-        p = np.polynomial.polynomial
-        d1, d2 = p.polyder(self.coefficients), p.polyder(self.coefficients, 2)
         a = a0.copy()
-        for _ in range(4):  # Newton on (a - a0) + (poly(a) - b0) poly'(a) = 0
-            f, f1, f2 = p.polyval(a, self.coefficients), p.polyval(a, d1), p.polyval(a, d2)
+        for _ in range(3):  # Newton on (a - a0) + (poly(a) - b0) poly'(a) = 0
+            f, f1, f2 = _poly_and_derivatives(self.coefficients, a)
             a -= ((a - a0) + (f - b0) * f1) / (1 + f1 * f1 + (f - b0) * f2)
-        slope = p.polyval(a, d1)
-        distance = (b0 - p.polyval(a, self.coefficients)) * np.sqrt(1 + slope * slope)
-        return a, distance
+        f, slope, _ = _poly_and_derivatives(self.coefficients, a)
+        return a, (b0 - f) * np.sqrt(1 + slope * slope)
 
     def frame(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points (n, 2), unit tangents and unit across directions (+across side) at ``a``."""
@@ -274,6 +271,19 @@ class _Curve:
     def a_of(self, arc: np.ndarray) -> np.ndarray:
         table = np.linspace(*self.a_range, 400)
         return np.interp(arc, self.arc_of(table), table)
+
+
+def _poly_and_derivatives(coefficients: np.ndarray, x: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """p(x), p'(x) and p''(x) of a polynomial (lowest power first), by one Horner pass."""
+    value = np.full_like(x, coefficients[-1])
+    first = np.zeros_like(x)
+    second = np.zeros_like(x)
+    for c in coefficients[-2::-1]:
+        second = second * x + 2.0 * first
+        first = first * x + value
+        value = value * x + c
+    return value, first, second
 
 
 def _robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int) -> np.ndarray:
