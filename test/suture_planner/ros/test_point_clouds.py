@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from std_msgs.msg import Header
 
 from suture_planner.core.errors import InvalidInputError
@@ -86,3 +88,15 @@ def test_files_that_are_not_clouds_are_refused(tmp_path):
         read_cloud_file(tmp_path / "cloud.txt")
     with pytest.raises(InvalidInputError, match="file not found"):
         read_cloud_file(tmp_path / "missing.pcd")
+
+
+@settings(max_examples=40, deadline=None)
+@given(rows=st.integers(1, 6), columns=st.integers(1, 40), dtype=st.sampled_from(["f4", "f8"]),
+       padding=st.integers(0, 24), rgb=st.booleans(), seed=st.integers(0, 2 ** 16))
+def test_any_layout_round_trips(rows, columns, dtype, padding, rgb, seed):
+    points = np.random.default_rng(seed).normal(0.0, 0.05, (rows * columns, 3))
+    colours = np.full(len(points), 0xFF8000, dtype=np.uint32) if rgb else None
+    step = (12 if dtype == "f4" else 24) + (4 if rgb else 0) + padding
+    msg = cloud_to_msg(points, Header(), dtype, rows, colours, step)
+    expected = points.astype(dtype).astype(float)
+    np.testing.assert_array_equal(cloud_from_msg(msg), expected)
