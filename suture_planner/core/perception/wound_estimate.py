@@ -42,8 +42,10 @@ from suture_planner.core.wound import Wound
 
 #: Fewer finite points than this is refused.
 MIN_POINTS = 500
-#: The gap is looked for in a random subset of this many points (all are measured).
+#: The gap is looked for in a random subset of this many points, and at most
+#: MEASURED_POINTS are measured (bench/cloud_bench.py: 50,000 meet the accuracy targets).
 DETECTION_POINTS = 30_000
+MEASURED_POINTS = 60_000
 #: Points per height-map cell aimed at.
 POINTS_PER_CELL = 10.0
 #: A map cell this far (mm) below its closing is inside the gap.
@@ -129,7 +131,7 @@ def _refuse(reason: str, frame_id: str, count: int = 0) -> WoundEstimate:
 
 def _plane_axes(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and axes (rows: largest spread first, the last is the plane's normal)."""
-    sample = points[:: max(1, len(points) // 20_000)]
+    sample = points[:: max(1, len(points) // 8000)]
     centre = np.median(sample, axis=0)
     _, _, vt = np.linalg.svd(sample - centre, full_matrices=False)
     return centre, vt
@@ -324,7 +326,8 @@ def _robust_plane(s: np.ndarray, d: np.ndarray, h: np.ndarray) -> tuple[np.ndarr
     coefficients = np.zeros(5)
     scale = 1.0
     for _ in range(4):
-        coefficients, *_ = np.linalg.lstsq(design[keep], h[keep], rcond=None)
+        chosen = design[keep]
+        coefficients = np.linalg.solve(chosen.T @ chosen, chosen.T @ h[keep])
         residual = h - design @ coefficients
         scale = 1.4826 * np.median(np.abs(residual[keep])) + 1e-6
         keep = np.abs(residual) < 2.5 * scale
@@ -365,11 +368,14 @@ def estimate_wound(points_mm: np.ndarray, frame_id: str, entry_exit_distance_mm:
     if len(cloud) < MIN_POINTS:
         return _refuse(f"too few points: {len(cloud)} finite, at least {MIN_POINTS} needed",
                        frame_id, len(cloud))
-    # Finding the gap needs fewer points than measuring it: a random subset finds it.
-    sample = cloud
-    if len(cloud) > DETECTION_POINTS:
-        sample = cloud[np.random.default_rng(0).choice(len(cloud), DETECTION_POINTS,
-                                                       replace=False)]
+    # A random subset of MEASURED_POINTS is measured (more cost time and buy less than the
+    # model's own error), its first DETECTION_POINTS find the gap.
+    if len(cloud) > MEASURED_POINTS:
+        cloud = cloud[np.random.default_rng(0).choice(len(cloud), MEASURED_POINTS,
+                                                      replace=False)]
+    else:
+        cloud = cloud[np.random.default_rng(0).permutation(len(cloud))]
+    sample = cloud[:DETECTION_POINTS]
     centre, axes = _plane_axes(sample)
     local = (sample - centre) @ axes.T
     square = np.floor(local[:, :2]).astype(np.int64)
@@ -413,8 +419,9 @@ def estimate_wound(points_mm: np.ndarray, frame_id: str, entry_exit_distance_mm:
 
 def _join_pieces(gaps: list[_Gap], cell: float) -> tuple[_Gap, _Curve, _Gap | None]:
     """The longest gap with the pieces on its line (a gap broken by a bridge of points), its
-    curve, and the first long gap running beside it (two wounds), if any; a region across
-    the line (a shadow, a hole's trail) is neither."""
+    curve, and the first long gap running beside it with as sharp a border (two wounds), if
+    any; a region across the line or with a soft border (a shadow, sparse tissue, holes) is
+    neither."""
     gap = gaps[0]
     curve = _curve(gap, cell)
     line = _curve(gap, cell, max_degree=2)  # extrapolates to the other pieces sanely
@@ -423,8 +430,9 @@ def _join_pieces(gaps: list[_Gap], cell: float) -> tuple[_Gap, _Curve, _Gap | No
         foot, distance = line.project(other.cells)
         if np.median(np.abs(distance)) <= 0.5 * gap.width + 1.5:
             pieces.append(other)
-        elif other.length >= 0.3 * gap.length and np.ptp(foot) >= 0.7 * other.length:
-            return gap, curve, other  # long and running beside the first: a second wound
+        elif (other.length >= 0.3 * gap.length and np.ptp(foot) >= 0.7 * other.length
+              and other.sharpness >= gap.sharpness - 0.2):
+            return gap, curve, other  # long, beside the first, walled like it: a second wound
     if len(pieces) > 1:
         cells = np.vstack([piece.cells for piece in pieces])
         area = sum(piece.length * piece.width for piece in pieces)
@@ -492,7 +500,7 @@ def _measure(cloud: np.ndarray, local: np.ndarray, centre: np.ndarray, axes: np.
         outward = side * d
         band = (outward > half0 - 2.0) & (outward < half0 + run + 1.0)
         surface = band & (outward > half0 + EDGE_CLEARANCE_MM)
-        chosen = np.flatnonzero(surface)[:: max(1, int(surface.sum()) // 8000)]
+        chosen = np.flatnonzero(surface)[:: max(1, int(surface.sum()) // 4000)]
         coefficients, sigma = _robust_plane(arc[chosen] - 0.5 * length, outward[chosen],
                                             h[chosen])
         s_c = arc - 0.5 * length
