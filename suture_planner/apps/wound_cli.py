@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.perception.wound_estimate import WoundEstimate, estimate_wound
@@ -54,12 +55,27 @@ def estimate_from_args(args: argparse.Namespace, l_io_mm: float | None = None
                           count=args.count)
 
 
+def _write_error_model(estimate: WoundEstimate, path: str) -> None:
+    """The default error model with the tissue terms measured (mm, rad), as
+    config/error_model.yaml is written."""
+    import yaml
+
+    header = ("# Error model with its tissue-measurement terms (tissue_angle_std, "
+              "wound_width_std,\n# wound_position_std) measured from a point cloud by "
+              "suture-wound (docs/perception.md);\n# mm and rad, as config/error_model.yaml.\n")
+    body = yaml.safe_dump({"error_model": estimate.error_model().as_dict()}, sort_keys=False)
+    Path(path).write_text(header + body, encoding="utf-8")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argument_parser("suture-wound", __doc__.splitlines()[0])
     p.add_argument("--cloud", required=True, metavar="FILE", help="PLY, PCD or .npy (m)")
     add_cloud_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (a wound file)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the cloud and what was found")
+    p.add_argument("--error-model-out", metavar="FILE.yaml",
+                   help="write the error model (docs/uncertainty.md) with its tissue terms "
+                        "measured here, for suture-plan --error-model")
     return p
 
 
@@ -68,6 +84,9 @@ def run(argv: Sequence[str] | None = None) -> int:
     try:
         if args.plot:
             new_output_path(args.plot, "--plot", (".png", ".pdf", ".svg"), overwrite=True)
+        if args.error_model_out:
+            new_output_path(args.error_model_out, "--error-model-out", (".yaml", ".yml"),
+                            overwrite=True)
         estimate = estimate_from_args(args)
     except (InvalidInputError, CommandLineError, OSError) as error:
         return print_error("suture-wound", error)
@@ -75,6 +94,8 @@ def run(argv: Sequence[str] | None = None) -> int:
         print(f"suture-wound: no wound: {estimate.reason}", file=sys.stderr)
         return EXIT_NO_WOUND
     mapping = conversions.wound_estimate_to_mapping(estimate)
+    if args.error_model_out:
+        _write_error_model(estimate, args.error_model_out)
     if args.plot:
         from suture_planner.apps.wound_plot import plot_estimate
 

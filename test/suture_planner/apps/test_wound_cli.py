@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from suture_planner.apps import phantom_cli, wound_cli
+from suture_planner.core.error_model import ErrorModel
 from suture_planner.ros.conversions import wound_from_mapping
 
 
@@ -29,6 +30,16 @@ def test_the_json_is_a_wound_file_with_edges_and_uncertainty(phantom, capsys, tm
     assert 20.0 < wound.length_mm < 26.0
     assert np.degrees(np.mean(wound.tissue_angle)) == pytest.approx(144.0, abs=2.0)
     assert plot.stat().st_size > 10_000
+
+
+def test_the_measured_error_model_is_written_for_suture_plan(phantom, tmp_path, capsys):
+    out = tmp_path / "error_model.yaml"
+    assert wound_cli.run(["--cloud", str(phantom), "--error-model-out", str(out)]) == 0
+    capsys.readouterr()
+    model = ErrorModel.load(out)
+    assert 0 < model.tissue_angle_std < ErrorModel().tissue_angle_std
+    assert 0 < model.wound_width_std < 0.3 and 0 < model.wound_position_std < 0.3
+    assert model.grasp_position_std == ErrorModel().grasp_position_std
 
 
 def test_bad_clouds_end_with_a_message(tmp_path, capsys):
