@@ -26,7 +26,7 @@ def plot_estimate(points_mm: np.ndarray, estimate: WoundEstimate, path: str) -> 
     def view(p: np.ndarray) -> np.ndarray:
         return (np.asarray(p) - centre) @ basis
 
-    cloud = view(points_mm[:: max(1, len(points_mm) // 20_000)])
+    cloud = view(points_mm[:: max(1, len(points_mm) // 10_000)])
     figure = plt.figure(figsize=(12, 5.5))
     top = figure.add_subplot(1, 2, 1)
     top.scatter(cloud[:, 0], cloud[:, 1], c=cloud[:, 2], s=0.3, cmap="viridis")
@@ -59,5 +59,5 @@ def plot_estimate(points_mm: np.ndarray, estimate: WoundEstimate, path: str) -> 
     side.set_ylabel("along (mm)")
     side.set_zlabel("normal (mm)")
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=100)
     plt.close(figure)
