@@ -78,6 +78,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--wound", metavar="FILE.yaml",
                    help="plan a whole wound on the Raven II instead of one stitch (docs/wound.md);"
                         " the tissue flags are then taken from the file")
+    p.add_argument("--cloud", metavar="FILE",
+                   help="read the wound from a point cloud (PLY, PCD, .npy; m; "
+                        "docs/perception.md) and plan it as --wound does")
+    from suture_planner.apps.wound_cli import add_cloud_arguments
+
+    add_cloud_arguments(p, distance=False)
     u = p.add_argument_group("uncertainty (docs/uncertainty.md)")
     u.add_argument("--robust", action="store_true",
                    help="choose the plan of least expected cost with P(success) >= "
@@ -184,7 +190,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     """Parse ``argv``, plan, print; returns the exit status."""
     ensure_localhost_discovery()
     args = _parser().parse_args(argv)
-    if args.wound:
+    if args.wound or args.cloud:
         return run_wound(args)
     if args.whole_wound:
         print("suture-plan: error: whole_wound: --whole-wound needs --wound and --robust",
@@ -238,9 +244,20 @@ def _wound_refusal(args: argparse.Namespace) -> str:
     return ""
 
 
+def _cloud_estimate(args: argparse.Namespace, problem: Problem):
+    """``--cloud``: the wound read from the cloud (l_io from --entry-exit-distance, mm)."""
+    from suture_planner.apps.wound_cli import estimate_from_args
+
+    estimate = estimate_from_args(args, problem.tissue.entry_exit_distance)
+    if not estimate.ok:
+        raise InvalidInputError("cloud", f"no wound: {estimate.reason}")
+    return estimate
+
+
 def run_wound(args: argparse.Namespace) -> int:
-    """``--wound``: plan every stitch of the file's wound, robot-aware, with its prediction
-    (and, with ``--robust``, the robust choice); print the plan."""
+    """``--wound`` / ``--cloud``: plan every stitch of the wound, robot-aware, with its
+    prediction (and, with ``--robust``, the robust choice); print the plan. A wound read from a
+    cloud brings its measured uncertainty into the prediction's tissue terms."""
     from suture_planner.apps.wound_report import (
         format_wound_report,
         load_wound_file,
@@ -254,12 +271,15 @@ def run_wound(args: argparse.Namespace) -> int:
             raise CommandLineError(refusal)
         problem = problem_from_args(args)
         error_model = ErrorModel.load(args.error_model) if args.error_model else ErrorModel()
+        estimate = _cloud_estimate(args, problem) if args.cloud else None
+        wound = estimate.wound if estimate is not None else load_wound_file(args.wound)
         result = plan_wound_with_uncertainty(
-            load_wound_file(args.wound), weights=problem.weights,
+            wound, weights=problem.weights,
             constraints=problem.constraints, mode=problem.mode, catalog=problem.catalog,
             needle_names=problem.needle_names, error_model=error_model, robust=args.robust,
             min_success=DEFAULT_MIN_SUCCESS if args.min_success is None else args.min_success,
-            scope="wound" if args.whole_wound else "stitch")
+            scope="wound" if args.whole_wound else "stitch",
+            tissue=estimate.uncertainty() if estimate is not None else None)
     except (InvalidInputError, CommandLineError, OSError) as exc:
         return print_error("suture-plan", exc)
     print(json.dumps(wound_plan_to_dict(result)) if args.json else format_wound_report(result))

@@ -28,6 +28,7 @@ import numpy as np
 from raven_bridge.robot.joint_errors import JOINT_NOISE_STD, JOINT_OFFSET_STD
 from suture_planner.core.data_files import read_data_file
 from suture_planner.core.errors import InvalidInputError
+from suture_planner.core.validation import non_negative
 
 JOINT_COUNT = len(JOINT_OFFSET_STD)
 
@@ -118,3 +119,24 @@ def _joint_stds(name: str, values: object) -> tuple[float, ...]:
         raise InvalidInputError(name, f"must hold {JOINT_COUNT} values (shoulder, elbow, ins, "
                                       f"roll, wrist, jaw1, jaw2), got {len(values)}")
     return tuple(_std(f"{name}[{i}]", v) for i, v in enumerate(values))
+
+
+@dataclass(frozen=True)
+class TissueUncertainty:
+    """Std of a wound's estimate (e.g. fitted to a point cloud): tissue angle (rad), wound
+    width (mm) and the wound line's rms residual (mm, taken as the std of the wound frame's
+    position in the suture plane). They replace the error model's tissue terms."""
+
+    tissue_angle_std: float
+    wound_width_std: float
+    line_rms_mm: float
+
+    def __post_init__(self) -> None:
+        for name in ("tissue_angle_std", "wound_width_std", "line_rms_mm"):
+            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
+
+    def applied_to(self, model: ErrorModel) -> ErrorModel:
+        """``model`` with its tissue terms taken from this estimate."""
+        return replace(model, tissue_angle_std=self.tissue_angle_std,
+                       wound_width_std=self.wound_width_std,
+                       wound_position_std=self.line_rms_mm)

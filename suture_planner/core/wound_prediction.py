@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from suture_planner.core.error_model import JOINT_COUNT, ErrorModel
+from suture_planner.core.error_model import JOINT_COUNT, ErrorModel, TissueUncertainty
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import CONSTRAINT_NAMES, SutureParameters
 from suture_planner.core.prediction import DEFAULT_SAMPLES, SOURCES, Stitch, error_scales, outcome
@@ -42,27 +42,6 @@ from suture_planner.core.validation import non_negative
 
 #: Draw columns shared by every stitch of a wound: the tissue measurement (SOURCES[:6]).
 SHARED_SOURCES = SOURCES[:6]
-
-
-@dataclass(frozen=True)
-class TissueUncertainty:
-    """Std of a wound's estimate (e.g. fitted to a point cloud): tissue angle (rad), wound
-    width (mm) and the wound line's rms residual (mm, taken as the std of the wound frame's
-    position in the suture plane). They replace the error model's tissue terms."""
-
-    tissue_angle_std: float
-    wound_width_std: float
-    line_rms_mm: float
-
-    def __post_init__(self) -> None:
-        for name in ("tissue_angle_std", "wound_width_std", "line_rms_mm"):
-            object.__setattr__(self, name, non_negative(name, getattr(self, name)))
-
-    def applied_to(self, model: ErrorModel) -> ErrorModel:
-        """``model`` with its tissue terms taken from this estimate."""
-        return replace(model, tissue_angle_std=self.tissue_angle_std,
-                       wound_width_std=self.wound_width_std,
-                       wound_position_std=self.line_rms_mm)
 
 
 @dataclass(frozen=True)

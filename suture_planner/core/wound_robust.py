@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from suture_planner.core.catalog import CatalogSource, load_catalog, select_needles
-from suture_planner.core.error_model import ErrorModel
+from suture_planner.core.error_model import ErrorModel, TissueUncertainty
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.model import PlanningConstraints, SutureWeights, TissueGeometry
 from suture_planner.core.optimizer import plan
@@ -55,7 +55,6 @@ from suture_planner.core.wound_planner import (
     serve_placements,
 )
 from suture_planner.core.wound_prediction import (
-    TissueUncertainty,
     WoundPrediction,
     model_stitch,
     predict_wound,

@@ -33,6 +33,7 @@ from suture_planner.core.trajectory import NeedleTrajectory, Phase
 from suture_planner.core.wound import DEFAULT_FRAME, Wound
 
 if TYPE_CHECKING:  # the planner pulls in the robot model, which only wound answers need
+    from suture_planner.core.perception.wound_estimate import WoundEstimate
     from suture_planner.core.wound_planner import StitchPlan
 
 MM_PER_M = 1000.0
@@ -406,6 +407,8 @@ def trajectory_from_msg(msg: NeedleTrajectoryMsg, field: str = "trajectory"
 
 WOUND_KEYS = ("frame_id", "points", "normal", "tissue_angle", "entry_exit_distance",
               "wound_width", "spacing", "count", "end_margin")
+#: Keys a wound read from a cloud adds (suture-wound): accepted in a wound file, not planned.
+ESTIMATE_KEYS = ("edges", "uncertainty")
 
 
 def _scalar_or_list(value: Any) -> Any:
@@ -420,7 +423,7 @@ def wound_from_mapping(values: Any, field: str = "wound") -> Wound:
     with field_prefix(field):
         if not isinstance(values, dict):
             raise InvalidInputError("", f"must be a mapping of {', '.join(WOUND_KEYS)}")
-        unknown = sorted(set(values) - set(WOUND_KEYS))
+        unknown = sorted(set(values) - set(WOUND_KEYS) - set(ESTIMATE_KEYS))
         if unknown:
             raise InvalidInputError(unknown[0], f"unknown key; expected {', '.join(WOUND_KEYS)}")
         for key in ("points", "normal", "tissue_angle", "entry_exit_distance", "wound_width"):
@@ -540,3 +543,62 @@ def stitch_plan_to_msg(stitch: StitchPlan, header) -> StitchPlanMsg:
     if stitch.trajectory is not None:
         msg.trajectory = trajectory_to_msg(stitch.trajectory, frame_m, header)
     return msg
+
+
+def cloud_to_mm(points_m: np.ndarray) -> np.ndarray:
+    """A point cloud (N, 3) in metres as millimetres, for the estimator."""
+    return np.asarray(points_m, dtype=float) * MM_PER_M
+
+
+def wound_estimate_to_mapping(estimate: WoundEstimate) -> dict[str, Any]:
+    """A wound read from a cloud as the wound file's keys (SI, docs/wound.md) plus ``edges``
+    (the measured entry and exit edges) and ``uncertainty``, which :func:`wound_from_mapping`
+    accepts and leaves out (:data:`ESTIMATE_KEYS`)."""
+    wound = estimate.wound
+    mapping: dict[str, Any] = {
+        "frame_id": wound.frame_id,
+        "points": (wound.points_mm / MM_PER_M).tolist(),
+        "normal": wound.normal.tolist(),
+        "tissue_angle": np.asarray(wound.tissue_angle).tolist(),
+        "entry_exit_distance": float(np.asarray(wound.entry_exit_distance_mm)[0]) / MM_PER_M,
+        "wound_width": (np.asarray(wound.wound_width_mm) / MM_PER_M).tolist(),
+    }
+    if wound.count is not None:
+        mapping["count"] = wound.count
+    else:
+        mapping["spacing"] = wound.spacing_mm / MM_PER_M
+    mapping["end_margin"] = wound.end_margin_mm / MM_PER_M
+    mapping["edges"] = {"entry": (estimate.entry_edge_mm / MM_PER_M).tolist(),
+                        "exit": (estimate.exit_edge_mm / MM_PER_M).tolist()}
+    mapping["uncertainty"] = {"tissue_angle_std": estimate.tissue_angle_std,
+                              "wound_width_std": estimate.wound_width_std_mm / MM_PER_M,
+                              "line_rms": estimate.line_rms_mm / MM_PER_M}
+    return mapping
+
+
+def points_to_msg(points_mm: np.ndarray) -> list[Point]:
+    """Points (N, 3) in mm as geometry_msgs/Point in m."""
+    return [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in metres(points_mm)]
+
+
+#: The surgeon's defaults when a wound is read from a cloud (m): the paper's l_io, 6 mm apart.
+CLOUD_DEFAULT_ENTRY_EXIT_DISTANCE_M = 0.016
+CLOUD_DEFAULT_SPACING_M = 0.006
+
+
+def cloud_wound_choices(msg: WoundMsg, field: str = "wound") -> dict[str, Any]:
+    """The surgeon's choices of a Wound message, for a wound read from a cloud: keyword
+    arguments of ``estimate_wound`` (mm); InvalidInputError names a bad field."""
+    with field_prefix(field):
+        distances = list(msg.entry_exit_distance)
+        l_io = distances[0] if distances and distances[0] else CLOUD_DEFAULT_ENTRY_EXIT_DISTANCE_M
+        validation.positive("entry_exit_distance", l_io, "m")
+        if msg.spacing != 0.0 and msg.count != 0:
+            raise InvalidInputError("spacing", "give spacing or count, not both (the other 0)")
+        spacing = None if msg.count else (msg.spacing or CLOUD_DEFAULT_SPACING_M)
+        if spacing is not None and not spacing > 0.0:
+            raise InvalidInputError("spacing", f"must be > 0 (or give count), got {spacing!r}")
+        return {"entry_exit_distance_mm": l_io * MM_PER_M,
+                "spacing_mm": None if spacing is None else spacing * MM_PER_M,
+                "count": int(msg.count) or None,
+                "end_margin_mm": _number("end_margin", msg.end_margin) * MM_PER_M}

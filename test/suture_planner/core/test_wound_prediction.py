@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from suture_planner.core.error_model import ErrorModel
+from suture_planner.core.error_model import ErrorModel, TissueUncertainty
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.prediction import predict_stitch
@@ -17,7 +17,6 @@ from suture_planner.core.workcell import default_wound_pose
 from suture_planner.core.wound import Wound
 from suture_planner.core.wound_planner import plan_wound
 from suture_planner.core.wound_prediction import (
-    TissueUncertainty,
     mid_drive_sample,
     model_stitch,
     predict_wound,
