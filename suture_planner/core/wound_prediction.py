@@ -38,7 +38,6 @@ from suture_planner.core.model import CONSTRAINT_NAMES, SutureParameters
 from suture_planner.core.prediction import DEFAULT_SAMPLES, SOURCES, Stitch, error_scales, outcome
 from suture_planner.core.robot_error import RobotSensitivity, stitch_sensitivity
 from suture_planner.core.trajectory import Phase
-from suture_planner.core.validation import non_negative
 
 #: Draw columns shared by every stitch of a wound: the tissue measurement (SOURCES[:6]).
 SHARED_SOURCES = SOURCES[:6]

@@ -31,7 +31,7 @@ method (docs/perception.md), all vectorised:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
