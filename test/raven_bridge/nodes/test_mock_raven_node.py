@@ -68,28 +68,44 @@ class Driver:
         self.reset_client = ros.node.create_client(Trigger, "estop_reset")
         self.servo = ros.node.create_publisher(JointState, "left/servo_jp", 100)
         self.since_ns = 0  # what is stamped before this belongs to an earlier test
+        self.was_estopped = False  # an e-stop is remembered (commands from before it refused)
         self.log_offset = 0  # and so does the driver's output before this
+        self._subscriptions: list = []
+
+        def subscribe(*args) -> None:
+            self._subscriptions.append(ros.node.create_subscription(*args))
+
         self.measured: list = []
-        ros.node.create_subscription(JointState, "left/measured_js",
+        subscribe(JointState, "left/measured_js",
                                      lambda m: self._keep_fresh(self.measured, m), 1000)
         self.setpoints: list = []
-        ros.node.create_subscription(JointState, "left/setpoint_js",
+        subscribe(JointState, "left/setpoint_js",
                                      lambda m: self._keep_fresh(self.setpoints, m), 1000)
         self.diagnostics: list = []  # (stamp in ns, status)
-        ros.node.create_subscription(
+        subscribe(
             DiagnosticArray, "/diagnostics",
             lambda msg: self.diagnostics.extend((_ns(msg.header.stamp), s) for s in msg.status),
             1000)
         self.states: list = []
-        ros.node.create_subscription(OperatingState, "left/operating_state", self.states.append,
+        subscribe(OperatingState, "left/operating_state", self.states.append,
                                      LATCHED)
         self.estop_states: list = []
-        ros.node.create_subscription(Bool, "estop_engaged",
+        subscribe(Bool, "estop_engaged",
                                      lambda msg: self.estop_states.append(msg.data), LATCHED)
         self.feedback: list = []
         assert ros.spin_until(
             lambda: self.action.server_is_ready() and len(self.measured) > 10, TIMEOUT
         ), f"driver not up:\n{process.output()}"
+
+    def close(self) -> None:
+        """Take this client's subscriptions, publisher and clients off the shared node."""
+        node = self.ros.node
+        for subscription in self._subscriptions:
+            node.destroy_subscription(subscription)
+        node.destroy_publisher(self.servo)
+        for client in (self.estop, self.reset_client):
+            node.destroy_client(client)
+        self.action.destroy()
 
     def send_goal(self, trajectory):
         """Send a goal; return its goal handle (accepted or not)."""
@@ -177,6 +193,7 @@ class Driver:
 
         assert client.wait_for_service(timeout_sec=TIMEOUT)
         assert self.ros.call(client, Trigger.Request(), TIMEOUT).success
+        self.was_estopped |= client is self.estop
 
     def spin(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -231,6 +248,10 @@ class QuietDriverCell:
         self.driver: Driver | None = None
 
     def running(self) -> Driver:
+        """The driver, started anew after a test that e-stopped it (a driver remembers its last
+        e-stop reset, and refuses commands stamped before it as such)."""
+        if self.driver is not None and self.driver.was_estopped:
+            self.stop()
         if self.driver is None:
             self.driver = Driver(self.ros, _start(
                 self.start_process, *QUIET,
@@ -241,6 +262,7 @@ class QuietDriverCell:
     def stop(self) -> None:
         """Stop it and wait until it has left the domain."""
         if self.driver is not None:
+            self.driver.close()
             assert self.driver.process.stop() == 0, self.driver.process.output()
             self.driver = None
         assert self.ros.spin_until(
@@ -282,10 +304,9 @@ def test_a_valid_trajectory_executes_with_feedback(quiet_driver: Driver) -> None
         np.subtract(middle.desired.positions, middle.actual.positions),
         middle.error.positions, atol=1e-12,
     )
-    # measured_js keeps coming at a high rate (1 kHz nominal; loose bound for a busy machine).
-    count = len(quiet_driver.measured)
-    quiet_driver.spin(1.0)
-    assert len(quiet_driver.measured) - count > 300
+    # measured_js keeps coming at a high rate (1 kHz nominal; loose bound for a busy machine),
+    # counted by stamp, so that a client slow to take them in does not count for the driver.
+    assert len(quiet_driver.positions_during(1.0)) > 300
 
 
 def test_each_bad_goal_is_rejected_at_once_with_its_reason_on_diagnostics(
@@ -328,9 +349,10 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     from suture_msgs.action import ExecuteTrajectory as Action
 
     driver = quiet_driver
-    handle = driver.send(_trajectory([(1.0, HOME + STEP)]))
-    # E-stop part-way through the 1 s step, once the arm has moved a tenth of it (the goal
-    # starts after its acceptance, which a loaded machine delays).
+    handle = driver.send(_trajectory([(2.0, HOME + STEP)]))
+    # E-stop part-way through the 2 s step, once the arm has moved a tenth of it (the goal
+    # starts after its acceptance, and measured_js reaches this client late, on a loaded
+    # machine).
     assert driver.ros.spin_until(lambda: np.all(
         np.abs(np.array(driver.measured[-1].position) - HOME) > 0.1 * STEP), TIMEOUT)
     driver.trigger(driver.estop)
@@ -459,9 +481,14 @@ def test_measured_cp_is_the_fk_of_measured_js(quiet_driver: Driver) -> None:
 
     driver, ros = quiet_driver, quiet_driver.ros
     poses: list = []
-    ros.node.create_subscription(PoseStamped, "left/measured_cp", poses.append, 100)
+    subscription = ros.node.create_subscription(PoseStamped, "left/measured_cp", poses.append,
+                                                100)
     driver.run(_trajectory([(0.3, HOME + STEP)]))
-    driver.spin(0.2)
+    assert ros.spin_until(lambda: len(poses) >= 20, TIMEOUT)
+    ros.node.destroy_subscription(subscription)
+    last_pose_ns = _ns(poses[-1].header.stamp)
+    # the measured_js stamped with the last pose has arrived (the 1 kHz stream may lag)
+    assert ros.spin_until(lambda: _ns(driver.measured[-1].header.stamp) >= last_pose_ns, TIMEOUT)
     by_stamp = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in driver.measured}
     arm = RavenArm("left")
     matched = 0
