@@ -10,6 +10,7 @@
   <license>Apache-2.0</license>
 
   <depend>suture_msgs</depend>
+  <depend>crtk_msgs</depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -7,6 +7,7 @@
 mock_raven_node:
   ros__parameters:
     arms: [left, right]        # arms to simulate; each gets <arm>/... topics and action
+    start_ready: false         # true: arms start ENABLED and homed (else send enable, home)
     seed: 0                    # noise seed; same seed + same commands -> same samples
 
     # Timing

@@ -11,7 +11,6 @@ find_package(trajectory_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Needle.msg"
   "msg/NeedleTrajectory.msg"
-  "msg/OperatingState.msg"
   "msg/PlanningConstraints.msg"
   "msg/SutureParameters.msg"
   "msg/SutureWeights.msg"

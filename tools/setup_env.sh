@@ -48,21 +48,46 @@ if [ "$(cat "$requirements_stamp" 2>/dev/null)" != "$requirements_digest" ]; the
   echo "$requirements_digest" >"$requirements_stamp"
 fi
 
-# 4. Build suture_msgs and suture_planner (symlinked, so Python edits need no rebuild).
-# The build depends on the interfaces, the package metadata and the list of installed files.
+# 4. Build crtk_msgs, suture_msgs and suture_planner (symlinked, so Python edits need no
+# rebuild). A crtk_msgs already installed (a sourced ROS workspace on AMENT_PREFIX_PATH, other
+# than this install/) is used instead of ours in msg_defs/crtk_msgs, which is then not built.
+installed_crtk_msgs() {
+  local prefix prefixes
+  IFS=: read -ra prefixes <<<"${AMENT_PREFIX_PATH:-}"
+  for prefix in "${prefixes[@]}"; do
+    case "$prefix" in "$root"/install/*) continue ;; esac
+    if [ -e "$prefix/share/ament_index/resource_index/packages/crtk_msgs" ]; then
+      echo "$prefix"
+      return 0
+    fi
+  done
+  return 1
+}
+crtk_prefix="$(installed_crtk_msgs || true)"
+package_paths=(. msg_defs)
+if [ -n "$crtk_prefix" ]; then
+  say "using the installed crtk_msgs in $crtk_prefix (msg_defs/crtk_msgs not built)"
+  rm -rf "$root/install/crtk_msgs" "$root/build/crtk_msgs"
+else
+  package_paths+=(msg_defs/crtk_msgs)
+fi
+# The build depends on the interfaces, the package metadata, the list of installed files and
+# which crtk_msgs is used.
 shopt -s nullglob
 build_inputs=(requirements.txt package.xml setup.py setup.cfg msg_defs/CMakeLists.txt
-              msg_defs/package.xml msg_defs/*/* launch/* config/* urdf/* resource/*)
+              msg_defs/package.xml msg_defs/*/* msg_defs/crtk_msgs/*/* launch/* config/*
+              urdf/* resource/*)
 build_stamp="$root/install/.suture_build.sha256"
-build_digest="$( (printf '%s\n' "${build_inputs[@]}"; digest "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
+build_digest="$( (printf '%s\n' "${build_inputs[@]}" "crtk_msgs:$crtk_prefix"; digest "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_digest" ]; then
-  say "building suture_msgs and suture_planner with colcon"
+  say "building ${package_paths[*]} with colcon"
   (
     # shellcheck disable=SC1091
     . "$venv/bin/activate"
-    export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
+    export AMENT_PREFIX_PATH="${crtk_prefix:+$crtk_prefix:}$venv"
+    export CMAKE_PREFIX_PATH="${crtk_prefix:+$crtk_prefix:}$venv"
     export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-    colcon --log-base "$root/log" build --symlink-install --paths . msg_defs \
+    colcon --log-base "$root/log" build --symlink-install --paths "${package_paths[@]}" \
       --build-base "$root/build" --install-base "$root/install" \
       --event-handlers console_cohesion- summary+ \
       --cmake-args -DBUILD_TESTING=OFF -Wno-dev

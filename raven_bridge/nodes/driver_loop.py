@@ -63,6 +63,9 @@ class DriverArm:
     measured: tuple[JointState, np.ndarray, np.ndarray]
     setpoint: tuple[JointState, np.ndarray, np.ndarray]
     pose: PoseStamped = field(default_factory=PoseStamped)
+    """measured_cp's message."""
+    setpoint_pose: PoseStamped = field(default_factory=PoseStamped)
+    """setpoint_cp's message."""
     publishers: dict = field(default_factory=dict)
 
 
@@ -160,23 +163,30 @@ class ControlLoop:
         return publish, state
 
     def _publish_state(self, now: int) -> None:
-        """setpoint_js, measured_cp (FK of the measured joints just published), /joint_states."""
+        """setpoint_js, measured_cp (FK of the measured joints just published), setpoint_cp
+        (FK of the setpoint), /joint_states."""
         offset = 0
         msg, position, velocity = self._joint_states
         for arm in self.arms.values():
             stamp(arm.setpoint[0].header.stamp, now)
             arm.publishers["setpoint_js"].publish(arm.setpoint[0])
             measured = arm.measured[1]
-            tool = arm.kinematics.fk(measured)
-            pose = arm.pose.pose
-            pose.position.x, pose.position.y, pose.position.z = tool[:3, 3].tolist()
-            o = pose.orientation
-            o.x, o.y, o.z, o.w = quaternion_xyzw(tool)
-            stamp(arm.pose.header.stamp, now)
-            arm.publishers["measured_cp"].publish(arm.pose)
+            for topic, pose, joints in (("measured_cp", arm.pose, measured),
+                                        ("setpoint_cp", arm.setpoint_pose, arm.setpoint[1])):
+                _set_pose(pose, arm.kinematics.fk(joints), now)
+                arm.publishers[topic].publish(pose)
             n = len(measured)
             position[offset:offset + n] = measured
             velocity[offset:offset + n] = arm.measured[2]
             offset += n
         stamp(msg.header.stamp, now)
         self._joint_states_publisher.publish(msg)
+
+
+def _set_pose(msg: PoseStamped, tool: np.ndarray, now: int) -> None:
+    """Write the 4x4 ``tool`` pose and the stamp ``now`` (ns) into ``msg``."""
+    pose = msg.pose
+    pose.position.x, pose.position.y, pose.position.z = tool[:3, 3].tolist()
+    o = pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_xyzw(tool)
+    stamp(msg.header.stamp, now)

@@ -35,12 +35,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from suture_msgs.msg import OperatingState
 
+from raven_bridge.nodes.driver_commands import CrtkCommands
 from raven_bridge.nodes.driver_goals import moved_since_check
 from raven_bridge.nodes.driver_ipc import SharedArmStates, SharedPath, map_segment, open_path
 from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
 from raven_bridge.nodes.driver_status import DriverStatus
+from raven_bridge.robot.crtk_state import ArmState
 from raven_bridge.robot.joints import ARMS
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.servo_safety import (
@@ -58,8 +59,11 @@ JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, Pose
                         strict=True))
 """Per-arm state topics: ``/<arm>/<topic>``."""
 SERVO_TOPIC = contract.SERVO_TOPIC
-STATUS_RATE = 10.0
-"""How often (Hz) the operating state is compared with the last one published."""
+STATUS_RATE = 100.0
+"""How often (Hz) the operating state is compared with the last one published (a move's end
+is seen within this period; state commands publish at once)."""
+STEADY_STATE_PERIOD = 1.0
+"""Each arm's operating state is published again at least this often (s), changed or not."""
 NICENESS = -10
 """The loop process's scheduling niceness when permitted (a real driver's loop runs at a
 real-time priority): on a loaded host it then wakes on time instead of sharing the CPU evenly
@@ -108,8 +112,14 @@ class RealtimeNode(Node):
         self._goals: dict[str, int] = {}
         """Arm -> token of the parent's goal it executes."""
         self._fault_reported = False
+        self._status_lock = threading.Lock()
+        """Held while an operating state is computed and published: never an older state
+        after a newer one."""
+        self._status_ticks = 0
         self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
+        self.crtk = {name: ArmState(p["start_ready"]) for name in self.arms}
         self.status = DriverStatus(self, list(self.arms), config.node_name)
+        self.commands = CrtkCommands(self)
         self.loop = ControlLoop(
             self.arms, self._lock, p["sim_rate"],
             max(round(p["sim_rate"] / p["publish_rate"]), 1),
@@ -137,12 +147,12 @@ class RealtimeNode(Node):
             servo_limits=ServoLimits(np.asarray(p["servo_step_limit"]), p["servo_timeout"]),
             measured=joint_state(names), setpoint=joint_state(names),
         )
-        arm.pose.header.frame_id = f"{name}_base"
+        arm.pose.header.frame_id = arm.setpoint_pose.header.frame_id = f"{name}_base"
         arm.publishers = {topic: self.create_publisher(kind, f"{name}/{topic}",
                                                        contract.STATE_QOS_DEPTH)
                           for topic, kind in JOINT_TOPICS.items()}
-        self.create_subscription(JointState, f"{name}/{SERVO_TOPIC}",
-                                 lambda msg, a=arm: self._on_servo(a, msg), 100)
+        arm.publishers["setpoint_cp"] = self.create_publisher(
+            PoseStamped, f"{name}/{contract.SETPOINT_CP_TOPIC}", contract.STATE_QOS_DEPTH)
         return arm
 
     def start(self) -> None:
@@ -157,10 +167,12 @@ class RealtimeNode(Node):
 
     # ------------------------------------------------------------------ shared with the parent
     def _after_step(self) -> None:
-        """Share every arm's state and report ended goals (under the lock, in the loop)."""
+        """Share every arm's state and report ended goals and moves (under the lock, in the
+        loop)."""
         for name, arm in self.arms.items():
             self.states.write(name, arm.sim)
         self._report_outcomes()
+        self.commands.end_moves()
 
     def _report_outcomes(self) -> None:
         for name in [name for name in self._goals if self.arms[name].sim.outcome is not None]:
@@ -199,6 +211,9 @@ class RealtimeNode(Node):
                 refusal = ErrorCode.ESTOPPED, "an e-stop came after the goal was accepted"
             elif arm.sim.busy or arm_name in self._goals:
                 refusal = ErrorCode.INVALID_GOAL, f"arm {arm_name} is already executing a goal"
+            elif self.crtk[arm_name].motion_refusal():
+                refusal = (ErrorCode.INVALID_GOAL,
+                           f"arm {arm_name}: {self.crtk[arm_name].motion_refusal()}")
             else:
                 moved = moved_since_check(np.asarray(start_setpoint), arm.sim.setpoint,
                                           tolerance)
@@ -230,19 +245,20 @@ class RealtimeNode(Node):
 
     # ------------------------------------------------------------------ state
     def _update_status(self) -> None:
-        """Publish changed operating states; report watchdog halts and a loop failure."""
+        """Publish changed operating states (and each one every STEADY_STATE_PERIOD); report
+        watchdog halts and a loop failure."""
         failed = bool(self.loop.failure)
+        self._status_ticks += 1
+        steady = self._status_ticks % max(round(STEADY_STATE_PERIOD * STATUS_RATE), 1) == 0
         with self._lock:
             if failed:  # the loop no longer runs: end its goals here
                 self.states.set_flag("fault", 1.0)
+                for state in self.crtk.values():
+                    state.fault()
                 self._report_outcomes()
-            estopped = bool(self.states.flag("estopped"))
-            states = {name: (OperatingState.FAULT if failed else OperatingState.DISABLED
-                             if arm.sim.estopped else OperatingState.ENABLED, arm.sim.busy)
-                      for name, arm in self.arms.items()}
-        for name, (state, busy) in states.items():
-            self.status.update_arm(name, state, True, busy)
-        self.status.update_estop(estopped)
+        self.publish_states(force=steady)
+        self.commands.report_ended()
+        self.status.update_estop(bool(self.states.flag("estopped")))
         while self.loop.watchdog_trips:
             name = self.loop.watchdog_trips.popleft()
             reason = (f"no servo_jp for {self.arms[name].servo_limits.timeout:g} s, holding "
@@ -256,31 +272,70 @@ class RealtimeNode(Node):
                 self.status.report(name, "control_loop", "fault", self.loop.failure,
                                    DiagnosticStatus.ERROR)
 
+    def publish_states(self, force: bool = False) -> None:
+        """Publish every arm's operating state that changed (all with ``force``)."""
+        with self._status_lock:
+            with self._lock:
+                states = {name: (self.crtk[name].state.value, self.crtk[name].homed,
+                                 arm.sim.busy) for name, arm in self.arms.items()}
+            for name, (state, homed, busy) in states.items():
+                self.status.update_arm(name, state, homed, busy, force)
+
     # ------------------------------------------------------------------ servo, e-stop
-    def _on_servo(self, arm: DriverArm, msg: JointState) -> None:
+    def motion_refusal(self, arm: DriverArm, streamed: bool = True) -> ServoRejectedError | None:
+        """Why ``arm`` may not take a motion command now (under the lock), or None."""
+        if self.loop.failure:
+            return ServoRejectedError("fault", "driver fault: the control loop stopped")
+        if arm.sim.estopped:
+            return ServoRejectedError("estop", "arm is e-stopped")
+        reason = self.crtk[arm.name].motion_refusal()
+        if reason:
+            return ServoRejectedError("state", reason)
+        if arm.sim.busy:
+            return ServoRejectedError("busy", "arm executes a trajectory" if streamed else
+                                      "arm executes a move or trajectory; wait or send hold")
+        return None
+
+    def on_servo(self, arm: DriverArm, msg: JointState, relative: bool = False) -> None:
+        """servo_jp (``relative``: servo_jr): a checked target approached at once."""
+        source = "servo_jr" if relative else SERVO_TOPIC
         command = ServoCommand(list(msg.name), msg.position, msg.velocity, msg.effort,
                                msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         try:
             with self._lock:
-                if self.loop.failure:
-                    raise ServoRejectedError("fault", "driver fault: the control loop stopped")
-                if arm.sim.estopped or arm.sim.busy:
-                    raise ServoRejectedError(
-                        "estop" if arm.sim.estopped else "busy",
-                        "arm is e-stopped" if arm.sim.estopped else "arm executes a trajectory")
+                refusal = self.motion_refusal(arm)
+                if refusal is not None:
+                    raise refusal
                 target = check_servo_command(command, arm.limits, arm.servo_limits,
-                                             arm.sim.setpoint, time.time(), self._estopped_at)
+                                             arm.sim.setpoint, time.time(), self._estopped_at,
+                                             relative)
                 arm.sim.servo(target)
         except ServoRejectedError as error:
-            self.status.refuse(arm.name, SERVO_TOPIC, error.rule, str(error))
+            self.status.refuse(arm.name, source, error.rule, str(error))
+
+    @property
+    def lock(self) -> threading.Lock:
+        """The loop's lock: every change to an arm happens under it."""
+        return self._lock
+
+    @property
+    def estopped_at(self) -> float:
+        """System time (s) of the last e-stop or reset."""
+        return self._estopped_at
 
     def _set_estop(self, engaged: bool) -> None:
         with self._lock:
             self._estopped_at = time.time()
             self.states.set_flag("estopped_at", self._estopped_at)
             self.states.set_flag("estopped", 1.0 if engaged else 0.0)
-            for arm in self.arms.values():
-                arm.sim.estop() if engaged else arm.sim.reset_estop()
+            for name, arm in self.arms.items():
+                if engaged:
+                    arm.sim.estop()
+                    self.crtk[name].estop()
+                else:
+                    arm.sim.reset_estop()
+            if engaged:
+                self.commands.cancel_moves()
         self._update_status()
 
     def _on_estop(self, _request: Trigger.Request, response: Trigger.Response):
@@ -292,9 +347,11 @@ class RealtimeNode(Node):
 
     def _on_estop_reset(self, _request: Trigger.Request, response: Trigger.Response):
         self._set_estop(False)
-        self.get_logger().info("e-stop reset: arms hold until a new command within one step")
+        self.get_logger().info("e-stop reset: arms stay DISABLED until enabled, then hold "
+                               "until a new command within one step")
         response.success = True
-        response.message = "e-stop reset; arms hold until a new command within one step"
+        response.message = ("e-stop reset; arms stay DISABLED until enable, then hold until a "
+                            "new command within one step")
         return response
 
 

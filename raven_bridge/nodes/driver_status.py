@@ -1,7 +1,7 @@
 """What the mock driver lets others see: each arm's operating state, the e-stop, rejections.
 
-* ``<arm>/operating_state`` (suture_msgs/OperatingState, latched): CRTK's state, is_homed and
-  is_busy, published whenever one of them changes;
+* ``<arm>/operating_state`` (crtk_msgs/OperatingState, latched): CRTK's state, is_homed and
+  is_busy, published whenever one of them changes, and at a steady low rate;
 * ``/estop_engaged`` (std_msgs/Bool, latched): true while the e-stop holds the arms;
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): one WARN status per refused command or
   goal, with the arm, the source (servo_jp, execute_trajectory), the rule and the reason, and
@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import time
 
+from crtk_msgs.msg import OperatingState
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Bool
-from suture_msgs.msg import OperatingState
 
 from suture_planner.ros.contract import (
     DIAGNOSTICS_TOPIC,
@@ -75,10 +75,12 @@ class DriverStatus(Diagnostics):
         self._last_state: dict[str, tuple] = {}
         self._last_estop: bool | None = None
 
-    def update_arm(self, arm: str, state: str, is_homed: bool, is_busy: bool) -> None:
-        """Publish the arm's operating state if it differs from the last one published."""
+    def update_arm(self, arm: str, state: str, is_homed: bool, is_busy: bool,
+                   force: bool = False) -> None:
+        """Publish the arm's operating state if it differs from the last one published (or
+        ``force``); the caller serialises the calls."""
         key = (state, is_homed, is_busy)
-        if self._last_state.get(arm) == key:
+        if self._last_state.get(arm) == key and not force:
             return
         self._last_state[arm] = key
         msg = OperatingState(state=state, is_homed=is_homed, is_busy=is_busy)

@@ -1,6 +1,9 @@
 """raven_ik_node: turns a needle trajectory into joint trajectories of both Raven II arms.
 
-Serves /solve_trajectory_ik (suture_msgs/srv/SolveTrajectoryIK). The driving instrument tracks
+Serves /solve_trajectory_ik (suture_msgs/srv/SolveTrajectoryIK), and per arm the CRTK
+services ``/<arm>/forward_kinematics`` and ``/<arm>/inverse_kinematics``
+(crtk_msgs/srv/QueryForwardKinematics, QueryInverseKinematics: the tool pose in the arm's base
+frame ``<arm>_base``, m; joints in the arm's order, rad and m). The driving instrument tracks
 the trajectory's driver grasp frames, the other arm the receiver's; both come back as
 trajectory_msgs/JointTrajectory with arm-prefixed joint names on one time line. Parameters: the
 driving arm, the robot base frame, the arm base poses, the needle-in-jaw grasp offset and the
@@ -13,6 +16,7 @@ import dataclasses
 import sys
 
 import numpy as np
+from crtk_msgs.srv import QueryForwardKinematics, QueryInverseKinematics
 from geometry_msgs.msg import Pose
 from rclpy.node import Node
 from suture_msgs.srv import SolveTrajectoryIK
@@ -32,6 +36,7 @@ from suture_planner.ros.conversions import (
     NeedleTrajectoryArrays,
     joint_trajectory_msg,
     pose_to_matrix,
+    poses_from_matrices,
     trajectory_from_msg,
 )
 from suture_planner.ros.ros_env import answer_safely, declare_validated_parameters, run_node
@@ -208,6 +213,48 @@ def solve_request(request: SolveTrajectoryIK.Request, config: IKConfig
     return response
 
 
+def _joints(values, arm: RavenArm, field: str) -> np.ndarray:
+    """7 finite joint values of ``arm``, or InvalidInputError naming ``field``."""
+    q = np.asarray(values, dtype=float)
+    if q.shape != (len(arm.joint_names),):
+        raise InvalidInputError(field, f"needs {len(arm.joint_names)} values "
+                                       f"{list(arm.joint_names)}, got {q.size}")
+    if not np.all(np.isfinite(q)):
+        raise InvalidInputError(field, f"must be finite, got {q.tolist()}")
+    return q
+
+
+def forward_kinematics(request: QueryForwardKinematics.Request, arm: RavenArm
+                       ) -> QueryForwardKinematics.Response:
+    """CRTK forward kinematics: the tool pose in the arm's base for ``request.jp``."""
+    try:
+        q = _joints(request.jp, arm, "jp")
+    except InvalidInputError as error:
+        return QueryForwardKinematics.Response(result=False, message=str(error))
+    return QueryForwardKinematics.Response(cp=poses_from_matrices(arm.fk(q))[0], result=True)
+
+
+def inverse_kinematics(request: QueryInverseKinematics.Request, arm: RavenArm
+                       ) -> QueryInverseKinematics.Response:
+    """CRTK inverse kinematics of the tool pose ``request.cp`` (arm base), seeded with
+    ``request.jp`` (empty: home)."""
+    try:
+        seed = _joints(request.jp, arm, "jp") if len(request.jp) else arm.home
+        target = pose_to_matrix(request.cp, "cp")
+        norm = np.linalg.norm([request.cp.orientation.x, request.cp.orientation.y,
+                               request.cp.orientation.z, request.cp.orientation.w])
+        if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+            raise InvalidInputError("cp.orientation", f"quaternion norm {norm:.9g}, not 1")
+    except InvalidInputError as error:
+        return QueryInverseKinematics.Response(result=False, message=str(error))
+    solved = arm.ik(target, q_seed=seed)
+    if not solved.ok:
+        return QueryInverseKinematics.Response(
+            result=False, message=f"no solution: {solved.reason.value} "
+                                  f"({solved.position_error * 1e3:.3g} mm from the pose)")
+    return QueryInverseKinematics.Response(jp=solved.q.tolist(), result=True)
+
+
 class RavenIKNode(Node):
     """The /solve_trajectory_ik service; every parameter change is applied or refused."""
 
@@ -216,7 +263,20 @@ class RavenIKNode(Node):
         self.config = declare_validated_parameters(self, contract.IK_PARAMETERS, IKConfig,
                                                    self._use_config)
         self.create_service(SolveTrajectoryIK, SERVICE, self._serve)
-        self.get_logger().info(f"serving /{SERVICE}; driver arm {self.config.driver_arm}")
+        for arm in ARMS:
+            self.create_service(QueryForwardKinematics, f"{arm}/forward_kinematics",
+                                lambda request, _response, a=arm: self._serve_crtk(
+                                    forward_kinematics, request, a, QueryForwardKinematics))
+            self.create_service(QueryInverseKinematics, f"{arm}/inverse_kinematics",
+                                lambda request, _response, a=arm: self._serve_crtk(
+                                    inverse_kinematics, request, a, QueryInverseKinematics))
+        self.get_logger().info(f"serving /{SERVICE} and each arm's forward_kinematics and "
+                               f"inverse_kinematics; driver arm {self.config.driver_arm}")
+
+    def _serve_crtk(self, answer, request, arm: str, kind):
+        return answer_safely(
+            self.get_logger(), lambda: answer(request, self.config.arms[arm]),
+            lambda reason: kind.Response(result=False, message=reason))
 
     def _use_config(self, config: IKConfig) -> None:
         self.config = config

@@ -133,20 +133,14 @@ def check_servo_command(
     setpoint: np.ndarray,
     now: float,
     not_before: float = 0.0,
+    relative: bool = False,
 ) -> np.ndarray:
     """The command's target in arm joint order, or ServoRejectedError; see the module doc.
 
     ``now`` is the driver's clock and ``not_before`` the time of the last e-stop or reset (s).
+    ``relative`` (servo_jr): the positions are steps from the setpoint.
     """
-    order = _order(command, joints)
-    target = _check_finite(command, order, joints)
-    outside = (target < joints.lower) | (target > joints.upper)
-    if np.any(outside):
-        j = int(np.argmax(outside))
-        raise ServoRejectedError(
-            "joint_limits", f"{joints.names[j]} = {target[j]:.6g} {joints.unit(j)} is outside "
-            f"the limits [{joints.lower[j]:.6g}, {joints.upper[j]:.6g}]"
-        )
+    target = _target(command, joints, setpoint if relative else None)
     _check_stamp(command.stamp, now, not_before, limits.timeout)
     step = np.abs(target - setpoint)
     over = step > limits.step
@@ -157,3 +151,49 @@ def check_servo_command(
             f"setpoint {setpoint[j]:.6g} (step limit {limits.step[j]:g}); stream small steps"
         )
     return target
+
+
+MOVE_TIMEOUT = 1.0
+"""A move command (move_jp, move_jr) stamped longer ago than this (s) is refused as stale."""
+
+
+def check_move_command(
+    command: ServoCommand,
+    joints: JointLimits,
+    setpoint: np.ndarray,
+    now: float,
+    not_before: float = 0.0,
+    relative: bool = False,
+) -> np.ndarray:
+    """The goal of a move command in arm joint order, or ServoRejectedError: the rules of
+    :func:`check_servo_command` but the step limit (the driver interpolates to the goal) and
+    with :data:`MOVE_TIMEOUT` for the stamp. ``relative`` (move_jr): steps from the setpoint."""
+    target = _target(command, joints, setpoint if relative else None)
+    _check_stamp(command.stamp, now, not_before, MOVE_TIMEOUT)
+    return target
+
+
+def check_joint_target(target: np.ndarray, joints: JointLimits) -> np.ndarray:
+    """``target`` (arm joint order) if finite and within the limits, else ServoRejectedError."""
+    target = np.asarray(target, dtype=float)
+    if not np.all(np.isfinite(target)):
+        j = int(np.argmax(~np.isfinite(target)))
+        raise ServoRejectedError("not_finite", f"{joints.names[j]} position is {target[j]}")
+    outside = (target < joints.lower) | (target > joints.upper)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        raise ServoRejectedError(
+            "joint_limits", f"{joints.names[j]} = {target[j]:.6g} {joints.unit(j)} is outside "
+            f"the limits [{joints.lower[j]:.6g}, {joints.upper[j]:.6g}]"
+        )
+    return target
+
+
+def _target(command: ServoCommand, joints: JointLimits,
+            relative_to: np.ndarray | None) -> np.ndarray:
+    """The command's checked target in arm order (names, counts, finite, limits)."""
+    order = _order(command, joints)
+    target = _check_finite(command, order, joints)
+    if relative_to is not None:
+        target = relative_to + target
+    return check_joint_target(target, joints)

@@ -52,7 +52,14 @@ PLAN_MARKERS_TOPIC = "/plan_markers"                # visualization_msgs/MarkerA
 JOINT_STATES_TOPIC = "/joint_states"                # sensor_msgs/JointState, both arms
 ARM_STATE_TOPICS = ("measured_js", "setpoint_js", "measured_cp")  # CRTK-style, per arm
 SERVO_TOPIC = "servo_jp"                            # sensor_msgs/JointState command, per arm
-OPERATING_STATE_TOPIC = "operating_state"           # suture_msgs/OperatingState, per arm, latched
+OPERATING_STATE_TOPIC = "operating_state"           # crtk_msgs/OperatingState, per arm, latched
+STATE_COMMAND_TOPIC = "state_command"               # crtk_msgs/StringStamped command, per arm
+SETPOINT_CP_TOPIC = "setpoint_cp"                   # geometry_msgs/PoseStamped, per arm
+#: CRTK joint commands per arm (sensor_msgs/JointState): streamed (servo_*) or interpolated
+#: (move_*), absolute (*_jp) or relative to the setpoint (*_jr).
+JOINT_COMMAND_TOPICS = ("servo_jp", "servo_jr", "move_jp", "move_jr")
+CARTESIAN_COMMAND_TOPICS = ("servo_cp", "move_cp")  # geometry_msgs/PoseStamped, per arm
+HOLD_TOPIC, FREE_TOPIC = "hold", "free"             # std_msgs/Empty, per arm
 ESTOP_STATE_TOPIC = "/estop_engaged"                # std_msgs/Bool, latched: the e-stop holds
 DIAGNOSTICS_TOPIC = "/diagnostics"                  # diagnostic_msgs/DiagnosticArray: refusals
 
@@ -80,6 +87,11 @@ LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
 #: History of the driver's state publishers: 5 s of measured_js at 1 kHz, so that a reliable
 #: subscriber (a bag recorder) that falls behind for a while catches up instead of losing samples.
 STATE_QOS_DEPTH = 5000
+#: Depth of the CRTK command subscriptions (reliable, volatile, keep last): the CRTK client's
+#: keep-last-10. A driver that falls behind a stream then drops the oldest commands instead of
+#: queueing them into staleness; a volatile reader matches the client's latched state_command
+#: without replaying a command sent to an earlier driver.
+COMMAND_QOS_DEPTH = 10
 
 # --- parameters --------------------------------------------------------------------------------
 
@@ -193,6 +205,9 @@ IK_PARAMETERS: dict[str, ParameterSpec] = {
 MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "arms": _spec(list(ARMS), "arms to simulate, each with its <arm>/ topics and action",
                   read_only=True),
+    "start_ready": _spec(False, "true: the arms start ENABLED and homed; false: DISABLED and "
+                                "not homed, as a CRTK arm (send enable, then home)",
+                         read_only=True),
     "seed": _spec(0, "noise seed: the same seed and commands give the same samples",
                   0, 2**31 - 1, read_only=True),
     "sim_rate": _spec(1000.0, "simulation loop rate [Hz]", 1.0, 10000.0, read_only=True),

@@ -51,6 +51,7 @@ from raven_bridge.robot.joint_errors import (
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
+from suture_planner.apps.trials import crtk_executor
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
 from suture_planner.apps.trials.bag_thread import ThreadBoundBagWriter
 from suture_planner.apps.trials.bag_writer import BagWriter
@@ -83,6 +84,7 @@ from suture_planner.ros.command_line import (
     number,
     print_error,
 )
+from suture_planner.ros.crtk_client import CrtkArmClient
 from suture_planner.ros.graph import nodes_seen
 from suture_planner.ros.ros_env import (
     StopSignals,
@@ -105,6 +107,8 @@ SETTLE_S = 0.25  # recorded after the END: the driver succeeds within goal_toler
 FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to this long before
 DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by default)
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
+STREAM_SERVO_TIMEOUT_S = 0.5  # the trial driver's servo_timeout
+ARM_READY_TIMEOUT_S = 30.0  # for each arm to answer, enable and home
 #: With --use-running-nodes, how long the runner looks for them before starting its own.
 USE_RUNNING_WAIT_S = 15.0
 
@@ -137,6 +141,7 @@ class TrialOptions:
     robust: bool = False
     min_success: float = 0.0  # 0: the planner's default
     error_model: ErrorModel = field(default_factory=ErrorModel)
+    executor: str = "crtk"  # crtk: move_jp and servo_jp on CRTK topics; action: ExecuteTrajectory
 
     def trial_errors(self, trial: int) -> TrialErrors | None:
         """The tissue and grasp errors of one trial (None unless ``inject_errors``)."""
@@ -151,6 +156,9 @@ class TrialOptions:
         parameters: dict[str, object] = {
             "seed": self.seed * 1000 + trial,
             "time_constant": self.time_constant,
+            # --executor crtk streams servo_jp across processes on a shared machine: commands
+            # up to this old still count (the driver's default, 0.1 s, is for a quiet host).
+            "servo_timeout": STREAM_SERVO_TIMEOUT_S,
             "noise_std": [scale * s for s in self.noise_std],
         }
         offsets = {arm: scale * offset for arm, offset in
@@ -196,8 +204,13 @@ def move_to_start(names: Sequence[str], start: np.ndarray, arm: RavenArm) -> Joi
 class TrialSession:
     """The ROS side of the runner: clients, the recorder of the current trial, waiting."""
 
-    def __init__(self, signals: StopSignals) -> None:
+    def __init__(self, signals: StopSignals, execution: str = "action") -> None:
+        """``execution``: how trajectories run, "crtk" (:mod:`.crtk_executor`) or "action"."""
         self.signals = signals
+        self.execution = execution
+        self.tracking_bound = {arm: np.asarray(
+            contract.MOCK_RAVEN_PARAMETERS["path_tolerance"].default) for arm in ARMS}
+        """--executor crtk: the tracking error that stops a trial, per arm and joint."""
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("suture_trials", context=self.context)
@@ -209,6 +222,9 @@ class TrialSession:
                                           contract.execute_trajectory_action(arm)) for arm in ARMS}
         self.registry = TypeRegistry()
         self.arms = {arm: RavenArm(arm) for arm in ARMS}  # joint limits for the moves
+        self.crtk = {arm: CrtkArmClient(self.node, arm, lambda done, seconds, a=arm:
+                                        self.spin_while_waiting(done, seconds, f"the {a} arm"))
+                     for arm in ARMS}
         self.writer: ThreadBoundBagWriter | None = None
         self.recorder: RecorderNode | None = None
         self.watched: list[NodeProcess] = []  # a trial fails at once when one of them ends
@@ -250,6 +266,17 @@ class TrialSession:
             return recorder.subscribed_to(topics) and not recorder.behind(topics, since_ns)
 
         self.spin_until(streaming, timeout, "the driver's joint states")
+
+    def prepare_arms(self, timeout: float = ARM_READY_TIMEOUT_S) -> None:
+        """Enable and home every arm, as a CRTK user does (the driver starts DISABLED)."""
+        for arm, client in self.crtk.items():
+            if not client.connected(timeout):
+                raise TransientTrialError(f"the {arm} arm: no operating_state or measured_js "
+                                          f"within {timeout:g} s")
+            for step in (client.enable, client.home):
+                result = step(timeout)
+                if not result.ok:
+                    raise TrialFailedError(result.reason)
 
     def wait_for_no_driver(self, timeout: float = DRIVER_GONE_TIMEOUT_S) -> None:
         """Wait until the domain holds no mock_raven_node: one that died leaves its action
@@ -334,7 +361,12 @@ class TrialSession:
     def execute(self, trajectories: dict[str, JointTrajectory], what: str,
                 on_feedback: Callable[[str, object], None], together: bool = True) -> None:
         """Run one trajectory per arm, started together at one stamp taken once both drivers
-        are ready (else each on acceptance); raise unless all succeed."""
+        are ready (else each on acceptance); raise unless all succeed. With the crtk
+        execution, a move (``together`` False) is a move_jp to each trajectory's last point,
+        and a stitch is streamed with servo_jp (:mod:`.crtk_executor`)."""
+        if self.execution == "crtk":
+            self._execute_crtk(trajectories, what, together)
+            return
         for arm in trajectories:
             self.spin_until(lambda a=arm: self.actions[a].server_is_ready(), 30.0,
                             f"{arm} driver")
@@ -352,6 +384,17 @@ class TrialSession:
             outcome = result.result().result
             self.record(f"/trial/{arm}/result", outcome)
             _check_result(outcome, f"{what}: {arm} arm")
+
+    def _execute_crtk(self, trajectories: dict[str, JointTrajectory], what: str,
+                      together: bool) -> None:
+        self.wait_for_joint_states(list(trajectories), self.driver_started_ns)
+        clients = {arm: self.crtk[arm] for arm in trajectories}
+        if not together:
+            crtk_executor.move_arms(clients, trajectories, what)
+            return
+        crtk_executor.stream_arms(
+            clients, trajectories, what, self.tracking_bound,
+            lambda done, seconds: self.spin_while_waiting(done, seconds, what))
 
     def _send_goals(self, trajectories: dict[str, JointTrajectory],
                     on_feedback: Callable[[str, object], None], together: bool) -> dict:
@@ -392,7 +435,9 @@ def start_driver(options: TrialOptions, trial: int, log_dir: Path,
         return None
     session.wait_for_no_driver()
     session.driver_started_ns = session.now_ns()
-    driver = start_node("mock_raven_node", log_dir, options.driver_parameters(trial))
+    parameters = options.driver_parameters(trial)
+    session.tracking_bound = {arm: np.asarray(parameters["path_tolerance"]) for arm in ARMS}
+    driver = start_node("mock_raven_node", log_dir, parameters)
     session.watched = [driver]
     return driver
 
@@ -438,6 +483,8 @@ def recorded_attempt(session: TrialSession, bag: Path, options: TrialOptions,
         session.begin_recording(bag, options.storage)
         progress.step("starting the driver")
         session.spin_until(lambda: _recording(session.recorder), 30.0, "driver topics")
+        progress.step("enabling and homing the arms")
+        session.prepare_arms()
         yield
     except (TrialInterruptedError, TrialFailedError) as error:
         if session.writer is not None:
@@ -561,7 +608,7 @@ def run_trials(options: TrialOptions, out: Path, progress: Progress,
     report = RunReport() if report is None else report
     nodes: list[NodeProcess] = []
     with StopSignals() as signals:
-        session = TrialSession(signals)
+        session = TrialSession(signals, options.executor)
         try:
             running = check_domain(session, use_running)
             session.reused_driver = "mock_raven_node" in running
@@ -628,6 +675,10 @@ def _parser():
                         help="ask for robust plans (P(success) >= --min-success)")
     parser.add_argument("--min-success", type=float, default=0.0,
                         help="probability of success robust plans need (0: the planner's 0.95)")
+    parser.add_argument("--executor", choices=("crtk", "action"), default="crtk",
+                        help="how the arms are driven: crtk (move_jp to the start, the stitch "
+                        "streamed with servo_jp, works with any CRTK arm; default) or action "
+                        "(the mock driver's ExecuteTrajectory goals)")
     parser.add_argument("--use-running-nodes", action="store_true",
                         help="use planner_node, raven_ik_node and mock_raven_node already running "
                         "on the domain instead of refusing to start beside them (a running "
@@ -647,7 +698,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         driver_arm=args.driver_arm, noise=not args.no_noise,
         joint_offset_std=tuple(args.offset_scale * s for s in TrialOptions.joint_offset_std),
         angular_speed=math.radians(args.angular_speed_deg), inject_errors=args.inject_errors,
-        robust=args.robust, min_success=args.min_success)
+        robust=args.robust, min_success=args.min_success, executor=args.executor)
     progress, report = Progress(), RunReport()
     if args.wound:
         from suture_planner.apps.trials.wound_trial import main_for_wound

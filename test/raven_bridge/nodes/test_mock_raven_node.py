@@ -17,7 +17,7 @@ TIMEOUT = 20.0
 
 
 def _start(start_process, *params: str):
-    args = ["--ros-args", "-p", "arms:=['left']"]
+    args = ["--ros-args", "-p", "arms:=['left']", "-p", "start_ready:=true"]
     for param in params:
         args += ["-p", param]
     return start_process("mock_raven_node", *args)
@@ -45,13 +45,13 @@ class Driver:
     """Client side of one running mock_raven_node (left arm)."""
 
     def __init__(self, ros, process) -> None:
+        from crtk_msgs.msg import OperatingState, StringStamped
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.action import ActionClient
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Bool
         from std_srvs.srv import Trigger
         from suture_msgs.action import ExecuteTrajectory
-        from suture_msgs.msg import OperatingState
 
         from raven_bridge.nodes.driver_status import LATCHED
 
@@ -60,6 +60,7 @@ class Driver:
         self.estop = ros.node.create_client(Trigger, "estop")
         self.reset = ros.node.create_client(Trigger, "estop_reset")
         self.servo = ros.node.create_publisher(JointState, "left/servo_jp", 100)
+        self.state_command = ros.node.create_publisher(StringStamped, "left/state_command", 10)
         self.measured: list = []
         ros.node.create_subscription(
             JointState, "left/measured_js", self.measured.append, 1000
@@ -131,6 +132,13 @@ class Driver:
     def command(self, positions, names=NAMES, age: float = 0.0, **fields) -> None:
         """Publish one servo_jp command stamped ``age`` seconds ago."""
         self.servo.publish(self.servo_msg(positions, names, age, **fields))
+
+    def enable(self) -> None:
+        """Send enable (after an e-stop reset) and wait for ENABLED."""
+        from crtk_msgs.msg import StringStamped
+
+        self.state_command.publish(StringStamped(string="enable"))
+        assert self.ros.spin_until(lambda: self.states[-1].state == "ENABLED", TIMEOUT)
 
     def trigger(self, client) -> None:
         from std_srvs.srv import Trigger
@@ -266,6 +274,7 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     assert rule == "ESTOPPED" and "estop_reset" in reason
 
     driver.trigger(driver.reset)
+    driver.enable()  # the e-stop disabled the arm
     seen = len(driver.feedback)
     first = driver.send(_trajectory([(3.0, HOME)]))
     # Accepted is not yet executing: wait for the first goal's feedback before the second.
@@ -334,19 +343,17 @@ def test_the_arm_halts_at_the_last_streamed_target(quiet_driver: Driver) -> None
 
 def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
     from suture_msgs.action import ExecuteTrajectory as Action
-    from suture_msgs.msg import OperatingState
 
     driver = quiet_driver
     assert driver.ros.spin_until(lambda: driver.states and driver.estop_states, TIMEOUT)
-    assert driver.states[-1].state == OperatingState.ENABLED and driver.states[-1].is_homed
+    assert driver.states[-1].state == "ENABLED" and driver.states[-1].is_homed
     assert driver.estop_states[-1] is False
     goal = driver.send(_trajectory([(2.0, HOME - STEP)]))
     assert driver.ros.spin_until(lambda: driver.states[-1].is_busy, TIMEOUT)
     driver.spin(0.2)
     driver.trigger(driver.estop)
     assert driver.result(goal).error_code == Action.Goal.ESTOPPED
-    assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.DISABLED,
-                                 TIMEOUT)
+    assert driver.ros.spin_until(lambda: driver.states[-1].state == "DISABLED", TIMEOUT)
     assert driver.estop_states[-1] is True and not driver.states[-1].is_busy
     held = driver.setpoint()
     # A client that kept streaming its own path, from where the arm was to far ahead.
@@ -356,8 +363,9 @@ def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
         driver.spin(0.01)
     stamped_before_reset = driver.servo_msg(stream[21])
     driver.trigger(driver.reset)
-    assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.ENABLED,
-                                 TIMEOUT)
+    driver.spin(0.05)
+    assert driver.states[-1].state == "DISABLED"  # the e-stop disabled it: enable again
+    driver.enable()
     driver.servo.publish(stamped_before_reset)
     for target in stream[22:]:
         driver.command(target)

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>crtk_msgs</name>
+  <version>1.3.0</version>
+  <description>The CRTK (Collaborative Robotics Toolkit) interfaces suture_planner uses, with the
+    names, fields and types of crtk_msgs 1.3.0: OperatingState, StringStamped and the
+    kinematics and state query services. Built only when no crtk_msgs is installed.</description>
+  <maintainer email="dev@suture-planner.invalid">suture_planner developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>std_msgs</depend>
+  <depend>geometry_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>

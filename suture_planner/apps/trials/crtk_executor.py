@@ -1,0 +1,169 @@
+"""``suture_trials --executor crtk``: a trial's joint trajectories run on any CRTK arm.
+
+Only CRTK topics are used (docs/crtk.md), so a real Raven II or a dVRK PSM can take the mock's
+place: a move to the start is one ``move_jp`` per arm, waited on until the arm was busy and is
+idle again; the stitch is streamed with ``servo_jp`` at :data:`STREAM_RATE`, each command the
+trajectory's interpolation (cubic Hermite through its samples, as the driver's own trajectory
+execution) at the current time, both arms on one clock. That clock follows the wall clock but
+advances at most :data:`MAX_TICK` periods per command, so a late command never jumps past the
+arm's servo step limit. Meanwhile the executor watches:
+
+* ``operating_state``: DISABLED or FAULT stops the trial with the reason; PAUSED stops the clock
+  (nothing is sent) until the arm is ENABLED again, then the stream goes on from where it was;
+* ``measured_js``: the tracking error, |measured - commanded| per joint with the command the
+  arm had :data:`TRACKING_DELAY` earlier, must stay within the bound the caller gives (the
+  trial runner: the driver's path tolerance plus the trial's constant joint errors); past it,
+  the trial stops naming the joint and the error.
+
+Before anything moves, each arm's joint names (its measured_js) must be the IK model's.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
+from raven_bridge.robot.simulation import JointPath
+from raven_bridge.robot.trajectory_checks import CheckedTrajectory
+from suture_planner.apps.trials.outcome import TrialFailedError
+from suture_planner.ros import conversions
+from suture_planner.ros.crtk_client import CrtkArmClient
+
+STREAM_RATE = 100.0
+"""servo_jp commands per second and arm."""
+MAX_TICK = 1.5
+"""The trajectory's clock advances at most this many periods between two commands: a stream
+delayed by a busy machine slows down instead of jumping ahead past the arm's step limit."""
+LEAD_FRACTION = 0.6
+"""A command leads the arm's last setpoint_js by at most this fraction of the servo step limit
+(the mock's default, :data:`STEP_LIMIT`): else the clock waits, so that commands delivered late
+and in a burst still lie within the step limit of the setpoint."""
+STEP_LIMIT = np.asarray(DEFAULT_STEP_LIMIT)
+TRACKING_DELAY = 0.02
+"""The measured joints are compared with the command of this long before (s): the arm's lag
+(the mock: 2 ms latency and a 5 ms time constant) stays well within it."""
+MOVE_TIMEOUT_MARGIN = 30.0
+"""A move_jp may take this long (s) beyond its own duration estimate."""
+
+
+def joint_path(trajectory: JointTrajectory) -> JointPath:
+    """The interpolation of a joint trajectory message (arm joint order as the message's)."""
+    times = np.array([conversions.seconds(p.time_from_start) for p in trajectory.points])
+    positions = np.array([list(p.positions) for p in trajectory.points], dtype=float)
+    velocities = (np.array([list(p.velocities) for p in trajectory.points], dtype=float)
+                  if all(len(p.velocities) == positions.shape[1] for p in trajectory.points)
+                  else None)
+    return JointPath(CheckedTrajectory(times - times[0], positions, velocities))
+
+
+def check_joint_names(arm: str, client: CrtkArmClient, names: list[str]) -> None:
+    """Refuse an arm whose joints are not the IK model's, naming both lists."""
+    measured = client.joint_names
+    if sorted(measured) != sorted(names):
+        raise TrialFailedError(f"the {arm} arm's joints {measured} are not the IK model's "
+                               f"{list(names)}")
+
+
+def _check_state(arm: str, client: CrtkArmClient, what: str) -> bool:
+    """False while the arm is PAUSED; raises on DISABLED or FAULT."""
+    state = client.state.state if client.state is not None else "unknown"
+    if state in ("DISABLED", "FAULT"):
+        raise TrialFailedError(f"{what}: the {arm} arm became {state}")
+    return state == "ENABLED"
+
+
+def move_arms(clients: dict[str, CrtkArmClient], goals: dict[str, JointTrajectory],
+              what: str) -> None:
+    """move_jp of each arm to its trajectory's last point, one after the other."""
+    for arm, trajectory in goals.items():
+        check_joint_names(arm, clients[arm], list(trajectory.joint_names))
+        duration = conversions.seconds(trajectory.points[-1].time_from_start)
+        result = clients[arm].move_jp(trajectory.joint_names,
+                                      np.array(trajectory.points[-1].positions),
+                                      duration + MOVE_TIMEOUT_MARGIN)
+        if not result.ok:
+            raise TrialFailedError(f"{what}: {result.reason}")
+
+
+def stream_arms(clients: dict[str, CrtkArmClient], trajectories: dict[str, JointTrajectory],
+                what: str, bound: dict[str, np.ndarray],
+                wait: Callable[[Callable[[], bool], float], bool],
+                on_progress: Callable[[float], None] = lambda fraction: None) -> None:
+    """Stream every arm's trajectory with servo_jp on one clock; see the module doc."""
+    for arm, trajectory in trajectories.items():
+        check_joint_names(arm, clients[arm], list(trajectory.joint_names))
+    paths = {arm: joint_path(t) for arm, t in trajectories.items()}
+    trackers = {arm: Tracker(arm, list(t.joint_names), bound[arm])
+                for arm, t in trajectories.items()}
+    duration = max(path.duration for path in paths.values())
+    period = 1.0 / STREAM_RATE
+    elapsed, last = 0.0, time.monotonic()
+    while elapsed <= duration + period:
+        now = time.monotonic()
+        if all(_check_state(arm, clients[arm], what) for arm in paths):
+            ahead = elapsed + min(now - last, MAX_TICK * period)
+            commands = {arm: _sample(path, ahead) for arm, path in paths.items()}
+            if all(trackers[arm].within_lead(clients[arm].setpoint, command)
+                   for arm, command in commands.items()):
+                elapsed = ahead
+            else:  # an arm lags: the clock waits for it
+                commands = {arm: _sample(path, elapsed) for arm, path in paths.items()}
+            for arm, command in commands.items():
+                clients[arm].servo_jp(trackers[arm].names, command)
+                trackers[arm].sent(time.time(), command)
+                trackers[arm].check(clients[arm].measured, what)
+            on_progress(min(elapsed / duration, 1.0) if duration else 1.0)
+        last = now
+        deadline = now + period
+        wait(lambda d=deadline: time.monotonic() >= d, period + 1.0)
+
+
+def _sample(path: JointPath, t: float) -> np.ndarray:
+    position, velocity = np.zeros_like(path.final), np.zeros_like(path.final)
+    path.sample(min(t, path.duration), position, velocity)
+    return position
+
+
+class Tracker:
+    """The commands sent to one arm, and its tracking error against them."""
+
+    def __init__(self, arm: str, names: list[str], bound: np.ndarray) -> None:
+        self.arm, self.names, self.bound = arm, names, np.asarray(bound, dtype=float)
+        self._sent: deque[tuple[float, np.ndarray]] = deque()
+
+    def within_lead(self, setpoint: JointState | None, command: np.ndarray) -> bool:
+        """Whether ``command`` lies within LEAD_FRACTION of the step limit of the arm's last
+        setpoint_js (True before the first one)."""
+        if setpoint is None:
+            return True
+        by_name = dict(zip(setpoint.name, setpoint.position, strict=True))
+        lead = np.abs(command - np.array([by_name[name] for name in self.names]))
+        return bool(np.all(lead <= LEAD_FRACTION * STEP_LIMIT))
+
+    def sent(self, at: float, command: np.ndarray) -> None:
+        self._sent.append((at, command))
+
+    def check(self, measured: JointState | None, what: str) -> None:
+        """Raise when ``measured`` is further than the bound from the command the arm had
+        TRACKING_DELAY before that measurement."""
+        if measured is None:
+            return
+        when = measured.header.stamp.sec + 1e-9 * measured.header.stamp.nanosec - TRACKING_DELAY
+        while len(self._sent) > 1 and self._sent[1][0] <= when:
+            self._sent.popleft()
+        if not self._sent or self._sent[0][0] > when:
+            return
+        by_name = dict(zip(measured.name, measured.position, strict=True))
+        error = np.abs(np.array([by_name[name] for name in self.names]) - self._sent[0][1])
+        over = error > self.bound
+        if np.any(over):
+            j = int(np.argmax(over))
+            raise TrialFailedError(
+                f"{what}: the {self.arm} arm's {self.names[j]} is {error[j]:.4g} from its "
+                f"command (tracking bound {self.bound[j]:.4g})")
