@@ -5,11 +5,13 @@ place: a move to the start is one ``move_jp`` per arm, waited on until the arm w
 idle again; the stitch is streamed with ``servo_jp`` at :data:`STREAM_RATE`, each command the
 trajectory's interpolation (cubic Hermite through its samples, as the driver's own trajectory
 execution) at the current time, both arms on one clock. That clock follows the wall clock but
-advances at most :data:`MAX_TICK` periods per command, so a late command never jumps past the
-arm's servo step limit. Meanwhile the executor watches:
+advances at most :data:`MAX_TICK` periods per command: a stream the machine delays slows the
+stitch down instead of jumping ahead. Meanwhile the executor watches:
 
 * ``operating_state``: DISABLED or FAULT stops the trial with the reason; PAUSED stops the clock
   (nothing is sent) until the arm is ENABLED again, then the stream goes on from where it was;
+* the end: a ``move_jp`` to each trajectory's last point, so that the arms end exactly there
+  even when the last commands were lost;
 * ``measured_js``: the tracking error, |measured - commanded| per joint with the command the
   arm had :data:`TRACKING_DELAY` earlier, must stay within the bound the caller gives (the
   trial runner: the driver's path tolerance plus the trial's constant joint errors); past it,
@@ -28,7 +30,6 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
 from raven_bridge.robot.simulation import JointPath
 from raven_bridge.robot.trajectory_checks import CheckedTrajectory
 from suture_planner.apps.trials.outcome import TrialFailedError
@@ -39,12 +40,7 @@ STREAM_RATE = 100.0
 """servo_jp commands per second and arm."""
 MAX_TICK = 1.5
 """The trajectory's clock advances at most this many periods between two commands: a stream
-delayed by a busy machine slows down instead of jumping ahead past the arm's step limit."""
-LEAD_FRACTION = 0.6
-"""A command leads the arm's last setpoint_js by at most this fraction of the servo step limit
-(the mock's default, :data:`STEP_LIMIT`): else the clock waits, so that commands delivered late
-and in a burst still lie within the step limit of the setpoint."""
-STEP_LIMIT = np.asarray(DEFAULT_STEP_LIMIT)
+delayed by a busy machine slows down instead of jumping ahead of the arm."""
 TRACKING_DELAY = 0.02
 """The measured joints are compared with the command of this long before (s): the arm's lag
 (the mock: 2 ms latency and a 5 ms time constant) stays well within it."""
@@ -107,14 +103,9 @@ def stream_arms(clients: dict[str, CrtkArmClient], trajectories: dict[str, Joint
     while elapsed <= duration + period:
         now = time.monotonic()
         if all(_check_state(arm, clients[arm], what) for arm in paths):
-            ahead = elapsed + min(now - last, MAX_TICK * period)
-            commands = {arm: _sample(path, ahead) for arm, path in paths.items()}
-            if all(trackers[arm].within_lead(clients[arm].setpoint, command)
-                   for arm, command in commands.items()):
-                elapsed = ahead
-            else:  # an arm lags: the clock waits for it
-                commands = {arm: _sample(path, elapsed) for arm, path in paths.items()}
-            for arm, command in commands.items():
+            elapsed += min(now - last, MAX_TICK * period)
+            for arm, path in paths.items():
+                command = _sample(path, elapsed)
                 clients[arm].servo_jp(trackers[arm].names, command)
                 trackers[arm].sent(time.time(), command)
                 trackers[arm].check(clients[arm].measured, what)
@@ -122,6 +113,9 @@ def stream_arms(clients: dict[str, CrtkArmClient], trajectories: dict[str, Joint
         last = now
         deadline = now + period
         wait(lambda d=deadline: time.monotonic() >= d, period + 1.0)
+    # Commands lost on the way (stale, or held by the watchdog during a stall) must not leave
+    # an arm short of the end: a move_jp takes each one the rest of the way (at once if there).
+    move_arms(clients, trajectories, what)
 
 
 def _sample(path: JointPath, t: float) -> np.ndarray:
@@ -136,15 +130,6 @@ class Tracker:
     def __init__(self, arm: str, names: list[str], bound: np.ndarray) -> None:
         self.arm, self.names, self.bound = arm, names, np.asarray(bound, dtype=float)
         self._sent: deque[tuple[float, np.ndarray]] = deque()
-
-    def within_lead(self, setpoint: JointState | None, command: np.ndarray) -> bool:
-        """Whether ``command`` lies within LEAD_FRACTION of the step limit of the arm's last
-        setpoint_js (True before the first one)."""
-        if setpoint is None:
-            return True
-        by_name = dict(zip(setpoint.name, setpoint.position, strict=True))
-        lead = np.abs(command - np.array([by_name[name] for name in self.names]))
-        return bool(np.all(lead <= LEAD_FRACTION * STEP_LIMIT))
 
     def sent(self, at: float, command: np.ndarray) -> None:
         self._sent.append((at, command))

@@ -50,6 +50,7 @@ from raven_bridge.robot.joint_errors import (
 )
 from raven_bridge.robot.joints import ARMS, HOME
 from raven_bridge.robot.kinematics import RavenArm
+from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
 from raven_bridge.robot.timing import PLANNING_FRACTION, time_parameterize
 from suture_planner.apps.trials import crtk_executor
 from suture_planner.apps.trials.analyze import analyze_bags, write_outputs
@@ -108,6 +109,7 @@ FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to thi
 DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by default)
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
 STREAM_SERVO_TIMEOUT_S = 0.5  # the trial driver's servo_timeout
+STREAM_STEP_SCALE = 3.0  # the trial driver's servo_step_limit, in default step limits
 ARM_READY_TIMEOUT_S = 30.0  # for each arm to answer, enable and home
 #: With --use-running-nodes, how long the runner looks for them before starting its own.
 USE_RUNNING_WAIT_S = 15.0
@@ -156,9 +158,12 @@ class TrialOptions:
         parameters: dict[str, object] = {
             "seed": self.seed * 1000 + trial,
             "time_constant": self.time_constant,
-            # --executor crtk streams servo_jp across processes on a shared machine: commands
-            # up to this old still count (the driver's default, 0.1 s, is for a quiet host).
+            # --executor crtk streams servo_jp across processes on a shared machine, where
+            # commands arrive late and in bursts: ones up to this old, and up to this many step
+            # limits from the setpoint, still count (the driver's defaults are for a quiet host;
+            # the IK still bounds every solved step by one step limit).
             "servo_timeout": STREAM_SERVO_TIMEOUT_S,
+            "servo_step_limit": [STREAM_STEP_SCALE * s for s in DEFAULT_STEP_LIMIT],
             "noise_std": [scale * s for s in self.noise_std],
         }
         offsets = {arm: scale * offset for arm, offset in

@@ -1,0 +1,169 @@
+"""--executor crtk against a real mock driver (one for the module): moves, the servo_jp stream,
+what stops it (DISABLED, a tracking error), what makes it wait (PAUSED), and joint names."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from std_msgs.msg import Header
+
+from raven_bridge.robot.joints import HOME
+from raven_bridge.robot.kinematics import RavenArm
+from suture_planner.apps.trials import crtk_executor
+from suture_planner.apps.trials.outcome import TrialFailedError
+from suture_planner.ros import conversions
+from suture_planner.ros.crtk_client import CrtkArmClient
+
+TIMEOUT = 20.0
+QUIET = "noise_std:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"
+BOUND = np.array([0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2])
+
+
+class Arms:
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("crtk_executor_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.clients = {arm: CrtkArmClient(self.node, arm, self.spin_until)
+                        for arm in ("left", "right")}
+        self.during_wait = lambda: None  # run by every wait (to act mid-stream)
+
+    def spin_until(self, done, timeout: float) -> bool:
+        from suture_planner.ros.ros_env import spin_until
+
+        def done_and_act() -> bool:
+            self.during_wait()
+            return done()
+
+        return spin_until(self.executor, done_and_act, timeout, step=0.005)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def arms(tmp_path_factory):
+    from suture_planner.apps.trials.system import spawn
+
+    log_path = tmp_path_factory.mktemp("crtk_executor") / "mock_raven_node.log"
+    executable = (Path(__file__).resolve().parents[4] / "install" / "suture_planner" / "lib" /
+                  "suture_planner" / "mock_raven_node")
+    with open(log_path, "w") as log:
+        driver = spawn([str(executable), "--ros-args", "-p", QUIET, "-p", "servo_timeout:=0.5"],
+                       stdout=log,
+                       stderr=subprocess.STDOUT)
+        session = Arms()
+        try:
+            for client in session.clients.values():
+                assert client.connected(TIMEOUT), log_path.read_text()
+                assert client.enable(TIMEOUT).ok and client.home(TIMEOUT).ok
+            yield session
+        finally:
+            session.close()
+            driver.send_signal(2)
+            driver.wait(10)
+
+
+def _trajectory(arm: str, goal: np.ndarray, seconds: float):
+    """A joint trajectory from home to ``goal`` over ``seconds`` (21 samples, linear)."""
+    kinematics = RavenArm(arm)
+    path = np.linspace(HOME, goal, 21)
+    times = np.linspace(0.0, seconds, 21)
+    return conversions.joint_trajectory_msg(Header(), kinematics.joint_names, times, path)
+
+
+def _home_both(arms: Arms) -> None:
+    crtk_executor.move_arms(arms.clients, {arm: _trajectory(arm, np.array(HOME), 0.1)
+                                           for arm in arms.clients}, "home")
+
+
+def test_a_move_then_a_stream_reach_the_trajectory_end(arms: Arms) -> None:
+    _home_both(arms)
+    goal = np.array(HOME) + np.array([0.05, -0.05, 0.005, 0.1, 0.1, 0.05, -0.05])
+    trajectories = {arm: _trajectory(arm, goal, 0.5) for arm in arms.clients}
+    started = time.monotonic()
+    crtk_executor.stream_arms(arms.clients, trajectories, "stream", dict.fromkeys(arms.clients,
+                              BOUND), arms.spin_until)
+    assert time.monotonic() - started >= 0.5
+    arms.spin_until(lambda: False, 0.1)
+    for client in arms.clients.values():
+        np.testing.assert_allclose(client.measured.position, goal, atol=1e-4)
+
+
+def test_a_paused_arm_makes_the_stream_wait_and_it_goes_on_after_resume(arms: Arms) -> None:
+    _home_both(arms)
+    goal = np.array(HOME) + np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    trajectories = {arm: _trajectory(arm, goal, 0.5) for arm in arms.clients}
+    left = arms.clients["left"]
+    t0 = time.monotonic()
+    phases = {"paused": None}
+
+    def act() -> None:
+        now = time.monotonic()
+        if phases["paused"] is None and now - t0 > 0.2:
+            phases["paused"] = now
+            left.send_state_command("pause")
+        elif phases["paused"] and now - phases["paused"] > 0.5 and "resumed" not in phases:
+            phases["resumed"] = now
+            left.send_state_command("resume")
+
+    arms.during_wait = act
+    try:
+        crtk_executor.stream_arms(arms.clients, trajectories, "stream",
+                                  dict.fromkeys(arms.clients, BOUND), arms.spin_until)
+    finally:
+        arms.during_wait = lambda: None
+    assert "resumed" in phases
+    assert time.monotonic() - t0 > 0.5 + 0.5  # the pause added its time
+    arms.spin_until(lambda: False, 0.1)
+    np.testing.assert_allclose(left.measured.position, goal, atol=1e-4)
+
+
+def test_a_disabled_arm_stops_the_stream_with_the_reason(arms: Arms) -> None:
+    _home_both(arms)
+    goal = np.array(HOME) + np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    trajectories = {arm: _trajectory(arm, goal, 1.0) for arm in arms.clients}
+    right = arms.clients["right"]
+    t0 = time.monotonic()
+    arms.during_wait = lambda: (time.monotonic() - t0 > 0.2 and right.state.state == "ENABLED"
+                                and right.send_state_command("disable"))
+    try:
+        with pytest.raises(TrialFailedError, match="stream: the right arm became DISABLED"):
+            crtk_executor.stream_arms(arms.clients, trajectories, "stream",
+                                      dict.fromkeys(arms.clients, BOUND), arms.spin_until)
+    finally:
+        arms.during_wait = lambda: None
+    assert right.enable(TIMEOUT).ok
+
+
+def test_a_tracking_error_past_the_bound_stops_the_stream(arms: Arms) -> None:
+    _home_both(arms)
+    goal = np.array(HOME) + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    trajectories = {arm: _trajectory(arm, goal, 1.0) for arm in arms.clients}
+    tight = np.full(7, 1e-6)  # the arm lags its commands by more than a micro-radian
+    with pytest.raises(TrialFailedError, match=r"left_shoulder is .* from its command "
+                                               r"\(tracking bound 1e-06\)"):
+        crtk_executor.stream_arms(arms.clients, trajectories, "stream",
+                                  dict.fromkeys(arms.clients, tight), arms.spin_until)
+
+
+def test_joint_names_other_than_the_ik_models_are_refused_naming_both(arms: Arms) -> None:
+    right_names = list(RavenArm("right").joint_names)
+    with pytest.raises(TrialFailedError) as refused:
+        crtk_executor.check_joint_names("left", arms.clients["left"], right_names)
+    message = str(refused.value)
+    assert "left_shoulder" in message and "right_shoulder" in message
