@@ -1,6 +1,7 @@
 """The CRTK commands of each mock arm, in the driver's real-time process.
 
-Per arm ``<arm>`` (docs/crtk.md), every subscription reliable and volatile (depth
+Per arm, under its namespace (the arm's name or parameter crtk_namespaces; docs/crtk.md), every
+subscription reliable and volatile (depth
 :data:`~suture_planner.ros.contract.COMMAND_QOS_DEPTH`):
 
 * ``state_command`` (crtk_msgs/StringStamped): enable, disable, home, unhome, pause, resume
@@ -21,6 +22,7 @@ move or goal runs; each refusal goes to /diagnostics with its rule and reason.
 
 from __future__ import annotations
 
+import re
 import time
 from collections import deque
 
@@ -46,6 +48,23 @@ from suture_planner.ros import contract
 
 QUATERNION_TOLERANCE = 1e-6
 """Largest | |q| - 1 | of a Cartesian command's orientation."""
+
+
+NAMESPACE_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+
+
+def crtk_namespaces(values: dict) -> dict[str, str]:
+    """Arm -> the namespace of its CRTK topics (parameter crtk_namespaces); ValueError names
+    the parameter and the reason."""
+    names = list(values["crtk_namespaces"])
+    arms = list(values["arms"])
+    if names == [""]:
+        return {arm: arm for arm in arms}
+    if len(names) != len(arms) or len(set(names)) != len(names) or not all(
+            NAMESPACE_PATTERN.fullmatch(name) for name in names):
+        raise ValueError(f"parameter crtk_namespaces: needs one distinct name (a letter, then "
+                         f"letters, digits or _) per arm {arms}, or [''], got {names}")
+    return dict(zip(arms, names, strict=True))
 
 
 def _seconds(stamp) -> float:
@@ -80,8 +99,8 @@ class CrtkCommands:
         self._ik = {name: RavenArm(name) for name in node.arms}  # this thread's own scratch
         depth = contract.COMMAND_QOS_DEPTH
         for name, arm in node.arms.items():
-            def subscribe(kind, topic, callback, arm=arm, name=name):
-                node.create_subscription(kind, f"{name}/{topic}",
+            def subscribe(kind, topic, callback, arm=arm, namespace=node.namespaces[name]):
+                node.create_subscription(kind, f"{namespace}/{topic}",
                                          lambda msg: callback(arm, msg), depth)
 
             subscribe(StringStamped, contract.STATE_COMMAND_TOPIC, self.on_state_command)

@@ -36,7 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from raven_bridge.nodes.driver_commands import CrtkCommands
+from raven_bridge.nodes.driver_commands import CrtkCommands, crtk_namespaces
 from raven_bridge.nodes.driver_goals import moved_since_check
 from raven_bridge.nodes.driver_ipc import SharedArmStates, SharedPath, map_segment, open_path
 from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
@@ -116,9 +116,11 @@ class RealtimeNode(Node):
         """Held while an operating state is computed and published: never an older state
         after a newer one."""
         self._status_ticks = 0
+        self.namespaces = crtk_namespaces(p)
+        """Arm -> the namespace of its CRTK topics."""
         self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
         self.crtk = {name: ArmState(p["start_ready"]) for name in self.arms}
-        self.status = DriverStatus(self, list(self.arms), config.node_name)
+        self.status = DriverStatus(self, self.namespaces, config.node_name)
         self.commands = CrtkCommands(self)
         self.loop = ControlLoop(
             self.arms, self._lock, p["sim_rate"],
@@ -148,11 +150,12 @@ class RealtimeNode(Node):
             measured=joint_state(names), setpoint=joint_state(names),
         )
         arm.pose.header.frame_id = arm.setpoint_pose.header.frame_id = f"{name}_base"
-        arm.publishers = {topic: self.create_publisher(kind, f"{name}/{topic}",
+        namespace = self.namespaces[name]
+        arm.publishers = {topic: self.create_publisher(kind, f"{namespace}/{topic}",
                                                        contract.STATE_QOS_DEPTH)
                           for topic, kind in JOINT_TOPICS.items()}
         arm.publishers["setpoint_cp"] = self.create_publisher(
-            PoseStamped, f"{name}/{contract.SETPOINT_CP_TOPIC}", contract.STATE_QOS_DEPTH)
+            PoseStamped, f"{namespace}/{contract.SETPOINT_CP_TOPIC}", contract.STATE_QOS_DEPTH)
         return arm
 
     def start(self) -> None:

@@ -64,12 +64,13 @@ class Diagnostics:
 class DriverStatus(Diagnostics):
     """Publishers of the driver's state (only on change), and its refusals."""
 
-    def __init__(self, node, arms: list[str], driver_name: str) -> None:
+    def __init__(self, node, namespaces: dict[str, str], driver_name: str) -> None:
+        """``namespaces``: arm -> the namespace of its CRTK topics."""
         super().__init__(node, driver_name)
         self._state_publishers = {
-            arm: node.create_publisher(OperatingState, arm_topic(arm, OPERATING_STATE_TOPIC),
-                                     LATCHED)
-            for arm in arms
+            arm: node.create_publisher(OperatingState,
+                                       arm_topic(namespace, OPERATING_STATE_TOPIC), LATCHED)
+            for arm, namespace in namespaces.items()
         }
         self._estop_publisher = node.create_publisher(Bool, ESTOP_STATE_TOPIC, LATCHED)
         self._last_state: dict[str, tuple] = {}

@@ -52,6 +52,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
+from raven_bridge.nodes.driver_commands import crtk_namespaces
 from raven_bridge.nodes.driver_goals import release_memory
 from raven_bridge.nodes.driver_process import RealtimeProcess
 from raven_bridge.nodes.driver_status import Diagnostics
@@ -107,7 +108,9 @@ def _validated(values: dict) -> dict:
     if unknown or not values["arms"]:
         raise ValueError(f"parameter arms: must be some of {ARMS}, got {values['arms']}")
     ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
+    crtk_namespaces(values)
     return values
+
 
 
 def _joint_limits(arm: str) -> JointLimits:

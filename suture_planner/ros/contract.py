@@ -205,6 +205,9 @@ IK_PARAMETERS: dict[str, ParameterSpec] = {
 MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "arms": _spec(list(ARMS), "arms to simulate, each with its <arm>/ topics and action",
                   read_only=True),
+    "crtk_namespaces": _spec([""], "namespace of each arm's CRTK topics, in the order of arms; "
+                                   "[''] = the arm names (left, right); the Raven II crtk "
+                                   "branch's names: [arm1, arm2]", read_only=True),
     "start_ready": _spec(False, "true: the arms start ENABLED and homed; false: DISABLED and "
                                 "not homed, as a CRTK arm (send enable, then home)",
                          read_only=True),

@@ -12,10 +12,10 @@ stitch down instead of jumping ahead. Meanwhile the executor watches:
   (nothing is sent) until the arm is ENABLED again, then the stream goes on from where it was;
 * the end: a ``move_jp`` to each trajectory's last point, so that the arms end exactly there
   even when the last commands were lost;
-* ``measured_js``: the tracking error, |measured - commanded| per joint with the command the
-  arm had :data:`TRACKING_DELAY` earlier, must stay within the bound the caller gives (the
-  trial runner: the driver's path tolerance plus the trial's constant joint errors); past it,
-  the trial stops naming the joint and the error.
+* ``measured_js``: the tracking error, per joint the distance of the measurement from the span
+  of the commands sent in the :data:`TRACKING_WINDOW` before it, must stay within the bound the
+  caller gives (the trial runner: the driver's path tolerance plus the trial's constant joint
+  errors); past it, the trial stops naming the joint and the error.
 
 Before anything moves, each arm's joint names (its measured_js) must be the IK model's.
 """
@@ -41,9 +41,10 @@ STREAM_RATE = 100.0
 MAX_TICK = 1.5
 """The trajectory's clock advances at most this many periods between two commands: a stream
 delayed by a busy machine slows down instead of jumping ahead of the arm."""
-TRACKING_DELAY = 0.02
-"""The measured joints are compared with the command of this long before (s): the arm's lag
-(the mock: 2 ms latency and a 5 ms time constant) stays well within it."""
+TRACKING_WINDOW = 0.3
+"""The measured joints are compared with the commands sent this long (s) before the
+measurement: the arm's own lag (the mock: 2 ms latency, a 5 ms time constant) and the delivery
+of the commands on a loaded machine (often 0.1-0.25 s here) stay within it."""
 MOVE_TIMEOUT_MARGIN = 30.0
 """A move_jp may take this long (s) beyond its own duration estimate."""
 
@@ -135,20 +136,26 @@ class Tracker:
         self._sent.append((at, command))
 
     def check(self, measured: JointState | None, what: str) -> None:
-        """Raise when ``measured`` is further than the bound from the command the arm had
-        TRACKING_DELAY before that measurement."""
+        """Raise when ``measured`` is further than the bound, on some joint, from all the
+        commands sent in the TRACKING_WINDOW before that measurement (from the last one sent
+        before it if none was)."""
         if measured is None:
             return
-        when = measured.header.stamp.sec + 1e-9 * measured.header.stamp.nanosec - TRACKING_DELAY
-        while len(self._sent) > 1 and self._sent[1][0] <= when:
+        stamp = measured.header.stamp.sec + 1e-9 * measured.header.stamp.nanosec
+        while len(self._sent) > 1 and self._sent[1][0] <= stamp - TRACKING_WINDOW:
             self._sent.popleft()
-        if not self._sent or self._sent[0][0] > when:
+        window = [command for sent_at, command in self._sent if sent_at <= stamp]
+        if not window:
             return
+        commands = np.array(window)
         by_name = dict(zip(measured.name, measured.position, strict=True))
-        error = np.abs(np.array([by_name[name] for name in self.names]) - self._sent[0][1])
+        actual = np.array([by_name[name] for name in self.names])
+        error = np.maximum(np.maximum(commands.min(axis=0) - actual,
+                                      actual - commands.max(axis=0)), 0.0)
         over = error > self.bound
         if np.any(over):
             j = int(np.argmax(over))
             raise TrialFailedError(
                 f"{what}: the {self.arm} arm's {self.names[j]} is {error[j]:.4g} from its "
-                f"command (tracking bound {self.bound[j]:.4g})")
+                f"commands of the last {TRACKING_WINDOW:g} s (tracking bound "
+                f"{self.bound[j]:.4g})")

@@ -151,14 +151,15 @@ def test_a_disabled_arm_stops_the_stream_with_the_reason(arms: Arms) -> None:
 
 
 def test_a_tracking_error_past_the_bound_stops_the_stream(arms: Arms) -> None:
+    """A trajectory twice as fast as the shoulder may go: the driver refuses the commands that
+    run ahead past its step limit, the arm stays behind, and the stream stops."""
     _home_both(arms)
-    goal = np.array(HOME) + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    trajectories = {arm: _trajectory(arm, goal, 1.0) for arm in arms.clients}
-    tight = np.full(7, 1e-6)  # the arm lags its commands by more than a micro-radian
-    with pytest.raises(TrialFailedError, match=r"left_shoulder is .* from its command "
-                                               r"\(tracking bound 1e-06\)"):
+    goal = np.array(HOME) + np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    trajectories = {arm: _trajectory(arm, goal, 0.5) for arm in arms.clients}
+    with pytest.raises(TrialFailedError, match=r"_shoulder is .* from its commands of the "
+                                               r"last 0.3 s \(tracking bound 0.1\)"):
         crtk_executor.stream_arms(arms.clients, trajectories, "stream",
-                                  dict.fromkeys(arms.clients, tight), arms.spin_until)
+                                  dict.fromkeys(arms.clients, BOUND), arms.spin_until)
 
 
 def test_joint_names_other_than_the_ik_models_are_refused_naming_both(arms: Arms) -> None:
