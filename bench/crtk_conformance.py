@@ -37,7 +37,7 @@ class Report:
 
     def check(self, name: str, ok: bool | None, detail: str = "") -> None:
         verdict = "SKIP" if ok is None else "PASS" if ok else "FAIL"
-        self.failed += ok is False
+        self.failed += ok is not None and not ok
         print(f"{verdict}  {name}" + (f": {detail}" if detail else ""), flush=True)
 
 
@@ -122,11 +122,15 @@ def run(namespace: str, joint: int) -> int:
     names = arm.joint_names
     report.check("measured_js names its joints", bool(names), ", ".join(names))
 
-    # measured_js rate, by count over 2 s
-    count = len(measured)
-    wait(lambda: False, 2.0)
-    rate = (len(measured) - count) / 2.0
-    report.check("measured_js at 1 kHz (>= 950 Hz)", rate >= 950.0, f"{rate:.0f} Hz")
+    # measured_js rate: the messages stamped within 2 s (counted 1 s later, so that a late
+    # delivery to this process does not count against the arm)
+    begin = time.time_ns()
+    wait(lambda: False, 3.0)
+    stamped = [m for _, m in measured
+               if begin <= m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+               < begin + 2_000_000_000]
+    rate = len(stamped) / 2.0
+    report.check("measured_js at 1 kHz (>= 950 Hz, by stamp)", rate >= 950.0, f"{rate:.0f} Hz")
 
     # motion refused while disabled
     arm.send_state_command("disable")

@@ -17,7 +17,9 @@ subscription reliable and volatile (depth
   gravity and nobody pushes it, so ``free`` holds too.
 
 Motion is refused unless the arm is ENABLED and homed, not e-stopped, the loop runs and no
-move or goal runs; each refusal goes to /diagnostics with its rule and reason.
+move or goal runs; a streamed command stamped before the last move, hold or stopping state
+command was accepted is refused as ``superseded`` (a command that was late on the way must not
+undo a later one); each refusal goes to /diagnostics with its rule and reason.
 """
 
 from __future__ import annotations
@@ -96,6 +98,9 @@ class CrtkCommands:
         """Arm -> the command whose move runs (home, move_jp, ...)."""
         self._ended: deque[tuple[str, str, str]] = deque(maxlen=100)
         """(arm, command, reason) of moves that ended short, for the status timer to report."""
+        self._superseded_at = dict.fromkeys(node.arms, 0.0)
+        """Arm -> when (system time, s) its last move, hold or stopping state command was
+        accepted: streamed commands stamped before are refused."""
         self._ik = {name: RavenArm(name) for name in node.arms}  # this thread's own scratch
         depth = contract.COMMAND_QOS_DEPTH
         for name, arm in node.arms.items():
@@ -197,8 +202,13 @@ class CrtkCommands:
             self._stop(arm, f"the arm was sent {source}")
         self._node.publish_states()
 
+    def superseded_at(self, arm: str) -> float:
+        """When the arm's last move, hold or stopping state command was accepted (s)."""
+        return self._superseded_at[arm]
+
     def _start_move(self, arm: DriverArm, goal: np.ndarray, source: str) -> None:
         """Start the interpolated move to ``goal`` (under the lock)."""
+        self._superseded_at[arm.name] = time.time()
         kinematics = arm.kinematics
         arm.sim.start_path(joint_move(arm.sim.setpoint, goal, kinematics.velocity_limit,
                                       kinematics.acceleration_limit))
@@ -207,6 +217,7 @@ class CrtkCommands:
 
     def _stop(self, arm: DriverArm, why: str) -> None:
         """Hold ``arm`` where it is; a running goal ends CANCELED with ``why`` (under the lock)."""
+        self._superseded_at[arm.name] = time.time()
         self._moves.pop(arm.name, None)
         arm.sim.stop(ErrorCode.CANCELED, why)
         self._node.states.write(arm.name, arm.sim)

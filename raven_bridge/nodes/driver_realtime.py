@@ -309,6 +309,12 @@ class RealtimeNode(Node):
                 refusal = self.motion_refusal(arm)
                 if refusal is not None:
                     raise refusal
+                superseded = self.commands.superseded_at(arm.name)
+                if command.stamp < superseded:
+                    raise ServoRejectedError(
+                        "superseded", f"header.stamp {command.stamp:.6f} s is before the last "
+                        f"move, hold or state command was accepted ({superseded:.6f} s); a "
+                        "streamed command never undoes a later one")
                 target = check_servo_command(command, arm.limits, arm.servo_limits,
                                              arm.sim.setpoint, time.time(), self._estopped_at,
                                              relative)

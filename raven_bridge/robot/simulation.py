@@ -3,7 +3,9 @@
 One :class:`ArmSimulation` per arm is stepped at a fixed period ``dt`` (1 ms in the driver):
 
 1. setpoint: hold, a :class:`JointPath` (an accepted trajectory) or a streamed servo target
-   approached at the velocity limit; a servo watchdog holds when commands stop arriving;
+   approached on a straight joint-space line at the speed of the joint its velocity limit
+   constrains most (all joints arrive together); a servo watchdog holds when commands stop
+   arriving;
 2. :class:`TrackingDynamics`: each joint follows the setpoint as a first-order lag (time
    constant) or a second-order system (bandwidth, damping ratio), integrated exactly for a
    command held over the step (zero-order hold), so the step size does not change the response;
@@ -328,9 +330,12 @@ class ArmSimulation:
                 self.stop(ErrorCode.SUCCESSFUL, "")
                 self.watchdog_tripped = True
             else:
-                change = np.clip(
-                    self._servo_target - self.setpoint, -self._servo_step, self._servo_step
-                )
+                # Straight towards the target, as fast as the slowest joint allows: every joint
+                # arrives together, so a stream that arrives in bursts still follows its path.
+                change = self._servo_target - self.setpoint
+                ratio = float(np.max(np.abs(change) / self._servo_step))
+                if ratio > 1.0:
+                    change = change / ratio
                 self.setpoint = self.setpoint + change
                 self.setpoint_velocity = change / self.config.dt
         elif self.mode is Mode.TRAJECTORY:

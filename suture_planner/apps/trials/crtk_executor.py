@@ -41,10 +41,11 @@ STREAM_RATE = 100.0
 MAX_TICK = 1.5
 """The trajectory's clock advances at most this many periods between two commands: a stream
 delayed by a busy machine slows down instead of jumping ahead of the arm."""
-TRACKING_WINDOW = 0.3
+TRACKING_WINDOW = 1.0
 """The measured joints are compared with the commands sent this long (s) before the
 measurement: the arm's own lag (the mock: 2 ms latency, a 5 ms time constant) and the delivery
-of the commands on a loaded machine (often 0.1-0.25 s here) stay within it."""
+of the commands and the driver's own pauses on a loaded machine (0.1-0.5 s seen here) stay
+within it."""
 MOVE_TIMEOUT_MARGIN = 30.0
 """A move_jp may take this long (s) beyond its own duration estimate."""
 

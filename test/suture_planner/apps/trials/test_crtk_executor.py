@@ -151,13 +151,14 @@ def test_a_disabled_arm_stops_the_stream_with_the_reason(arms: Arms) -> None:
 
 
 def test_a_tracking_error_past_the_bound_stops_the_stream(arms: Arms) -> None:
-    """A trajectory twice as fast as the shoulder may go: the driver refuses the commands that
-    run ahead past its step limit, the arm stays behind, and the stream stops."""
+    """An insertion twice as fast as the joint may go, for longer than the tracking window: the
+    driver refuses the commands that run ahead past its step limit, the arm stays behind, and
+    the stream stops."""
     _home_both(arms)
-    goal = np.array(HOME) + np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    trajectories = {arm: _trajectory(arm, goal, 0.5) for arm in arms.clients}
-    with pytest.raises(TrialFailedError, match=r"_shoulder is .* from its commands of the "
-                                               r"last 0.3 s \(tracking bound 0.1\)"):
+    goal = np.array(HOME) + np.array([0.0, 0.0, 0.15, 0.0, 0.0, 0.0, 0.0])  # 0.1 m/s
+    trajectories = {arm: _trajectory(arm, goal, 1.5) for arm in arms.clients}
+    with pytest.raises(TrialFailedError, match=r"_ins is .* from its commands of the last 1 s "
+                                               r"\(tracking bound 0.01\)"):
         crtk_executor.stream_arms(arms.clients, trajectories, "stream",
                                   dict.fromkeys(arms.clients, BOUND), arms.spin_until)
 
