@@ -400,7 +400,9 @@ def test_measured_js_comes_at_1_khz_and_the_state_at_a_steady_rate(crtk: Session
     stamps = []
     crtk.node.create_subscription(type(crtk.arm.measured), "/left/measured_js",
                                   lambda msg: stamps.append(_stamp_ns(msg.header)), 1000)
-    crtk.spin(1.6)
+    # A new subscription is discovered first: wait until it has 1.2 s of stamps.
+    assert crtk.spin_until(lambda: len(stamps) > 2 and (max(stamps) - min(stamps)) > 1.2e9,
+                           TIMEOUT)
     # Published every loop period (1 ms); a late wake-up on a loaded machine publishes once for
     # the periods it caught up with, so only "well above the 100 Hz state rate" is asserted
     # here (bench/crtk_conformance.py measures the rate).
