@@ -24,7 +24,7 @@ TIMEOUT = 20.0
 
 
 def _start(start_process, *params: str):
-    args = ["--ros-args", "-p", "arms:=['left']"]
+    args = ["--ros-args", "-p", "arms:=['left']", "-p", "start_ready:=true"]
     for param in params:
         args += ["-p", param]
     return start_process("mock_raven_node", *args)
@@ -52,13 +52,13 @@ class Driver:
     """Client side of one running mock_raven_node (left arm)."""
 
     def __init__(self, ros, process) -> None:
+        from crtk_msgs.msg import OperatingState, StringStamped
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.action import ActionClient
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Bool
         from std_srvs.srv import Trigger
         from suture_msgs.action import ExecuteTrajectory
-        from suture_msgs.msg import OperatingState
 
         from raven_bridge.nodes.driver_status import LATCHED
 
@@ -70,6 +70,7 @@ class Driver:
         self.since_ns = 0  # what is stamped before this belongs to an earlier test
         self.was_estopped = False  # an e-stop is remembered (commands from before it refused)
         self.log_offset = 0  # and so does the driver's output before this
+        self.state_command = ros.node.create_publisher(StringStamped, "left/state_command", 10)
         self._subscriptions: list = []
 
         def subscribe(*args) -> None:
@@ -77,10 +78,10 @@ class Driver:
 
         self.measured: list = []
         subscribe(JointState, "left/measured_js",
-                                     lambda m: self._keep_fresh(self.measured, m), 1000)
+                  lambda m: self._keep_fresh(self.measured, m), 1000)
         self.setpoints: list = []
         subscribe(JointState, "left/setpoint_js",
-                                     lambda m: self._keep_fresh(self.setpoints, m), 1000)
+                  lambda m: self._keep_fresh(self.setpoints, m), 1000)
         self.diagnostics: list = []  # (stamp in ns, status)
         subscribe(
             DiagnosticArray, "/diagnostics",
@@ -102,7 +103,8 @@ class Driver:
         node = self.ros.node
         for subscription in self._subscriptions:
             node.destroy_subscription(subscription)
-        node.destroy_publisher(self.servo)
+        for publisher in (self.servo, self.state_command):
+            node.destroy_publisher(publisher)
         for client in (self.estop, self.reset_client):
             node.destroy_client(client)
         self.action.destroy()
@@ -158,6 +160,7 @@ class Driver:
 
         if self.estop_states and self.estop_states[-1]:
             self.trigger(self.reset_client)
+            self.enable()
         start = self.setpoint()
         duration = max(0.2, float(np.max(np.abs(start - HOME) / joints.VELOCITY_LIMIT)) * 2.0)
         result = self.run(_trajectory([(duration, HOME)]))
@@ -187,6 +190,13 @@ class Driver:
     def command(self, positions, names=NAMES, age: float = 0.0, **fields) -> None:
         """Publish one servo_jp command stamped ``age`` seconds ago."""
         self.servo.publish(self.servo_msg(positions, names, age, **fields))
+
+    def enable(self) -> None:
+        """Send enable (after an e-stop reset) and wait for ENABLED."""
+        from crtk_msgs.msg import StringStamped
+
+        self.state_command.publish(StringStamped(string="enable"))
+        assert self.ros.spin_until(lambda: self.states[-1].state == "ENABLED", TIMEOUT)
 
     def trigger(self, client) -> None:
         from std_srvs.srv import Trigger
@@ -368,6 +378,7 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     assert rule == "ESTOPPED" and "estop_reset" in reason
 
     driver.trigger(driver.reset_client)
+    driver.enable()  # the e-stop disabled the arm
     seen = len(driver.feedback)
     first = driver.send(_trajectory([(3.0, HOME)]))
     # Accepted is not yet executing: wait for the first goal's feedback before the second.
@@ -436,19 +447,17 @@ def test_the_arm_halts_at_the_last_streamed_target(quiet_driver: Driver) -> None
 
 def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
     from suture_msgs.action import ExecuteTrajectory as Action
-    from suture_msgs.msg import OperatingState
 
     driver = quiet_driver
     assert driver.ros.spin_until(lambda: driver.states and driver.estop_states, TIMEOUT)
-    assert driver.states[-1].state == OperatingState.ENABLED and driver.states[-1].is_homed
+    assert driver.states[-1].state == "ENABLED" and driver.states[-1].is_homed
     assert driver.estop_states[-1] is False
     goal = driver.send(_trajectory([(2.0, HOME - STEP)]))
     assert driver.ros.spin_until(lambda: driver.states[-1].is_busy, TIMEOUT)
     driver.spin(0.2)
     driver.trigger(driver.estop)
     assert driver.result(goal).error_code == Action.Goal.ESTOPPED
-    assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.DISABLED,
-                                 TIMEOUT)
+    assert driver.ros.spin_until(lambda: driver.states[-1].state == "DISABLED", TIMEOUT)
     assert driver.estop_states[-1] is True and not driver.states[-1].is_busy
     held = driver.setpoint()
     # A client that kept streaming its own path, from where the arm was to far ahead.
@@ -458,8 +467,9 @@ def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
         driver.spin(0.01)
     stamped_before_reset = driver.servo_msg(stream[21])
     driver.trigger(driver.reset_client)
-    assert driver.ros.spin_until(lambda: driver.states[-1].state == OperatingState.ENABLED,
-                                 TIMEOUT)
+    driver.spin(0.05)
+    assert driver.states[-1].state == "DISABLED"  # the e-stop disabled it: enable again
+    driver.enable()
     driver.servo.publish(stamped_before_reset)
     for target in stream[22:]:
         driver.command(target)
