@@ -141,10 +141,11 @@ def run_wound_trial(session: TrialSession, options: TrialOptions, trial: int, ba
             client = session.node.create_client(PlanWound, contract.PLAN_WOUND_SERVICE)
             planned = session.call(client, request, contract.PLAN_WOUND_SERVICE)
         else:
-            planned, result = answer_wound_request(request, planner,
+            planned, answer = answer_wound_request(request, planner,
                                                    session.node.get_clock().now().to_msg())
-            if result is not None:
-                loop = _ClosedLoop(planner, wound, request, result, JointBuffer(session.node))
+            if answer is not None:
+                loop = _ClosedLoop(planner, wound, request, answer.plan,
+                                   JointBuffer(session.node))
         session.record(WOUND_RESPONSE, planned)
         if not planned.success:
             raise TrialFailedError(f"wound not executable: {planned.message}")
