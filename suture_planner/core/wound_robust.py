@@ -42,6 +42,7 @@ from suture_planner.core.robust import (
     FINE_SAMPLES,
     SCREEN_SAMPLES,
     candidate_rows,
+    check_min_success,
     fine_rows,
     plan_at,
     screen_rows,
@@ -82,11 +83,10 @@ class WoundRobustOutcome:
 
 
 def check_wound_min_success(value: object) -> float:
-    """``min_success`` of a wound as a probability in (0, 1), else an error naming the field."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-        raise InvalidInputError("min_success", f"must be a number, got {value!r}")
-    number = float(value)
-    if not 0.0 < number < 1.0:
+    """``min_success`` of a wound as a probability in (0, 1), else an error naming the field
+    (a single stitch's check, and 1 refused too)."""
+    number = check_min_success(value)
+    if number == 1.0:
         raise InvalidInputError("min_success", f"must be in (0, 1), got {number!r}: a "
                                                f"probability of 1 is never reached under "
                                                f"Gaussian errors")
