@@ -10,9 +10,9 @@ bash tools/setup_env.sh
 . ./env.sh
 echo "[test] ruff"
 ruff check .
-# Two workers (pytest-xdist), each on a ROS_DOMAIN_ID of its own; a module's tests stay on one
-# worker, and the timing-sensitive modules share one (test/conftest.py). The 20 slowest tests
-# are listed at the end, so that the next slow one is seen when it arrives.
+# Two workers (pytest-xdist), each on a ROS_DOMAIN_ID of its own; tests that share a module's
+# nodes stay on one worker (test/conftest.py). The 20 slowest tests are listed at the end, so
+# that the next slow one is seen when it arrives.
 echo "[test] pytest on 2 workers (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a ROS_DOMAIN_ID per worker)"
 status=0
 python -m pytest -n 2 --dist loadgroup --durations=20 "$@" || status=$?
