@@ -15,7 +15,13 @@ stitch down instead of jumping ahead. Meanwhile the executor watches:
 * ``measured_js``: the tracking error, per joint the distance of the measurement from the span
   of the commands sent in the :data:`TRACKING_WINDOW` before it, must stay within the bound the
   caller gives (the trial runner: the driver's path tolerance plus the trial's constant joint
-  errors); past it, the trial stops naming the joint and the error.
+  errors); past it, the trial stops naming the joint and the error;
+* ``setpoint_js``: the clock waits while the next command would run further ahead of an arm's
+  last reported setpoint than the caller's ``lead`` (the trial runner: 0.8 of the driver's
+  servo step limit). An arm whose driver stalls, or drops commands from its queue, stops
+  reporting progress, so the stream holds (resending its last command) instead of sending a
+  command the driver must refuse as too far a step; a hold longer than :data:`HOLD_TIMEOUT`
+  stops the trial.
 
 Before anything moves, each arm's joint names (its measured_js) must be the IK model's.
 """
@@ -46,6 +52,8 @@ TRACKING_WINDOW = 1.0
 measurement: the arm's own lag (the mock: 2 ms latency, a 5 ms time constant) and the delivery
 of the commands and the driver's own pauses on a loaded machine (0.1-0.5 s seen here) stay
 within it."""
+HOLD_TIMEOUT = 2.0
+"""The stream stops when an arm's setpoint has held it back this long (s) without a break."""
 MOVE_TIMEOUT_MARGIN = 30.0
 """A move_jp may take this long (s) beyond its own duration estimate."""
 
@@ -92,8 +100,10 @@ def move_arms(clients: dict[str, CrtkArmClient], goals: dict[str, JointTrajector
 def stream_arms(clients: dict[str, CrtkArmClient], trajectories: dict[str, JointTrajectory],
                 what: str, bound: dict[str, np.ndarray],
                 wait: Callable[[Callable[[], bool], float], bool],
-                on_progress: Callable[[float], None] = lambda fraction: None) -> None:
-    """Stream every arm's trajectory with servo_jp on one clock; see the module doc."""
+                on_progress: Callable[[float], None] = lambda fraction: None,
+                lead: dict[str, np.ndarray] | None = None) -> float:
+    """Stream every arm's trajectory with servo_jp on one clock; see the module doc. The
+    seconds the clock was held back by an arm's setpoint (``lead``; None: never held)."""
     for arm, trajectory in trajectories.items():
         check_joint_names(arm, clients[arm], list(trajectory.joint_names))
     paths = {arm: joint_path(t) for arm, t in trajectories.items()}
@@ -101,23 +111,52 @@ def stream_arms(clients: dict[str, CrtkArmClient], trajectories: dict[str, Joint
                 for arm, t in trajectories.items()}
     duration = max(path.duration for path in paths.values())
     period = 1.0 / STREAM_RATE
-    elapsed, last = 0.0, time.monotonic()
+    elapsed, last, held, held_since = 0.0, time.monotonic(), 0.0, None
     while elapsed <= duration + period:
         now = time.monotonic()
         if all(_check_state(arm, clients[arm], what) for arm in paths):
-            elapsed += min(now - last, MAX_TICK * period)
+            tick = min(now - last, MAX_TICK * period)
+            lagging = [arm for arm, path in paths.items() if lead is not None and not
+                       _within_lead(clients[arm], trackers[arm].names,
+                                    _sample(path, elapsed + tick), lead[arm])]
+            if lagging:
+                held += tick
+                held_since = now if held_since is None else held_since
+                if now - held_since > HOLD_TIMEOUT:
+                    raise TrialFailedError(
+                        f"{what}: the {lagging[0]} arm's setpoint_js stayed further than "
+                        f"{np.round(lead[lagging[0]], 4).tolist()} behind its commands for "
+                        f"{HOLD_TIMEOUT:g} s")
+            else:
+                elapsed += tick
+                held_since = None
             for arm, path in paths.items():
                 command = _sample(path, elapsed)
                 clients[arm].servo_jp(trackers[arm].names, command)
                 trackers[arm].sent(time.time(), command)
                 trackers[arm].check(clients[arm].measured, what)
             on_progress(min(elapsed / duration, 1.0) if duration else 1.0)
+        else:
+            held_since = None  # a pause is not a stall
         last = now
         deadline = now + period
         wait(lambda d=deadline: time.monotonic() >= d, period + 1.0)
     # Commands lost on the way (stale, or held by the watchdog during a stall) must not leave
     # an arm short of the end: a move_jp takes each one the rest of the way (at once if there).
     move_arms(clients, trajectories, what)
+    return held
+
+
+def _within_lead(client: CrtkArmClient, names: list[str], command: np.ndarray,
+                 lead: np.ndarray) -> bool:
+    """Whether ``command`` is within ``lead`` of the arm's last setpoint_js, per joint (its
+    measured_js before a setpoint arrives)."""
+    reported = client.setpoint if client.setpoint is not None else client.measured
+    if reported is None:
+        return False
+    by_name = dict(zip(reported.name, reported.position, strict=True))
+    setpoint = np.array([by_name[name] for name in names])
+    return bool(np.all(np.abs(command - setpoint) <= lead))
 
 
 def _sample(path: JointPath, t: float) -> np.ndarray:

@@ -110,6 +110,9 @@ DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by d
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
 STREAM_SERVO_TIMEOUT_S = 0.5  # the trial driver's servo_timeout
 STREAM_STEP_SCALE = 3.0  # the trial driver's servo_step_limit, in default step limits
+#: --executor crtk: the commands run at most this share of the driver's step limit ahead of
+#: its reported setpoint, so that none is refused as too far a step (crtk_executor).
+STREAM_LEAD_FRACTION = 0.8
 ARM_READY_TIMEOUT_S = 30.0  # for each arm to answer, enable and home
 #: With --use-running-nodes, how long the runner looks for them before starting its own.
 USE_RUNNING_WAIT_S = 15.0
@@ -222,6 +225,9 @@ class TrialSession:
         self.tracking_bound = {arm: np.asarray(
             contract.MOCK_RAVEN_PARAMETERS["path_tolerance"].default) for arm in ARMS}
         """--executor crtk: the tracking error that stops a trial, per arm and joint."""
+        self.stream_lead = {arm: STREAM_LEAD_FRACTION * np.asarray(DEFAULT_STEP_LIMIT)
+                            for arm in ARMS}
+        """--executor crtk: how far the commands may run ahead of an arm's setpoint."""
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("suture_trials", context=self.context)
@@ -403,9 +409,13 @@ class TrialSession:
         if not together:
             crtk_executor.move_arms(clients, trajectories, what)
             return
-        crtk_executor.stream_arms(
+        held = crtk_executor.stream_arms(
             clients, trajectories, what, self.tracking_bound,
-            lambda done, seconds: self.spin_while_waiting(done, seconds, what))
+            lambda done, seconds: self.spin_while_waiting(done, seconds, what),
+            lead=self.stream_lead)
+        if held > 0.0:
+            self.node.get_logger().info(f"{what}: the stream waited {held:.2f} s for the arms' "
+                                        "setpoints")
 
     def _send_goals(self, trajectories: dict[str, JointTrajectory],
                     on_feedback: Callable[[str, object], None], together: bool) -> dict:
@@ -448,6 +458,8 @@ def start_driver(options: TrialOptions, trial: int, log_dir: Path,
     session.driver_started_ns = session.now_ns()
     parameters = options.driver_parameters(trial)
     session.tracking_bound = {arm: np.asarray(parameters["path_tolerance"]) for arm in ARMS}
+    session.stream_lead = {arm: STREAM_LEAD_FRACTION * np.asarray(parameters["servo_step_limit"])
+                           for arm in ARMS}
     driver = start_node("mock_raven_node", log_dir, parameters)
     session.watched = [driver]
     return driver

@@ -1,8 +1,11 @@
 """--executor crtk against a real mock driver (one for the module): moves, the servo_jp stream,
-what stops it (DISABLED, a tracking error), what makes it wait (PAUSED), and joint names."""
+what stops it (DISABLED, a tracking error, a stalled driver), what makes it wait (PAUSED, an
+arm behind its commands), and joint names."""
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -13,6 +16,7 @@ from std_msgs.msg import Header
 
 from raven_bridge.robot.joints import HOME
 from raven_bridge.robot.kinematics import RavenArm
+from raven_bridge.robot.servo_safety import DEFAULT_STEP_LIMIT
 from suture_planner.apps.trials import crtk_executor
 from suture_planner.apps.trials.outcome import TrialFailedError
 from suture_planner.ros import conversions
@@ -21,6 +25,7 @@ from suture_planner.ros.crtk_client import CrtkArmClient
 TIMEOUT = 20.0
 QUIET = "noise_std:=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"
 BOUND = np.array([0.1, 0.1, 0.01, 0.2, 0.2, 0.2, 0.2])
+LEAD = 0.8 * np.array(DEFAULT_STEP_LIMIT)  # the driver's default servo_step_limit
 
 
 class Arms:
@@ -67,6 +72,7 @@ def arms(tmp_path_factory):
                        stdout=log,
                        stderr=subprocess.STDOUT)
         session = Arms()
+        session.driver = driver
         try:
             for client in session.clients.values():
                 assert client.connected(TIMEOUT), log_path.read_text()
@@ -169,3 +175,60 @@ def test_joint_names_other_than_the_ik_models_are_refused_naming_both(arms: Arms
         crtk_executor.check_joint_names("left", arms.clients["left"], right_names)
     message = str(refused.value)
     assert "left_shoulder" in message and "right_shoulder" in message
+
+
+def test_a_stream_faster_than_the_arm_waits_for_its_setpoint(arms: Arms) -> None:
+    """The insertion of the test above, paced by the setpoint: no command is refused as too far
+    a step, the arm stays within the tracking bound and arrives, the clock having waited."""
+    _home_both(arms)
+    goal = np.array(HOME) + np.array([0.0, 0.0, 0.04, 0.0, 0.0, 0.0, 0.0])  # 0.1 m/s
+    trajectories = {arm: _trajectory(arm, goal, 0.4) for arm in arms.clients}
+    held = crtk_executor.stream_arms(arms.clients, trajectories, "stream",
+                                     dict.fromkeys(arms.clients, BOUND), arms.spin_until,
+                                     lead=dict.fromkeys(arms.clients, LEAD))
+    assert held > 0.2  # the joint goes at most half as fast as asked: about 0.4 s held
+    arms.spin_until(lambda: False, 0.1)
+    for client in arms.clients.values():
+        np.testing.assert_allclose(client.measured.position, goal, atol=1e-4)
+
+
+def _driver_processes(pid: int) -> list[int]:
+    """The driver's process and its descendants (its real-time loop)."""
+    found, frontier = [pid], [pid]
+    while frontier:
+        parent = frontier.pop()
+        children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+        found += [int(child) for child in children]
+        frontier += [int(child) for child in children]
+    return found
+
+
+def test_a_stalled_driver_holds_the_stream_and_stops_it_after_the_hold_timeout(
+        arms: Arms) -> None:
+    _home_both(arms)
+    goal = np.array(HOME) + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    trajectories = {arm: _trajectory(arm, goal, 2.0) for arm in arms.clients}
+    processes = _driver_processes(arms.driver.pid)
+    t0 = time.monotonic()
+    stalled = []
+
+    def stall() -> None:
+        if not stalled and time.monotonic() - t0 > 0.2:
+            stalled.append(time.monotonic())
+            for pid in processes:
+                os.kill(pid, signal.SIGSTOP)
+
+    arms.during_wait = stall
+    try:
+        with pytest.raises(TrialFailedError, match=r"stream: the (left|right) arm's "
+                           r"setpoint_js stayed further than .* behind its commands for 2 s"):
+            crtk_executor.stream_arms(arms.clients, trajectories, "stream",
+                                      dict.fromkeys(arms.clients, BOUND), arms.spin_until,
+                                      lead=dict.fromkeys(arms.clients, LEAD))
+    finally:
+        arms.during_wait = lambda: None
+        for pid in processes:
+            os.kill(pid, signal.SIGCONT)
+    # Held, not run ahead: the stream stopped within its lead of where the driver stalled.
+    assert time.monotonic() - stalled[0] >= crtk_executor.HOLD_TIMEOUT
+    assert arms.clients["left"].enable(TIMEOUT).ok
