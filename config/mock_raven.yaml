@@ -9,6 +9,7 @@ mock_raven_node:
     arms: [left, right]        # arms to simulate; each gets <arm>/... topics and action
     crtk_namespaces: [""]      # CRTK topics of each arm under /<name>/; [""] = the arm names;
                                # the Raven II crtk branch's: [arm1, arm2] (docs/crtk.md)
+    grasp_namespace: jaw       # each arm's grasp device: /<arm>/jaw/...; the Raven's: grasp1
     start_ready: false         # true: arms start ENABLED and homed (else send enable, home)
     seed: 0                    # noise seed; same seed + same commands -> same samples
 

@@ -14,7 +14,11 @@ subscription reliable and volatile (depth
 * ``servo_cp`` / ``move_cp`` (geometry_msgs/PoseStamped, the tool in ``<arm>_base``, m): the
   same through the Raven II IK, seeded with the setpoint; refused when out of reach;
 * ``hold`` and ``free`` (std_msgs/Empty): stop where the arm is. The simulated arm has no
-  gravity and nobody pushes it, so ``free`` holds too.
+  gravity and nobody pushes it, so ``free`` holds too;
+* the grasp device, under ``<namespace>/<grasp_namespace>/`` (``jaw``, or the Raven's
+  ``grasp1``): ``servo_jp`` / ``move_jp`` of its one joint ``<arm>_grasp``, the opening
+  jaw1 + jaw2 (rad). The jaws take that opening at the arm's grasp yaw; the other joints keep
+  the target they had, and the command then follows the arm's own servo_jp / move_jp rules.
 
 Motion is refused unless the arm is ENABLED and homed, not e-stopped, the loop runs and no
 move or goal runs; a streamed command stamped before the last move, hold or stopping state
@@ -38,6 +42,7 @@ from std_msgs.msg import Empty
 from raven_bridge.nodes.driver_loop import DriverArm
 from raven_bridge.robot.crtk_state import Action
 from raven_bridge.robot.joint_moves import joint_move
+from raven_bridge.robot.joints import grasp_joint_name, with_grasp_opening
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.servo_safety import (
     ServoCommand,
@@ -67,6 +72,16 @@ def crtk_namespaces(values: dict) -> dict[str, str]:
         raise ValueError(f"parameter crtk_namespaces: needs one distinct name (a letter, then "
                          f"letters, digits or _) per arm {arms}, or [''], got {names}")
     return dict(zip(arms, names, strict=True))
+
+
+def grasp_namespace(values: dict) -> str:
+    """The grasp device's namespace under each arm's (parameter grasp_namespace); ValueError
+    names the parameter and the reason."""
+    name = values["grasp_namespace"]
+    if not NAMESPACE_PATTERN.fullmatch(name):
+        raise ValueError(f"parameter grasp_namespace: needs a name (a letter, then letters, "
+                         f"digits or _), got {name!r}")
+    return name
 
 
 def _seconds(stamp) -> float:
@@ -117,6 +132,9 @@ class CrtkCommands:
             subscribe(PoseStamped, "move_cp", lambda a, m: self.on_cartesian(a, m, "move_cp"))
             subscribe(Empty, contract.HOLD_TOPIC, lambda a, m: self.on_hold(a, "hold"))
             subscribe(Empty, contract.FREE_TOPIC, lambda a, m: self.on_hold(a, "free"))
+            for kind in ("servo_jp", "move_jp"):
+                subscribe(JointState, f"{node.grasp_namespace}/{kind}",
+                          lambda a, m, k=kind: self.on_grasp(a, m, k))
 
     # ------------------------------------------------------------------ state
     def on_state_command(self, arm: DriverArm, msg: StringStamped) -> None:
@@ -195,6 +213,24 @@ class CrtkCommands:
             node.status.refuse(arm.name, source, error.rule, str(error))
             return
         node.publish_states()
+
+    def on_grasp(self, arm: DriverArm, msg: JointState, kind: str) -> None:
+        """The grasp device's servo_jp / move_jp: the arm's command with only the jaws moved."""
+        node = self._node
+        source = f"{node.grasp_namespace}/{kind}"
+        joint = grasp_joint_name(arm.name)
+        if list(msg.name) != [joint] or len(msg.position) != 1:
+            node.status.refuse(arm.name, source, "names", f"takes one joint [{joint!r}], got "
+                               f"name {list(msg.name)} and {len(msg.position)} positions")
+            return
+        with node.lock:
+            target = arm.sim.servo_target if kind == "servo_jp" else arm.sim.setpoint
+        command = JointState(header=msg.header, name=list(arm.kinematics.joint_names),
+                             position=with_grasp_opening(target, msg.position[0]).tolist())
+        if kind == "servo_jp":
+            node.on_servo(arm, command, source=source)
+        else:
+            self.on_move(arm, command, source)
 
     def on_hold(self, arm: DriverArm, source: str) -> None:
         """hold / free: stop any move, stream or goal; the arm stays where it is."""

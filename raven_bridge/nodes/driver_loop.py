@@ -26,6 +26,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 
+from raven_bridge.robot.joints import JOINTS, grasp_opening
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.quaternion import quaternion_xyzw
 from raven_bridge.robot.servo_safety import ServoLimits
@@ -36,6 +37,7 @@ LATE_FACTOR = 1.5
 """A loop iteration starting this many periods after the previous one counts as late."""
 MAX_CATCH_UP = 100
 """Most simulation steps run in one loop iteration to catch up after a late wake-up."""
+JAW1, JAW2 = JOINTS.index("jaw1"), JOINTS.index("jaw2")
 
 
 def stamp(msg_stamp, ns: int) -> None:
@@ -66,6 +68,8 @@ class DriverArm:
     """measured_cp's message."""
     setpoint_pose: PoseStamped = field(default_factory=PoseStamped)
     """setpoint_cp's message."""
+    grasp: dict = field(default_factory=dict)
+    """The grasp device's measured_js and setpoint_js (joint_state of its one joint)."""
     publishers: dict = field(default_factory=dict)
 
 
@@ -175,6 +179,13 @@ class ControlLoop:
                                         ("setpoint_cp", arm.setpoint_pose, arm.setpoint[1])):
                 _set_pose(pose, arm.kinematics.fk(joints), now)
                 arm.publishers[topic].publish(pose)
+            for topic, (_, joints, speeds) in (("measured_js", arm.measured),
+                                               ("setpoint_js", arm.setpoint)):
+                grasp, opening, opening_speed = arm.grasp[topic]
+                opening[0] = grasp_opening(joints[JAW1], joints[JAW2])
+                opening_speed[0] = grasp_opening(speeds[JAW1], speeds[JAW2])
+                stamp(grasp.header.stamp, now)
+                arm.publishers[f"grasp/{topic}"].publish(grasp)
             n = len(measured)
             position[offset:offset + n] = measured
             velocity[offset:offset + n] = arm.measured[2]

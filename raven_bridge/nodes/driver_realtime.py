@@ -36,13 +36,13 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from raven_bridge.nodes.driver_commands import CrtkCommands, crtk_namespaces
+from raven_bridge.nodes.driver_commands import CrtkCommands, crtk_namespaces, grasp_namespace
 from raven_bridge.nodes.driver_goals import moved_since_check
 from raven_bridge.nodes.driver_ipc import SharedArmStates, SharedPath, map_segment, open_path
 from raven_bridge.nodes.driver_loop import LATE_FACTOR, ControlLoop, DriverArm, joint_state
 from raven_bridge.nodes.driver_status import DriverStatus
 from raven_bridge.robot.crtk_state import ArmState
-from raven_bridge.robot.joints import ARMS
+from raven_bridge.robot.joints import ARMS, grasp_joint_name
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.servo_safety import (
     ServoCommand,
@@ -59,6 +59,8 @@ JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, Pose
                         strict=True))
 """Per-arm state topics: ``/<arm>/<topic>``."""
 SERVO_TOPIC = contract.SERVO_TOPIC
+GRASP_STATE_TOPICS = ("measured_js", "setpoint_js")
+"""The grasp device's state topics: ``/<arm>/<grasp_namespace>/<topic>``."""
 STATUS_RATE = 100.0
 """How often (Hz) the operating state is compared with the last one published (a move's end
 is seen within this period; state commands publish at once)."""
@@ -118,6 +120,8 @@ class RealtimeNode(Node):
         self._status_ticks = 0
         self.namespaces = crtk_namespaces(p)
         """Arm -> the namespace of its CRTK topics."""
+        self.grasp_namespace = grasp_namespace(p)
+        """Each arm's grasp device's namespace, under the arm's."""
         self.arms = {name: self._make_arm(name, p) for name in p["arms"]}
         self.crtk = {name: ArmState(p["start_ready"]) for name in self.arms}
         self.status = DriverStatus(self, self.namespaces, config.node_name)
@@ -156,6 +160,12 @@ class RealtimeNode(Node):
                           for topic, kind in JOINT_TOPICS.items()}
         arm.publishers["setpoint_cp"] = self.create_publisher(
             PoseStamped, f"{namespace}/{contract.SETPOINT_CP_TOPIC}", contract.STATE_QOS_DEPTH)
+        arm.grasp = {topic: joint_state([grasp_joint_name(name)])
+                     for topic in GRASP_STATE_TOPICS}
+        for topic in GRASP_STATE_TOPICS:
+            arm.publishers[f"grasp/{topic}"] = self.create_publisher(
+                JointState, f"{namespace}/{self.grasp_namespace}/{topic}",
+                contract.STATE_QOS_DEPTH)
         return arm
 
     def start(self) -> None:
@@ -299,9 +309,11 @@ class RealtimeNode(Node):
                                       "arm executes a move or trajectory; wait or send hold")
         return None
 
-    def on_servo(self, arm: DriverArm, msg: JointState, relative: bool = False) -> None:
-        """servo_jp (``relative``: servo_jr): a checked target approached at once."""
-        source = "servo_jr" if relative else SERVO_TOPIC
+    def on_servo(self, arm: DriverArm, msg: JointState, relative: bool = False,
+                 source: str = "") -> None:
+        """servo_jp (``relative``: servo_jr): a checked target approached at once; ``source``
+        names the topic in refusals (default servo_jp or servo_jr)."""
+        source = source or ("servo_jr" if relative else SERVO_TOPIC)
         command = ServoCommand(list(msg.name), msg.position, msg.velocity, msg.effort,
                                msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         try:

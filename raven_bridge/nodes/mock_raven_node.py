@@ -51,7 +51,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from raven_bridge.nodes.driver_actions import GoalSettings, TrajectoryActions
-from raven_bridge.nodes.driver_commands import crtk_namespaces
+from raven_bridge.nodes.driver_commands import crtk_namespaces, grasp_namespace
 from raven_bridge.nodes.driver_goals import release_memory
 from raven_bridge.nodes.driver_memory import own_dds_profile
 from raven_bridge.nodes.driver_process import RealtimeProcess
@@ -109,6 +109,7 @@ def _validated(values: dict) -> dict:
         raise ValueError(f"parameter arms: must be some of {ARMS}, got {values['arms']}")
     ServoLimits(np.asarray(values["servo_step_limit"]), values["servo_timeout"])
     crtk_namespaces(values)
+    grasp_namespace(values)
     return values
 
 

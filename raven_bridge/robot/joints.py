@@ -71,6 +71,19 @@ def jaws(yaw: float, opening: float) -> tuple[float, float]:
     return -yaw + 0.5 * opening, yaw + 0.5 * opening
 
 
+def grasp_joint_name(arm: str) -> str:
+    """The grasp device's one joint, the opening G, e.g. ``left_grasp`` (docs/crtk.md)."""
+    return f"{check_arm(arm)}_grasp"
+
+
+def with_grasp_opening(q: np.ndarray, opening: float) -> np.ndarray:
+    """The arm joints ``q`` with the jaws set to ``opening`` at ``q``'s grasp yaw."""
+    jaw1, jaw2 = JOINTS.index("jaw1"), JOINTS.index("jaw2")
+    changed = np.array(q, dtype=float)
+    changed[jaw1], changed[jaw2] = jaws(grasp_yaw(q[jaw1], q[jaw2]), opening)
+    return changed
+
+
 def yaw_limit(opening: float) -> float:
     """Largest |yaw| keeping both jaws within ±105° at this opening: 105° − |G|/2.
 

@@ -295,6 +295,11 @@ class ArmSimulation:
         self.outcome = None
         self.mode = Mode.TRAJECTORY
 
+    @property
+    def servo_target(self) -> np.ndarray:
+        """Where a servo stream takes the arm (the setpoint when it is not streaming)."""
+        return (self._servo_target if self.mode is Mode.SERVO else self.setpoint).copy()
+
     def servo(self, target: np.ndarray) -> bool:
         """Stream a joint target (clipped to the limits); False while e-stopped or executing."""
         if self.estopped or self.busy:

@@ -209,6 +209,10 @@ MOCK_RAVEN_PARAMETERS: dict[str, ParameterSpec] = {
     "crtk_namespaces": _spec([""], "namespace of each arm's CRTK topics, in the order of arms; "
                                    "[''] = the arm names (left, right); the Raven II crtk "
                                    "branch's names: [arm1, arm2]", read_only=True),
+    "grasp_namespace": _spec("jaw", "namespace of each arm's grasp device, under the arm's "
+                                    "(its measured_js, setpoint_js, servo_jp, move_jp); the "
+                                    "dVRK's: jaw, the Raven II crtk branch's: grasp1",
+                             read_only=True),
     "start_ready": _spec(False, "true: the arms start ENABLED and homed; false: DISABLED and "
                                 "not homed, as a CRTK arm (send enable, then home)",
                          read_only=True),

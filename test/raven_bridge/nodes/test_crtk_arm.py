@@ -479,3 +479,43 @@ def test_the_estop_disables_and_enable_waits_for_the_reset(crtk: Session) -> Non
     assert crtk.state()[0] == "DISABLED"
     call(reset)
     assert crtk.arm.enable(TIMEOUT).ok
+
+
+def test_the_grasp_device_moves_only_the_opening(crtk: Session) -> None:
+    from sensor_msgs.msg import JointState
+
+    from raven_bridge.robot.joints import grasp_opening, grasp_yaw
+    from suture_planner.ros.crtk_client import CRTK_QOS
+
+    crtk.ready()
+    grasp_states: list = []
+    crtk.node.create_subscription(JointState, "/left/jaw/measured_js", grasp_states.append,
+                                  CRTK_QOS)
+    move, servo = (crtk.node.create_publisher(JointState, f"/left/jaw/{kind}", CRTK_QOS)
+                   for kind in ("move_jp", "servo_jp"))
+    start = crtk.setpoint()
+    opening = grasp_opening(start[5], start[6]) + 0.2
+    since = time.time_ns()
+    move.publish(crtk.joint_msg([opening], names=["left_grasp"]))
+    assert crtk.spin_until(lambda: any(s.is_busy and _stamp_ns(s.header) >= since
+                                       for s in crtk.states), TIMEOUT)
+    assert crtk.spin_until(lambda: not crtk.state()[2], TIMEOUT)
+    moved = crtk.setpoint()
+    np.testing.assert_allclose(moved[:5], start[:5], atol=1e-12)  # the other joints stay
+    assert grasp_opening(moved[5], moved[6]) == pytest.approx(opening, abs=1e-9)
+    assert grasp_yaw(moved[5], moved[6]) == pytest.approx(grasp_yaw(start[5], start[6]),
+                                                          abs=1e-9)
+    assert crtk.spin_until(lambda: grasp_states and _stamp_ns(grasp_states[-1].header) > since
+                           and abs(grasp_states[-1].position[0] - opening) < 1e-3, TIMEOUT)
+    assert list(grasp_states[-1].name) == ["left_grasp"]
+    # servo_jp: a streamed opening, under the arm's step limit.
+    count = len(crtk.refusals("jaw/servo_jp"))
+    servo.publish(crtk.joint_msg([opening - 0.04], names=["left_grasp"]))
+    assert crtk.spin_until(lambda: abs(grasp_opening(*crtk.setpoint()[5:]) - (opening - 0.04))
+                           < 1e-9, TIMEOUT)
+    servo.publish(crtk.joint_msg([opening + 1.0], names=["left_grasp"]))
+    assert crtk.refused("jaw/servo_jp", count)[0] == "step"
+    servo.publish(crtk.joint_msg([opening, 0.0], names=["left_grasp", "left_jaw1"]))
+    rule, reason = crtk.refused("jaw/servo_jp", count + 1)
+    assert rule == "names" and "left_grasp" in reason
+    assert grasp_opening(*crtk.setpoint()[5:]) == pytest.approx(opening - 0.04, abs=1e-9)
