@@ -518,4 +518,6 @@ def test_the_grasp_device_moves_only_the_opening(crtk: Session) -> None:
     servo.publish(crtk.joint_msg([opening, 0.0], names=["left_grasp", "left_jaw1"]))
     rule, reason = crtk.refused("jaw/servo_jp", count + 1)
     assert rule == "names" and "left_grasp" in reason
-    assert grasp_opening(*crtk.setpoint()[5:]) == pytest.approx(opening - 0.04, abs=1e-9)
+    # Not moved by the refused ones (the watchdog's hold, 0.1 s after the last accepted one,
+    # puts the setpoint where the arm is: micro-radians behind it).
+    assert grasp_opening(*crtk.setpoint()[5:]) == pytest.approx(opening - 0.04, abs=1e-4)

@@ -27,6 +27,9 @@ from test.conftest import installed_executable
 from test.suture_planner.apps.test_bringup import alive
 
 STORAGES = ["mcap", "sqlite3"]
+WINDOW_MESSAGES = 500
+"""The runner is killed once the test has received this many measured_js of the stitch a
+second or more before: the bag must hold every one of them."""
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -99,10 +102,18 @@ def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before
     out = tmp_path / "run"
     runner = Runner(out, "--trials", "2", "--storage", storage)
     assert ros.spin_until(lambda: runner.saw("trial 2/2: suturing"), timeout=240.0), runner.stderr
-    ros.spin_until(lambda: False, timeout=2.0)  # well into the stitch
+    suturing_ns = time.time_ns()
+
+    def into_the_stitch() -> bool:
+        """More than WINDOW_MESSAGES received since the stitch began, a second ago or more."""
+        cutoff = time.time_ns() - 10**9
+        return sum(suturing_ns <= received <= cutoff for received, _ in seen) > WINDOW_MESSAGES
+
+    assert ros.spin_until(into_the_stitch, timeout=60.0)
     if runner.saw("trial 01 failed"):  # a loaded machine: the retry's stitch, then
         assert ros.spin_until(lambda: runner.count("trial 2/2: suturing") == 2, timeout=240.0)
-        ros.spin_until(lambda: False, timeout=2.0)
+        suturing_ns = time.time_ns()
+        assert ros.spin_until(into_the_stitch, timeout=60.0)
     nodes = children(runner.process.pid)
     assert len(nodes) == 3, nodes  # planner, IK and this trial's driver
     kill_ns = time.time_ns()
@@ -125,7 +136,7 @@ def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before
     # what the separate subscriber had received a second before the kill (since the bag began)
     window = {stamp for received, stamp in seen
               if received <= kill_ns - 10**9 and stamp >= min(recorded)}
-    assert len(window) > 500
+    assert len(window) > WINDOW_MESSAGES
     lost = sorted(window - set(recorded))
     assert not lost, (f"{len(lost)} lost, published {(kill_ns - lost[-1]) / 1e9:.2f} to "
                       f"{(kill_ns - lost[0]) / 1e9:.2f} s before the kill; the bag's last is "

@@ -174,13 +174,17 @@ def spread(bags) -> float:
     return float(np.sqrt(np.mean(np.square(deviations))))
 
 
-@pytest.mark.parametrize("storage", STORAGES, ids=[s.value for s in STORAGES])
-def test_spread_grows_with_the_drivers_errors(tmp_path, storage):
+def test_spread_grows_with_the_drivers_errors(tmp_path):
+    """Small errors recorded in one storage, large ones in the other: the spread is the
+    analysis's, whichever storage the bags are in."""
     base = np.array(TrialOptions.joint_offset_std)
+    small_storage, large_storage = STORAGES
     small = run_trials(TrialOptions(trials=2, seed=5, joint_offset_std=tuple(0.3 * base),
-                                    storage=storage, **FAST), tmp_path / "small", Progress())
+                                    storage=small_storage, **FAST), tmp_path / "small",
+                       Progress())
     large = run_trials(TrialOptions(trials=2, seed=5, joint_offset_std=tuple(3.0 * base),
-                                    storage=storage, **FAST), tmp_path / "large", Progress())
+                                    storage=large_storage, **FAST), tmp_path / "large",
+                       Progress())
     assert spread(large) > 3.0 * spread(small)
 
 
