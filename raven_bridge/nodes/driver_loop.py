@@ -26,6 +26,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 
+from raven_bridge.robot.joints import JOINTS, grasp_opening
 from raven_bridge.robot.kinematics import RavenArm
 from raven_bridge.robot.quaternion import quaternion_xyzw
 from raven_bridge.robot.servo_safety import ServoLimits
@@ -36,6 +37,7 @@ LATE_FACTOR = 1.5
 """A loop iteration starting this many periods after the previous one counts as late."""
 MAX_CATCH_UP = 100
 """Most simulation steps run in one loop iteration to catch up after a late wake-up."""
+JAW1, JAW2 = JOINTS.index("jaw1"), JOINTS.index("jaw2")
 
 
 def stamp(msg_stamp, ns: int) -> None:
@@ -63,6 +65,11 @@ class DriverArm:
     measured: tuple[JointState, np.ndarray, np.ndarray]
     setpoint: tuple[JointState, np.ndarray, np.ndarray]
     pose: PoseStamped = field(default_factory=PoseStamped)
+    """measured_cp's message."""
+    setpoint_pose: PoseStamped = field(default_factory=PoseStamped)
+    """setpoint_cp's message."""
+    grasp: dict = field(default_factory=dict)
+    """The grasp device's measured_js and setpoint_js (joint_state of its one joint)."""
     publishers: dict = field(default_factory=dict)
 
 
@@ -160,23 +167,37 @@ class ControlLoop:
         return publish, state
 
     def _publish_state(self, now: int) -> None:
-        """setpoint_js, measured_cp (FK of the measured joints just published), /joint_states."""
+        """setpoint_js, measured_cp (FK of the measured joints just published), setpoint_cp
+        (FK of the setpoint), /joint_states."""
         offset = 0
         msg, position, velocity = self._joint_states
         for arm in self.arms.values():
             stamp(arm.setpoint[0].header.stamp, now)
             arm.publishers["setpoint_js"].publish(arm.setpoint[0])
             measured = arm.measured[1]
-            tool = arm.kinematics.fk(measured)
-            pose = arm.pose.pose
-            pose.position.x, pose.position.y, pose.position.z = tool[:3, 3].tolist()
-            o = pose.orientation
-            o.x, o.y, o.z, o.w = quaternion_xyzw(tool)
-            stamp(arm.pose.header.stamp, now)
-            arm.publishers["measured_cp"].publish(arm.pose)
+            for topic, pose, joints in (("measured_cp", arm.pose, measured),
+                                        ("setpoint_cp", arm.setpoint_pose, arm.setpoint[1])):
+                _set_pose(pose, arm.kinematics.fk(joints), now)
+                arm.publishers[topic].publish(pose)
+            for topic, (_, joints, speeds) in (("measured_js", arm.measured),
+                                               ("setpoint_js", arm.setpoint)):
+                grasp, opening, opening_speed = arm.grasp[topic]
+                opening[0] = grasp_opening(joints[JAW1], joints[JAW2])
+                opening_speed[0] = grasp_opening(speeds[JAW1], speeds[JAW2])
+                stamp(grasp.header.stamp, now)
+                arm.publishers[f"grasp/{topic}"].publish(grasp)
             n = len(measured)
             position[offset:offset + n] = measured
             velocity[offset:offset + n] = arm.measured[2]
             offset += n
         stamp(msg.header.stamp, now)
         self._joint_states_publisher.publish(msg)
+
+
+def _set_pose(msg: PoseStamped, tool: np.ndarray, now: int) -> None:
+    """Write the 4x4 ``tool`` pose and the stamp ``now`` (ns) into ``msg``."""
+    pose = msg.pose
+    pose.position.x, pose.position.y, pose.position.z = tool[:3, 3].tolist()
+    o = pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_xyzw(tool)
+    stamp(msg.header.stamp, now)
