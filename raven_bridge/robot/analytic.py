@@ -1,4 +1,5 @@
-"""Closed-form Raven II IK (docs/raven2.md §10), used only to seed the Pinocchio solver.
+"""Closed-form Raven II IK (docs/raven2.md §10): seeds the Pinocchio solver, and solves whole
+pose sequences at once along one branch (``RavenArm.ik_branch``).
 
 Geometry from the modified-DH tables of §3 (S1 ``r2_kinematics``): frames 0–2 sit at the RCM,
 the wrist point is w = (q3 − 0.470)·z3 and the tool point is p = w + Lw·x5 with x5 ⟂ z6, so x5 is
@@ -10,6 +11,7 @@ Unlike S1 this never aborts a whole pose because one wrist candidate is near the
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,54 +69,70 @@ _DH = {
 _CONSTANTS = {arm: (dh.rx0, dh.rx1, dh.rx2_rz3) for arm, dh in _DH.items()}
 _INSERTION_WEIGHT = 1e4  # §10: an insertion difference ×100 (1 cm) counts like 1 rad
 _ROLL = 3
-_ANGLES = [0, 1, 3, 4, 5]
+#: Chain joints that are angles (the insertion, index 2, is a length).
+ANGLES = [0, 1, 3, 4, 5]
 _RX_PI = _rx(np.pi)
 # branches: x5 = sign·u, q3 = 0.47 − inside·r, θ2 = elbow·acos(…)
 _SIGN = np.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0])
 _INSIDE = np.array([1.0, 1.0, -1.0, -1.0, 1.0, 1.0, -1.0, -1.0])
 _ELBOW = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+BRANCHES = tuple(range(len(_SIGN)))
 
 
-def _wrap(angles: np.ndarray) -> np.ndarray:
+def wrap(angles: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [−π, π)."""
     return (angles + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def analytic_candidates(arm: str, target: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     """All exact chain solutions (K ≤ 8, 6) = (q1, q2, q3, q4, q5, yaw) for a tool pose (4x4,
     arm base frame), joint limits ignored, angles wrapped to [−π, π). Empty if none exists."""
-    dh = _DH[check_arm(arm)]
-    rx0, rx1, rx2_rz3 = _CONSTANTS[arm]
-    rot, p = target[:3, :3], target[:3, 3]
-    z6 = rot[:, 2]
-    perp = p - (p @ z6) * z6
-    norm = np.sqrt(perp @ perp)
-    if norm < tol:  # tool point on the jaw axis line through the RCM: x5 undefined
-        return np.empty((0, 6))
-    u = perp / norm
+    q, valid = branch_solutions(arm, np.asarray(target, dtype=float)[None], tol=tol)
+    return q[0][valid[0]]
 
-    wrist = p - (LW * _SIGN)[:, None] * u
-    r = np.sqrt(np.einsum("ij,ij->i", wrist, wrist))
-    q3 = -D4 - _INSIDE * r
-    z3 = wrist * (-_INSIDE / np.maximum(r, tol))[:, None]
+
+def branch_solutions(arm: str, targets: np.ndarray, branches: Sequence[int] = BRANCHES,
+                     tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """The chain solutions of ``branches`` (indices of the 8) for tool poses (N, 4, 4) at once:
+    joints (N, B, 6) as in :func:`analytic_candidates` and whether each exists (N, B). A
+    branch keeps its index from pose to pose, so following one follows one continuous
+    solution."""
+    dh = _DH[check_arm(arm)]
+    chosen = list(branches)
+    sign, inside, elbow = _SIGN[chosen], _INSIDE[chosen], _ELBOW[chosen]
+    rx0, rx1, rx2_rz3 = _CONSTANTS[arm]
+    rot, p = targets[:, :3, :3], targets[:, :3, 3]
+    z6 = rot[:, :, 2]
+    perp = p - np.einsum("ni,ni->n", p, z6)[:, None] * z6
+    norm = np.sqrt(np.einsum("ni,ni->n", perp, perp))
+    # On the jaw axis line through the RCM x5 is undefined: no branch exists there.
+    u = perp / np.maximum(norm, tol)[:, None]
+
+    wrist = p[:, None, :] - (LW * sign)[None, :, None] * u[:, None, :]
+    r = np.sqrt(np.einsum("nbi,nbi->nb", wrist, wrist))
+    q3 = -D4 - inside * r
+    z3 = wrist * (-inside / np.maximum(r, tol))[..., None]
     v = z3 @ rx0  # z3 before the α0 rotation: Rx(α0)ᵀ z3
     s1, c1, s2, c2 = np.sin(dh.alpha1), np.cos(dh.alpha1), np.sin(dh.alpha2), np.cos(dh.alpha2)
-    cos_t2 = (c1 * c2 - v[:, 2]) / (s1 * s2)
-    valid = (r > tol) & (np.abs(cos_t2) <= 1.0 + 1e-12)
-    t2 = _ELBOW * np.arccos(np.clip(cos_t2, -1.0, 1.0))
-    t1 = np.arctan2(v[:, 1], v[:, 0]) - np.arctan2(-c1 * s2 * np.cos(t2) - s1 * c2, s2 * np.sin(t2))
+    cos_t2 = (c1 * c2 - v[..., 2]) / (s1 * s2)
+    valid = (norm >= tol)[:, None] & (r > tol) & (np.abs(cos_t2) <= 1.0 + 1e-12)
+    t2 = elbow * np.arccos(np.clip(cos_t2, -1.0, 1.0))
+    t1 = np.arctan2(v[..., 1], v[..., 0]) - np.arctan2(-c1 * s2 * np.cos(t2) - s1 * c2,
+                                                       s2 * np.sin(t2))
 
     r03 = rx0 @ _rz(t1) @ rx1 @ _rz(t2) @ rx2_rz3
-    m = np.swapaxes(r03, 1, 2) @ (rot @ _RX_PI)  # R36·Rx(π) = Rz(θ4) Ry(−θ5) Rz(−θ6)
-    t4 = np.arctan2(m[:, 1, 2], m[:, 0, 2])
-    t5 = -np.arctan2(np.hypot(m[:, 0, 2], m[:, 1, 2]), m[:, 2, 2])
-    t6 = -np.arctan2(m[:, 2, 1], -m[:, 2, 0])
+    m = np.swapaxes(r03, -1, -2) @ (rot @ _RX_PI)[:, None]  # R36·Rx(π) = Rz(θ4) Ry(−θ5) Rz(−θ6)
+    t4 = np.arctan2(m[..., 1, 2], m[..., 0, 2])
+    t5 = -np.arctan2(np.hypot(m[..., 0, 2], m[..., 1, 2]), m[..., 2, 2])
+    t6 = -np.arctan2(m[..., 2, 1], -m[..., 2, 0])
 
-    x5 = np.outer(np.cos(t6), rot[:, 0]) - np.outer(np.sin(t6), rot[:, 1])  # R06·Rz(−θ6)·x̂
-    miss = x5 - _SIGN[:, None] * u
-    valid &= np.einsum("ij,ij->i", miss, miss) < tol**2
-    q = np.column_stack((t1, t2, q3, t4, t5, t6))
-    q[:, _ANGLES] = _wrap(q[:, _ANGLES] - dh.theta_offset)
-    return q[valid]
+    x5 = (np.cos(t6)[..., None] * rot[:, None, :, 0]
+          - np.sin(t6)[..., None] * rot[:, None, :, 1])  # R06·Rz(−θ6)·x̂
+    miss = x5 - sign[None, :, None] * u[:, None, :]
+    valid &= np.einsum("nbi,nbi->nb", miss, miss) < tol**2
+    q = np.stack((t1, t2, q3, t4, t5, t6), axis=-1)
+    q[..., ANGLES] = wrap(q[..., ANGLES] - dh.theta_offset)
+    return q, valid
 
 
 def nearest_within_limits(

@@ -8,7 +8,9 @@ the URDF).
 
 IK solves the 6-DOF chain (shoulder … wrist + grasp yaw, §8) for a given jaw opening G and maps
 the yaw back to jaw1 = −yaw + G/2, jaw2 = yaw + G/2. Cold solves are seeded with the closed form
-of §10 (nearest branch to ``q_seed``); trajectories are warm-started from the previous solution.
+of §10 (nearest branch to ``q_seed``); trajectories are warm-started from the previous solution,
+or (:meth:`RavenArm.ik_branch`) follow one closed-form branch through all poses at once, each
+pose checked by the forward kinematics against the solver's tolerances.
 """
 
 from __future__ import annotations
@@ -20,11 +22,18 @@ import numpy as np
 import pinocchio as pin
 
 from raven_bridge.robot import joints
-from raven_bridge.robot.analytic import analytic_candidates, nearest_within_limits
+from raven_bridge.robot.analytic import (
+    ANGLES,
+    analytic_candidates,
+    branch_solutions,
+    nearest_within_limits,
+    wrap,
+)
 from raven_bridge.robot.ik import IKOptions, IKResult, IKStatus, TrajectoryIKResult, solve
 from raven_bridge.robot.model import as_transform, load_arm_model
 
 FRAMES = ("tool", "needle_grasp")
+_SAME_SOLUTION = 1e-3  # rad or m: a closed-form solution this near a given one is that one
 
 
 class RavenArm:
@@ -180,6 +189,49 @@ class RavenArm:
             orientation_error=orientation_error,
         )
 
+    def ik_branch(
+        self,
+        targets: np.ndarray,
+        q_first: np.ndarray,
+        opening: float,
+        frame: str = "tool",
+    ) -> np.ndarray | None:
+        """Joints (N, 7) for poses (N, 4, 4, arm base) on the closed-form branch through
+        ``q_first`` (a solution of the first pose), the angles continued from pose to pose
+        (no wrapping): one vectorised solve for the whole sequence. None if the branch ceases
+        to exist (near the RCM the branches swap), leaves the limits, or misses a pose
+        (forward kinematics) by more than the solver's tolerances: then solve pose by pose
+        (:meth:`ik_trajectory`)."""
+        tools = as_transform(targets)
+        if _frame(frame) == "needle_grasp":
+            tools = tools @ self._grasp_to_tool
+        candidates, exists = branch_solutions(self.arm, tools[:1])
+        first = self._chain_q(np.asarray(q_first, dtype=float))
+        offset = candidates[0] - first
+        offset[:, ANGLES] = wrap(offset[:, ANGLES])
+        gap = np.where(exists[0], np.abs(offset).max(axis=1), np.inf)
+        branch = int(np.argmin(gap))
+        if gap[branch] > _SAME_SOLUTION:
+            return None
+        solutions, valid = branch_solutions(self.arm, tools, (branch,))
+        if not valid.all():
+            return None
+        path = solutions[:, 0]
+        steps = wrap(np.diff(path[:, ANGLES], axis=0))
+        path[:, ANGLES] = first[ANGLES] + offset[branch, ANGLES] + np.vstack(
+            (np.zeros(len(ANGLES)), np.cumsum(steps, axis=0)))
+        lower, upper = self._chain_limits(opening)
+        if np.any(path < lower) or np.any(path > upper):
+            return None
+        q = np.column_stack((path[:, :5], *joints.jaws(path[:, 5], opening)))
+        reached = self._tool_poses(q)
+        position = np.linalg.norm(reached[:, :3, 3] - tools[:, :3, 3], axis=1)
+        turn = np.swapaxes(reached[:, :3, :3], 1, 2) @ tools[:, :3, :3]
+        if (position.max() > self.options.position_tolerance
+                or _rotation_angle(turn).max() > self.options.orientation_tolerance):
+            return None
+        return q
+
     # ------------------------------------------------------------------ helpers
     def _solve(
         self, tool: np.ndarray, start: np.ndarray, lower: np.ndarray, upper: np.ndarray
@@ -252,6 +304,14 @@ class RavenArm:
         if best is None:
             return reference, IKStatus.JOINT_LIMIT
         return best, None
+
+
+def _rotation_angle(rotations: np.ndarray) -> np.ndarray:
+    """Angle (rad) of rotations (N, 3, 3), accurate near 0 and near π."""
+    skew = rotations - np.swapaxes(rotations, 1, 2)
+    sine = 0.5 * np.linalg.norm(skew[:, [2, 0, 1], [1, 2, 0]], axis=1)
+    cosine = 0.5 * (np.trace(rotations, axis1=1, axis2=2) - 1.0)
+    return np.arctan2(sine, cosine)
 
 
 def _frame(frame: str) -> str:

@@ -8,7 +8,10 @@ with room to spare by ``raven_ik_node``, which uses the full limits.
 
 Only the samples where the grasp pose changes are solved (an instrument holding still at its
 hand-off pose costs one IK solve). A *screen* solves every ``stride``-th of those first: a
-failing stitch is usually refused before the full solve. See docs/wound.md.
+failing stitch is usually refused before the full solve. The first pose is solved iteratively,
+the rest along its closed-form branch in one vectorised step, each pose verified by the forward
+kinematics; where that does not hold (the branch leaves the limits, a joint jumps) the poses are
+solved one by one, warm-started. See docs/wound.md.
 """
 
 from __future__ import annotations
@@ -148,38 +151,63 @@ def check_arm(cell: RobotCell, arm_name: str, poses_mm: np.ndarray, grasping: np
     in_metres = targets[solved].copy()
     in_metres[:, :3, 3] *= M_PER_MM
     targets_in_arm = arm.to_arm_frame(in_metres @ cell._jaw_from_grasp)
-    q, failure = _solve_until_failure(arm, targets_in_arm, cell.options.solve_opening)
+    tolerance = np.asarray(cell.options.step_tolerance)[:6]  # the IK's joints: the chain
+    q, failure = _solve_until_failure(arm, targets_in_arm, cell.options.solve_opening,
+                                      tolerance if stride == 1 else None)
     if failure is not None:
         index, reason = failure
         return ArmCheck(False, arm_name, roll, sample=int(solved[index]), reason=reason)
     if stride > 1:
         return ArmCheck(True, arm_name, roll)
     q = q[np.searchsorted(solved, np.arange(len(targets)), side="right") - 1]
-    yaw = joints.grasp_yaw(q[:, 5], q[:, 6])
-    # Steps of the IK's joints (the jaws' opening changes are commanded, not solved).
-    chain = np.column_stack((q[:, :5], yaw))
-    tolerance = np.append(np.asarray(cell.options.step_tolerance)[:5],
-                          cell.options.step_tolerance[5])
-    steps = np.abs(np.diff(chain, axis=0)) > tolerance
-    if steps.any():
-        sample, joint = np.argwhere(steps)[0]
+    chain = _chain(q)
+    jump = _first_jump(chain, tolerance)
+    if jump is not None:
+        sample, joint = jump
         name = arm.joint_names[joint] if joint < 5 else f"{arm.arm}_grasp_yaw"
-        jump = abs(chain[sample + 1, joint] - chain[sample, joint])
+        size = abs(chain[sample + 1, joint] - chain[sample, joint])
         return ArmCheck(False, arm_name, roll, sample=int(sample) + 1,
-                        reason=f"{name} jumps {jump:.3g} from sample {sample}, more than the "
+                        reason=f"{name} jumps {size:.3g} from sample {sample}, more than the "
                                f"driver's tolerance {tolerance[joint]:g}")
     opening = np.where(grasping, cell.options.grasp_opening, cell.options.release_opening)
-    q[:, 5], q[:, 6] = joints.jaws(yaw, opening)
+    q[:, 5], q[:, 6] = joints.jaws(chain[:, 5], opening)
     return ArmCheck(True, arm_name, roll, q=q)
 
 
-def _solve_until_failure(arm: RavenArm, targets: np.ndarray, opening: float
+def _chain(q: np.ndarray) -> np.ndarray:
+    """The IK's joints (N, 6) of software joints (N, 7): the first five and the grasp yaw
+    (the jaws' opening changes are commanded, not solved)."""
+    return np.column_stack((q[:, :5], joints.grasp_yaw(q[:, 5], q[:, 6])))
+
+
+def _first_jump(chain: np.ndarray, tolerance: np.ndarray) -> tuple[int, int] | None:
+    """(sample, joint) of the first step of ``chain`` larger than ``tolerance``, or None."""
+    steps = np.abs(np.diff(chain, axis=0)) > tolerance
+    if not steps.any():
+        return None
+    sample, joint = np.argwhere(steps)[0]
+    return int(sample), int(joint)
+
+
+def _solve_until_failure(arm: RavenArm, targets: np.ndarray, opening: float,
+                         tolerance: np.ndarray | None
                          ) -> tuple[np.ndarray, tuple[int, str] | None]:
-    """Warm-started IK in chunks of 1, 2, 4, ... up to :data:`CHUNK` poses, stopping after the
-    chunk of the first failure: an unreachable start costs one solve, not the trajectory."""
-    solutions = []
-    seed = None
-    start, size = 0, 1
+    """IK of every target: the first pose by the iterative solver, then all of them along its
+    closed-form branch at once (:meth:`~raven_bridge.robot.kinematics.RavenArm.ik_branch`),
+    taken if every pose is met within the solver's tolerances and the limits and (given a
+    ``tolerance``) no joint step exceeds it. Otherwise warm-started IK in chunks of 2, 4, ...
+    up to :data:`CHUNK` poses, stopping after the chunk of the first failure: an unreachable
+    start costs one solve, not the trajectory."""
+    first = arm.ik_trajectory(targets[:1], opening=opening, frame="needle_grasp")
+    if not first.ok:
+        return np.empty((0, 7)), (0, _failure_reason(arm, first, 0))
+    branch = arm.ik_branch(targets, first.q[0], opening, frame="needle_grasp")
+    if branch is not None and (tolerance is None or _first_jump(_chain(branch), tolerance)
+                               is None):
+        return branch, None
+    solutions = [first.q]
+    seed = first.q[-1]
+    start, size = 1, 2
     while start < len(targets):
         result = arm.ik_trajectory(targets[start:start + size], q_seed=seed, opening=opening,
                                    frame="needle_grasp")

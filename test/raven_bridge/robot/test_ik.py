@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from raven_bridge.robot import joints
-from raven_bridge.robot.analytic import analytic_candidates
+from raven_bridge.robot.analytic import analytic_candidates, branch_solutions
 from raven_bridge.robot.ik import IKError, IKOptions, IKStatus, clamp, diagnose, dls_step
 from raven_bridge.robot.kinematics import RavenArm
 
@@ -176,6 +176,58 @@ def test_trajectory_keeps_the_roll_turn_past_180_degrees() -> None:
     path[:, 3] = np.deg2rad(np.linspace(150.0, 181.0, 100))
     result = arm.ik_trajectory(arm.fk(path), q_seed=path[0])
     np.testing.assert_allclose(result.unwrap(), path, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", joints.ARMS)
+def test_branch_solutions_of_many_poses_are_each_poses_candidates(name: str) -> None:
+    arm = ARMS[name]
+    q = np.random.default_rng(8).uniform(arm.lower, arm.upper, size=(40, 7))
+    targets = arm.fk(q)
+    solutions, exists = branch_solutions(name, targets)
+    assert solutions.shape == (40, 8, 6) and exists.shape == (40, 8)
+    for target, row, valid in zip(targets, solutions, exists, strict=True):
+        np.testing.assert_allclose(row[valid], analytic_candidates(name, target), atol=1e-12)
+    one, one_exists = branch_solutions(name, targets, (3,))
+    np.testing.assert_array_equal(one[:, 0], solutions[:, 3])
+    np.testing.assert_array_equal(one_exists[:, 0], exists[:, 3])
+
+
+@pytest.mark.parametrize("name", joints.ARMS)
+def test_branch_ik_follows_the_path_as_the_iterative_solver_does(name: str) -> None:
+    """(The third smooth path passes the wrist within 1 mm of the RCM, where the branches swap:
+    that one is left to the pose-by-pose solver.)"""
+    arm = ARMS[name]
+    for seed in range(2):
+        path = smooth_path(arm, 300, seed)
+        targets = arm.fk(path, frame="needle_grasp")
+        q = arm.ik_branch(targets, path[0], 0.6, frame="needle_grasp")
+        iterative = arm.ik_trajectory(targets, q_seed=path[0], frame="needle_grasp")
+        np.testing.assert_allclose(q, path, atol=1e-9)
+        np.testing.assert_allclose(q, iterative.unwrap(), atol=1e-4)
+        for pose, target in zip(arm.fk(q, frame="needle_grasp"), targets, strict=True):
+            position, orientation = pose_errors(pose, target)
+            assert position < POSITION_TOL and orientation < ORIENTATION_TOL
+
+
+def test_branch_ik_continues_the_roll_past_180_degrees() -> None:
+    arm = ARMS["left"]
+    path = np.tile([0.6, 1.4, 0.33, 0.0, 0.2, 0.5, 0.5], (100, 1))
+    path[:, 3] = np.deg2rad(np.linspace(150.0, 181.0, 100))
+    np.testing.assert_allclose(arm.ik_branch(arm.fk(path), path[0], 1.0), path, atol=1e-9)
+
+
+def test_branch_ik_refuses_a_path_leaving_the_limits_or_the_workspace() -> None:
+    arm = ARMS["right"]
+    path = smooth_path(arm, 60, 4)
+    beyond = path.copy()
+    beyond[30:, 2] = arm.upper[2] + 0.01  # insertion past its limit
+    assert arm.ik_branch(arm.fk(beyond), path[0], 0.6) is None
+    far = arm.fk(path)
+    far[20, :3, 3] *= 3.0
+    assert arm.ik_branch(far, path[0], 0.6) is None
+    assert arm.ik_branch(arm.fk(path), path[0] + 0.1, 0.6) is None  # not a solution of pose 0
+    near_the_rcm = smooth_path(arm, 300, 2)
+    assert arm.ik_branch(arm.fk(near_the_rcm), near_the_rcm[0], 0.6) is None
 
 
 def test_trajectory_reports_first_failure_and_recovers() -> None:

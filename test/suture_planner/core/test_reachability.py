@@ -67,6 +67,32 @@ def test_a_full_check_returns_joints_for_every_sample_and_the_screen_agrees(cell
     np.testing.assert_allclose(opening[stitch.receiver_grasping], math.radians(10))
 
 
+@pytest.mark.parametrize("role", ["receiver", "driver"])
+def test_a_full_check_meets_every_pose_as_the_pose_by_pose_solver_does(cell, paper_stitch,
+                                                                        role):
+    """The receiver (left arm, nominal grasp) and the driver (right arm, jaws swapped): every
+    sample within the IK tolerances and the margined limits, on the iterative solver's branch."""
+    stitch = paper_stitch
+    if role == "receiver":
+        arm, poses, grasping = "left", stitch.receiver_grasp_poses, stitch.receiver_grasping
+    else:
+        arm, grasping = "right", stitch.driver_grasping
+        poses = stitch.driver_grasp_poses @ np.diag([1.0, -1.0, -1.0, 1.0])
+    full = check_arm(cell, arm, poses, grasping)
+    assert full.ok
+    robot = cell.arms[arm]
+    in_metres = poses.copy()
+    in_metres[:, :3, 3] *= 1e-3
+    in_arm = robot.to_arm_frame(in_metres)
+    reached = robot.fk(full.q, frame="needle_grasp")
+    np.testing.assert_allclose(reached[:, :3, 3], in_arm[:, :3, 3], atol=1e-6)
+    np.testing.assert_allclose(reached[:, :3, :3], in_arm[:, :3, :3], atol=1e-5)
+    iterative = robot.ik_trajectory(in_arm, opening=cell.options.solve_opening,
+                                    frame="needle_grasp")
+    np.testing.assert_allclose(full.q[:, :5], iterative.unwrap()[:, :5], atol=1e-4)
+    assert np.all(full.q[:, :5] >= robot.lower[:5]) and np.all(full.q[:, :5] <= robot.upper[:5])
+
+
 def test_a_failure_names_the_arm_the_sample_and_why(cell, paper_stitch):
     far = paper_stitch.driver_grasp_poses.copy()
     far[:, 2, 3] -= 400.0
