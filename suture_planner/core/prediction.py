@@ -143,8 +143,9 @@ def error_scales(model: ErrorModel) -> np.ndarray:
 class Outcome:
     """Model outputs of every draw (arrays of the broadcast shape)."""
 
-    parameters: np.ndarray  # (6, ...) in PARAMETER_NAMES order (e as distances, s_n signed)
-    signed: np.ndarray  # (6, ...) the same with signed e offsets
+    parameters: np.ndarray | None  # (6, ...) in PARAMETER_NAMES order (e as distances, s_n
+    # signed); None when not asked for (a screen)
+    signed: np.ndarray | None  # (6, ...) the same with signed e offsets
     margins: dict[str, np.ndarray]
     handoff_length: np.ndarray
     deviations: np.ndarray  # (6, ...) |error| from the true tissue's ideal, for the cost
@@ -185,8 +186,9 @@ def _in_needle_frame(seat: _Seat, center: tuple, omega_x: np.ndarray, point: tup
     return np.arctan2(-s * a + c * b, c * a + s * b)
 
 
-def outcome(stitch: Stitch, errors: np.ndarray) -> Outcome:
-    """Carry errors ``(..., sources + joints)`` (model units) through the model."""
+def outcome(stitch: Stitch, errors: np.ndarray, parameters: bool = True) -> Outcome:
+    """Carry errors ``(..., sources + joints)`` (model units) through the model; without
+    ``parameters`` only the margins, hand-off length and deviations (what a screen needs)."""
     e = np.moveaxis(np.asarray(errors, dtype=float), -1, 0)
     tissue, limits = stitch.tissue, stitch.constraints
     true = _SampledTissue(np.minimum(tissue.tissue_angle + e[0], math.pi),
@@ -216,14 +218,16 @@ def outcome(stitch: Stitch, errors: np.ndarray) -> Outcome:
     margins = dict(ev.margins)
     margins["entry_on_tissue"] = true.surface_length - entry_offset
     margins["grasp_switching"] = handoff - limits.min_grasp_length
+    deviations = ev.deviations(true)
+    deviations[0], deviations[1] = np.abs(beta_in - _HALF_PI), np.abs(entry_offset)
+    if not parameters:
+        return Outcome(None, None, margins, handoff, deviations)
     center_x = _needle_center_x(true, ev, s0, seat, beta_in)
     signed = np.stack([beta_in, entry_offset, ev.d_h, center_x + 0.0 * ev.d_h,
                        ev.beta_out, ev.exit_offset])
-    parameters = signed.copy()
-    parameters[[1, 5]] = np.abs(parameters[[1, 5]])
-    deviations = ev.deviations(true)
-    deviations[0], deviations[1] = np.abs(beta_in - _HALF_PI), np.abs(entry_offset)
-    return Outcome(parameters, signed, margins, handoff, deviations)
+    values = signed.copy()
+    values[[1, 5]] = np.abs(values[[1, 5]])
+    return Outcome(values, signed, margins, handoff, deviations)
 
 
 def _entry(true: _SampledTissue, ev, s0, l0, seat: _Seat, omega_tip: np.ndarray

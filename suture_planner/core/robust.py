@@ -106,21 +106,34 @@ def fine_rows(row: np.ndarray) -> np.ndarray:
 
 def screen_rows(result, stitch: Stitch, model: ErrorModel, rows: np.ndarray, seed: int,
             samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Nominal feasibility, P(success) and expected cost of every candidate row."""
+    """Nominal feasibility, P(success) and expected cost of every candidate row (NaN where
+    the row is nominally infeasible: no caller takes those)."""
     tissue, limits = result.tissue, result.constraints
     nominal = evaluate(tissue, limits, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3])
     feasible = nominal.feasible
+    probability, expected = np.full(len(rows), math.nan), np.full(len(rows), math.nan)
+    kept = rows[feasible]
+    if not len(kept):
+        return feasible, probability, expected
     draws = standard_draws(samples, seed + 1) * error_scales(model)
-    grid = replace(stitch, s0=rows[:, 0, None], l0=rows[:, 1, None], d_c=rows[:, 2, None],
-                   a_n=rows[:, 3, None])
-    out = outcome(grid, draws[None, :, :])
+    grid = replace(stitch, s0=kept[:, 0, None], l0=kept[:, 1, None],
+                   d_c=_smallest(kept[:, 2]), a_n=_smallest(kept[:, 3]))
+    out = outcome(grid, draws[None, :, :], parameters=False)
     ok = np.ones(out.handoff_length.shape, dtype=bool)
     for name in CONSTRAINT_NAMES:
         ok &= out.margins[name] >= 0.0
     costs = _cost(result, out.deviations)
     finite = np.isfinite(costs)
-    expected = np.where(finite, costs, 0.0).sum(axis=1) / np.maximum(finite.sum(axis=1), 1)
-    return feasible, ok.mean(axis=1), expected
+    probability[feasible] = ok.mean(axis=1)
+    expected[feasible] = np.where(finite, costs, 0.0).sum(axis=1) / np.maximum(
+        finite.sum(axis=1), 1)
+    return feasible, probability, expected
+
+
+def _smallest(column: np.ndarray) -> np.ndarray:
+    """A column of rows as a (K, 1) grid axis, or as one value when every row holds it (the
+    same numbers broadcast, and the draws' terms of one needle are computed once)."""
+    return column[:1, None] if np.all(column == column[0]) else column[:, None]
 
 
 def robust_choice(result, model: ErrorModel, min_success: float = 0.95, seed: int = 0):
