@@ -25,6 +25,7 @@ does not. A wound estimated from a point cloud passes its estimate's std with
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import warnings
@@ -124,7 +125,10 @@ class WoundDraws:
     offsets: dict[str, np.ndarray]
 
     @classmethod
+    @functools.lru_cache(maxsize=2)
     def draw(cls, stitches: int, samples: int, seed: int) -> WoundDraws:
+        """The draws of a seed (read-only, kept: the robust choice predicts its nominal plan
+        and its candidates from the same draws)."""
         if samples < 2:
             raise InvalidInputError("samples", f"must be at least 2, got {samples}")
         rng = np.random.default_rng([seed, 28])
@@ -132,6 +136,8 @@ class WoundDraws:
         offsets = {arm: rng.standard_normal((samples, JOINT_COUNT)) for arm in ("right", "left")}
         grasp = rng.standard_normal((stitches, samples, 2))
         noise = rng.standard_normal((stitches, samples, JOINT_COUNT))
+        for array in (tissue, grasp, noise, *offsets.values()):
+            array.flags.writeable = False
         return cls(tissue, grasp, noise, offsets)
 
     def errors(self, model: ErrorModel, number: int, arm: str) -> np.ndarray:

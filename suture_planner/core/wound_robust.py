@@ -59,7 +59,6 @@ from suture_planner.core.wound_prediction import (
     WoundPrediction,
     model_stitch,
     predict_wound,
-    stitch_robot_map,
 )
 
 SCOPES = ("stitch", "wound")
@@ -192,16 +191,15 @@ def _placement(result, needle, row: np.ndarray) -> ModelStitch:
                        moved.cost, moved.constraints)
 
 
-def _representative_stitch(result, nominal: WoundPlan, sites: Sequence[StitchSite],
+def _representative_stitch(result, nominal: WoundPlan, own_maps: dict[int, np.ndarray],
                            tissue: TissueGeometry, model: ErrorModel) -> Stitch:
     """The screen's stitch of one tissue: the robot map of the nominal plan's most sensitive
     served stitch of that tissue, else the default work cell's (right arm)."""
-    maps = [stitch_robot_map(s) for s in nominal.stitches if s.site.tissue == tissue]
-    maps = [m for m in maps if m is not None]
+    maps = [own_maps[s.index] for s in nominal.stitches
+            if s.site.tissue == tissue and s.index in own_maps]
     stitch, _ = stitch_of(result, model)
     if maps:
-        stitch = replace(stitch, robot_matrix=max(
-            maps, key=lambda m: float(np.abs(m.matrix).sum())).matrix)
+        stitch = replace(stitch, robot_matrix=max(maps, key=lambda m: float(np.abs(m).sum())))
     return stitch
 
 
@@ -222,10 +220,10 @@ def _robust_plan(wound: Wound, nominal: WoundPlan, nominal_prediction: WoundPred
                  trajectory_options: TrajectoryOptions | None, seed: int, samples: int
                  ) -> tuple[WoundPlan, WoundPrediction, float]:
     """The robust wound plan, its joint prediction and summed expected cost (module doc)."""
-    screens = {t: _screen(r, _representative_stitch(r, nominal, sites, t, model), model, seed)
-               for t, r in results.items()}
-    own_maps = {s.index: m.matrix for s in nominal.stitches
-                if (m := stitch_robot_map(s)) is not None}
+    own_maps = {p.index: p.robot.matrix for p in nominal_prediction.stitches
+                if p.robot is not None}  # each served stitch's map at its own driver
+    screens = {t: _screen(r, _representative_stitch(r, nominal, own_maps, t, model), model,
+                          seed) for t, r in results.items()}
     target = min_success if scope == "stitch" else min_success ** (1.0 / len(sites))
     best: tuple[WoundPlan, WoundPrediction, float] | None = None
     for _ in range(_TARGET_RAISES + 1 if scope == "wound" else 1):
@@ -284,14 +282,15 @@ def _own_maps(wound: Wound, candidate: WoundPlan, prediction: WoundPrediction,
               ) -> tuple[WoundPlan, WoundPrediction]:
     """Screen again, each with its own robot map, the stitches that miss ``target`` under it;
     the re-placed plan if it is served and more probable at its least probable stitch."""
-    missing = {s.index: s for s, p in zip(candidate.stitches, prediction.stitches, strict=True)
+    missing = {s.index: (s, p.robot)
+               for s, p in zip(candidate.stitches, prediction.stitches, strict=True)
                if p.success_probability < target and p.robot is not None}
     if not missing:
         return candidate, prediction
     moved = list(placements)
-    for index, stitch in missing.items():
+    for index, (stitch, robot) in missing.items():
         site = stitch.site
-        own = model_stitch(stitch, stitch_robot_map(stitch).matrix)
+        own = model_stitch(stitch, robot.matrix)
         screen = _screen(results[site.tissue], own, model, seed)
         pick = _pick(screen, needle.name, target, model, seed)
         if pick is not None:
