@@ -19,8 +19,11 @@ constraint; it is not the product of the stitches' probabilities where errors ar
 spacing error between neighbouring stitches is the difference of their bites' shifts along the
 wound line (the robot's along-line map applied to each stitch's joint errors): an offset shared
 by two stitches of the same arm at nearby poses mostly cancels, one of two different arms
-does not. A wound estimated from a point cloud passes its estimate's std with
-:class:`TissueUncertainty`, which replaces the error model's tissue terms. See docs/wound.md.
+does not. The sensor noise is white from sample to sample, and a measured bite averages it
+over its two crossings: it enters the bite at a third of its variance
+(:data:`BITE_NOISE_SCALE`), while the constraints see it held over the stitch. A wound
+estimated from a point cloud passes its estimate's std with :class:`TissueUncertainty`,
+which replaces the error model's tissue terms. See docs/wound.md.
 """
 
 from __future__ import annotations
@@ -42,6 +45,11 @@ from suture_planner.core.trajectory import Phase
 
 #: Draw columns shared by every stitch of a wound: the tissue measurement (SOURCES[:6]).
 SHARED_SOURCES = SOURCES[:6]
+#: The sensor noise's share (std) in a measured bite's along-line shift, against a noise held
+#: over the stitch: the bite is the mid-point of the entry and exit crossings, each found
+#: between two samples of white noise (weights 1 - f and f, mean square sum 2/3), so its
+#: variance is (2/3 + 2/3) / 4 = 1/3 of the held noise's (docs/wound.md, Calibration).
+BITE_NOISE_SCALE = math.sqrt(1.0 / 3.0)
 
 
 @dataclass(frozen=True)
@@ -147,9 +155,15 @@ class WoundDraws:
                   + self.noise[number] * np.asarray(model.joint_noise_std))
         return np.hstack([self.tissue * scales[:6], self.grasp[number] * scales[6:8], joints])
 
+    def bite_joint_errors(self, model: ErrorModel, number: int, arm: str) -> np.ndarray:
+        """The joint errors (N, 7) that shift stitch ``number``'s measured bite: the offsets,
+        and the sensor noise at :data:`BITE_NOISE_SCALE` of its std."""
+        return (self.offsets[arm] * np.asarray(model.joint_offset_std)
+                + self.noise[number] * (BITE_NOISE_SCALE * np.asarray(model.joint_noise_std)))
 
-def _stitch_outcome(stitch, robot: RobotSensitivity, errors: np.ndarray, model: ErrorModel
-                    ) -> tuple[StitchPrediction, np.ndarray, np.ndarray]:
+
+def _stitch_outcome(stitch, robot: RobotSensitivity, errors: np.ndarray,
+                    bite_joints: np.ndarray) -> tuple[StitchPrediction, np.ndarray, np.ndarray]:
     out = outcome(model_stitch(stitch, robot.matrix), errors)
     ok = np.ones(errors.shape[0], dtype=bool)
     for name in CONSTRAINT_NAMES:
@@ -157,7 +171,7 @@ def _stitch_outcome(stitch, robot: RobotSensitivity, errors: np.ndarray, model: 
     with warnings.catch_warnings():  # a draw whose circle misses the tissue is NaN
         warnings.simplefilter("ignore", RuntimeWarning)
         std = np.nanstd(out.parameters, axis=1)
-    along = errors[:, len(SOURCES):] @ robot.along_line
+    along = bite_joints @ robot.along_line
     prediction = StitchPrediction(
         stitch.index, stitch.driver_arm, float(ok.mean()),
         SutureParameters(*(float(v) for v in std)),
@@ -190,7 +204,8 @@ def predict_wound(plan, model: ErrorModel | None = None, samples: int = DEFAULT_
             every[:] = False
             continue
         prediction, ok, along = _stitch_outcome(
-            stitch, robot, draws.errors(model, number, stitch.driver_arm), model)
+            stitch, robot, draws.errors(model, number, stitch.driver_arm),
+            draws.bite_joint_errors(model, number, stitch.driver_arm))
         predictions.append(prediction)
         alongs.append(along)
         every &= ok

@@ -7,11 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from raven_bridge.robot.joints import ARMS
 from suture_planner.core.error_model import ErrorModel, TissueUncertainty
 from suture_planner.core.errors import InvalidInputError
 from suture_planner.core.paper import PAPER_CONSTRAINTS, PAPER_TISSUE
 from suture_planner.core.prediction import predict_stitch
 from suture_planner.core.reachability import RobotCell
+from suture_planner.core.replan import line_arc, measure_stitch
 from suture_planner.core.robot_error import GRASP_FRAME, _arm
 from suture_planner.core.workcell import default_wound_pose
 from suture_planner.core.wound import Wound
@@ -140,6 +142,36 @@ def test_a_shared_offset_cancels_in_the_spacing_and_noise_does_not(straight):
     for k, spacing in enumerate(noisy.spacing_std):
         pair = np.hypot(noisy.stitches[k].along_line_std, noisy.stitches[k + 1].along_line_std)
         assert spacing == pytest.approx(pair, rel=0.05)
+
+
+def _measured_spacing_std(plan, model: ErrorModel, trials: int) -> np.ndarray:
+    """Spacing error std per pair of bites measured (measure_stitch) from tip paths through
+    the forward kinematics of the planned joints plus each trial's offsets and white noise per
+    sample, as the mock driver's measured joints carry them."""
+    rng = np.random.default_rng(11)
+    arcs = np.empty((trials, len(plan.stitches)))
+    for trial in range(trials):
+        offsets = {arm: rng.standard_normal(7) * model.joint_offset_std for arm in ARMS}
+        for k, stitch in enumerate(plan.stitches):
+            arm, path = stitch.driver_arm, stitch.trajectory
+            q = stitch.joints[arm] + offsets[arm]
+            q = q + rng.standard_normal(q.shape) * model.joint_noise_std
+            grasp = _arm(arm).fk_base(q, GRASP_FRAME)
+            grasp[:, :3, 3] *= 1e3
+            needle = grasp @ np.linalg.inv(path.driver_grasp_poses) @ path.needle_poses
+            tips = needle[:, :3, 3] + path.needle_radius_mm * needle[:, :3, 0]
+            arcs[trial, k] = line_arc(Wound(**STRAIGHT), measure_stitch(stitch, tips).bite_mm)
+    return np.std(np.diff(arcs, axis=1), axis=0, ddof=1)
+
+
+def test_the_spacing_std_is_that_of_bites_measured_under_white_sensor_noise(straight):
+    """The measured bite averages the noise of its two crossings: a third of the variance of a
+    noise held over the stitch. 80 replayed trials: the std's standard error is about 8 %."""
+    model = replace(ErrorModel.zero(), joint_offset_std=ErrorModel().joint_offset_std,
+                    joint_noise_std=ErrorModel().joint_noise_std)
+    predicted = np.array(predict_wound(straight, model).spacing_std)
+    measured = _measured_spacing_std(straight, model, trials=80)
+    assert measured / predicted == pytest.approx(np.ones(len(predicted)), abs=0.25)
 
 
 def test_a_wound_estimates_uncertainty_replaces_the_tissue_terms(straight):
