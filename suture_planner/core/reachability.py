@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from raven_bridge.robot import joints
-from raven_bridge.robot.ik import IKOptions, IKStatus
+from raven_bridge.robot.ik import IKOptions, IKStatus, TrajectoryIKResult
 from raven_bridge.robot.kinematics import RavenArm
 
 M_PER_MM = 1e-3
@@ -137,11 +137,15 @@ def changing_samples(poses: np.ndarray) -> np.ndarray:
 
 
 def check_arm(cell: RobotCell, arm_name: str, poses_mm: np.ndarray, grasping: np.ndarray,
-              roll: float = 0.0, stride: int = 1) -> ArmCheck:
+              roll: float = 0.0, stride: int = 1,
+              first_solves: dict[tuple[str, bytes], TrajectoryIKResult] | None = None
+              ) -> ArmCheck:
     """IK of ``arm_name`` along the grasp poses (N, 4, 4, mm, in raven_base) turned by ``roll``.
 
     With ``stride`` > 1 only every stride-th changing sample is solved (a screen: no joints
     returned). Joint steps are checked against the driver's tolerance on a full solve.
+    ``first_solves``: the first poses' iterative solves, kept by the caller over the checks of
+    one search (a screen and the full check of the same poses share their first pose).
     """
     arm = cell.arms[arm_name]
     targets = rolled(np.asarray(poses_mm, dtype=float), roll)
@@ -152,7 +156,13 @@ def check_arm(cell: RobotCell, arm_name: str, poses_mm: np.ndarray, grasping: np
     in_metres[:, :3, 3] *= M_PER_MM
     targets_in_arm = arm.to_arm_frame(in_metres @ cell._jaw_from_grasp)
     tolerance = np.asarray(cell.options.step_tolerance)[:6]  # the IK's joints: the chain
-    q, failure = _solve_until_failure(arm, targets_in_arm, cell.options.solve_opening,
+    opening = cell.options.solve_opening
+    key = (arm_name, np.append(targets_in_arm[0].ravel(), opening).tobytes())
+    solves = {} if first_solves is None else first_solves
+    if key not in solves:
+        solves[key] = arm.ik_trajectory(targets_in_arm[:1], opening=opening,
+                                        frame="needle_grasp")
+    q, failure = _solve_until_failure(arm, targets_in_arm, solves[key], opening,
                                       tolerance if stride == 1 else None)
     if failure is not None:
         index, reason = failure
@@ -189,16 +199,16 @@ def _first_jump(chain: np.ndarray, tolerance: np.ndarray) -> tuple[int, int] | N
     return int(sample), int(joint)
 
 
-def _solve_until_failure(arm: RavenArm, targets: np.ndarray, opening: float,
-                         tolerance: np.ndarray | None
+def _solve_until_failure(arm: RavenArm, targets: np.ndarray, first: TrajectoryIKResult,
+                         opening: float, tolerance: np.ndarray | None
                          ) -> tuple[np.ndarray, tuple[int, str] | None]:
-    """IK of every target: the first pose by the iterative solver, then all of them along its
-    closed-form branch at once (:meth:`~raven_bridge.robot.kinematics.RavenArm.ik_branch`),
-    taken if every pose is met within the solver's tolerances and the limits and (given a
-    ``tolerance``) no joint step exceeds it. Otherwise warm-started IK in chunks of 2, 4, ...
+    """IK of every target: ``first`` is the iterative solve of the first pose, then all of them
+    go along its closed-form branch at once
+    (:meth:`~raven_bridge.robot.kinematics.RavenArm.ik_branch`), taken if every pose is met
+    within the solver's tolerances and the limits and (given a ``tolerance``) no joint step
+    exceeds it. Otherwise warm-started IK in chunks of 2, 4, ...
     up to :data:`CHUNK` poses, stopping after the chunk of the first failure: an unreachable
     start costs one solve, not the trajectory."""
-    first = arm.ik_trajectory(targets[:1], opening=opening, frame="needle_grasp")
     if not first.ok:
         return np.empty((0, 7)), (0, _failure_reason(arm, first, 0))
     branch = arm.ik_branch(targets, first.q[0], opening, frame="needle_grasp")

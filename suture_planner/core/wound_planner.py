@@ -154,6 +154,7 @@ class _Search:
     checks: int = 0
     preferred: dict[str, Grasp] = field(default_factory=dict)
     trajectories: dict[tuple, NeedleTrajectory] = field(default_factory=dict)
+    first_solves: dict = field(default_factory=dict)  # check_arm's, over this search
 
 
 def grasp_options(rolls: Iterable[float]) -> tuple[Grasp, ...]:
@@ -230,7 +231,8 @@ def _serve_role(search: _Search, arm: str, poses: np.ndarray, grasping: np.ndarr
         targets = poses @ grasp.transform()
         for stride in dict.fromkeys((search.cell.options.screen_stride, 1)):
             search.checks += 1
-            check = check_arm(search.cell, arm, targets, grasping, stride=stride)
+            check = check_arm(search.cell, arm, targets, grasping, stride=stride,
+                              first_solves=search.first_solves)
             if not check.ok:
                 break
         if check.ok:
