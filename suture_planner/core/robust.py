@@ -75,7 +75,8 @@ def _cost(result, deviations: np.ndarray) -> np.ndarray:
     span = norm.maximum - norm.minimum
     scale = np.divide(result.weights.as_array(), span, out=np.zeros(6), where=span > 0.0)
     shifted = deviations - norm.minimum.reshape((6,) + (1,) * (deviations.ndim - 1))
-    return np.tensordot(scale, shifted, axes=1)
+    # einsum, not tensordot: a threaded BLAS product of 6 rows costs more than it saves.
+    return np.einsum("i,i...->...", scale, shifted)
 
 
 def candidate_rows(result) -> tuple[np.ndarray, list]:
