@@ -195,13 +195,14 @@ class RavenArm:
         q_first: np.ndarray,
         opening: float,
         frame: str = "tool",
-    ) -> np.ndarray | None:
-        """Joints (N, 7) for poses (N, 4, 4, arm base) on the closed-form branch through
-        ``q_first`` (a solution of the first pose), the angles continued from pose to pose
-        (no wrapping): one vectorised solve for the whole sequence. None if the branch ceases
-        to exist (near the RCM the branches swap), leaves the limits, or misses a pose
-        (forward kinematics) by more than the solver's tolerances: then solve pose by pose
-        (:meth:`ik_trajectory`)."""
+    ) -> np.ndarray:
+        """Joints (M, 7) of the leading poses of ``targets`` (N, 4, 4, arm base) on the
+        closed-form branch through ``q_first`` (a solution of the first pose), the angles
+        continued from pose to pose (no wrapping): one vectorised solve for the whole sequence.
+        M = N when the branch holds; it stops before the first pose where the branch ceases to
+        exist (near the RCM the branches swap), leaves the limits, or misses the pose (forward
+        kinematics) by more than the solver's tolerances (M = 0: ``q_first`` is on no branch).
+        The caller solves the rest pose by pose (:meth:`ik_trajectory`)."""
         tools = as_transform(targets)
         if _frame(frame) == "needle_grasp":
             tools = tools @ self._grasp_to_tool
@@ -212,25 +213,21 @@ class RavenArm:
         gap = np.where(exists[0], np.abs(offset).max(axis=1), np.inf)
         branch = int(np.argmin(gap))
         if gap[branch] > _SAME_SOLUTION:
-            return None
+            return np.empty((0, 7))
         solutions, valid = branch_solutions(self.arm, tools, (branch,))
-        if not valid.all():
-            return None
         path = solutions[:, 0]
         steps = wrap(np.diff(path[:, ANGLES], axis=0))
         path[:, ANGLES] = first[ANGLES] + offset[branch, ANGLES] + np.vstack(
             (np.zeros(len(ANGLES)), np.cumsum(steps, axis=0)))
         lower, upper = self._chain_limits(opening)
-        if np.any(path < lower) or np.any(path > upper):
-            return None
+        met = valid[:, 0] & np.all((path >= lower) & (path <= upper), axis=1)
         q = np.column_stack((path[:, :5], *joints.jaws(path[:, 5], opening)))
         reached = self._tool_poses(q)
         position = np.linalg.norm(reached[:, :3, 3] - tools[:, :3, 3], axis=1)
         turn = np.swapaxes(reached[:, :3, :3], 1, 2) @ tools[:, :3, :3]
-        if (position.max() > self.options.position_tolerance
-                or _rotation_angle(turn).max() > self.options.orientation_tolerance):
-            return None
-        return q
+        met &= ((position <= self.options.position_tolerance)
+                & (_rotation_angle(turn) <= self.options.orientation_tolerance))
+        return q[:len(met) if met.all() else int(np.argmin(met))]
 
     # ------------------------------------------------------------------ helpers
     def _solve(

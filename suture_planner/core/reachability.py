@@ -206,18 +206,19 @@ def _solve_until_failure(arm: RavenArm, targets: np.ndarray, first: TrajectoryIK
     go along its closed-form branch at once
     (:meth:`~raven_bridge.robot.kinematics.RavenArm.ik_branch`), taken if every pose is met
     within the solver's tolerances and the limits and (given a ``tolerance``) no joint step
-    exceeds it. Otherwise warm-started IK in chunks of 2, 4, ...
-    up to :data:`CHUNK` poses, stopping after the chunk of the first failure: an unreachable
-    start costs one solve, not the trajectory."""
+    exceeds it. Otherwise warm-started IK from the last pose the branch met (from the first
+    if a step exceeds the tolerance) in chunks of 2, 4, ... up to :data:`CHUNK` poses,
+    stopping after the chunk of the first failure: an unreachable pose costs one chunk."""
     if not first.ok:
         return np.empty((0, 7)), (0, _failure_reason(arm, first, 0))
     branch = arm.ik_branch(targets, first.q[0], opening, frame="needle_grasp")
-    if branch is not None and (tolerance is None or _first_jump(_chain(branch), tolerance)
-                               is None):
-        return branch, None
-    solutions = [first.q]
-    seed = first.q[-1]
-    start, size = 1, 2
+    if len(branch) == len(targets):
+        if tolerance is None or _first_jump(_chain(branch), tolerance) is None:
+            return branch, None
+        branch = branch[:1]
+    solutions = [branch if len(branch) else first.q]
+    start, size = len(solutions[0]), 2
+    seed = solutions[0][-1]
     while start < len(targets):
         result = arm.ik_trajectory(targets[start:start + size], q_seed=seed, opening=opening,
                                    frame="needle_grasp")

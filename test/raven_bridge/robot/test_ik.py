@@ -202,6 +202,7 @@ def test_branch_ik_follows_the_path_as_the_iterative_solver_does(name: str) -> N
         targets = arm.fk(path, frame="needle_grasp")
         q = arm.ik_branch(targets, path[0], 0.6, frame="needle_grasp")
         iterative = arm.ik_trajectory(targets, q_seed=path[0], frame="needle_grasp")
+        assert q.shape == path.shape
         np.testing.assert_allclose(q, path, atol=1e-9)
         np.testing.assert_allclose(q, iterative.unwrap(), atol=1e-4)
         for pose, target in zip(arm.fk(q, frame="needle_grasp"), targets, strict=True):
@@ -216,18 +217,20 @@ def test_branch_ik_continues_the_roll_past_180_degrees() -> None:
     np.testing.assert_allclose(arm.ik_branch(arm.fk(path), path[0], 1.0), path, atol=1e-9)
 
 
-def test_branch_ik_refuses_a_path_leaving_the_limits_or_the_workspace() -> None:
+def test_branch_ik_stops_before_the_path_leaves_the_limits_or_the_workspace() -> None:
     arm = ARMS["right"]
     path = smooth_path(arm, 60, 4)
     beyond = path.copy()
     beyond[30:, 2] = arm.upper[2] + 0.01  # insertion past its limit
-    assert arm.ik_branch(arm.fk(beyond), path[0], 0.6) is None
+    np.testing.assert_allclose(arm.ik_branch(arm.fk(beyond), path[0], 0.6), path[:30], atol=1e-9)
     far = arm.fk(path)
     far[20, :3, 3] *= 3.0
-    assert arm.ik_branch(far, path[0], 0.6) is None
-    assert arm.ik_branch(arm.fk(path), path[0] + 0.1, 0.6) is None  # not a solution of pose 0
+    assert len(arm.ik_branch(far, path[0], 0.6)) == 20
+    assert len(arm.ik_branch(arm.fk(path), path[0] + 0.1, 0.6)) == 0  # not a solution of pose 0
     near_the_rcm = smooth_path(arm, 300, 2)
-    assert arm.ik_branch(arm.fk(near_the_rcm), near_the_rcm[0], 0.6) is None
+    met = arm.ik_branch(arm.fk(near_the_rcm), near_the_rcm[0], 0.6)
+    assert 0 < len(met) < 300
+    np.testing.assert_allclose(met, near_the_rcm[:len(met)], atol=1e-6)
 
 
 def test_trajectory_reports_first_failure_and_recovers() -> None:
