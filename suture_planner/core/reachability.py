@@ -8,7 +8,10 @@ with room to spare by ``raven_ik_node``, which uses the full limits.
 
 Only the samples where the grasp pose changes are solved (an instrument holding still at its
 hand-off pose costs one IK solve). A *screen* solves every ``stride``-th of those first: a
-failing stitch is usually refused before the full solve. See docs/wound.md.
+failing stitch is usually refused before the full solve. The first pose is solved iteratively,
+the rest along its closed-form branch in one vectorised step, each pose verified by the forward
+kinematics; where that does not hold (the branch leaves the limits, a joint jumps) the poses are
+solved one by one, warm-started. See docs/wound.md.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from raven_bridge.robot import joints
-from raven_bridge.robot.ik import IKOptions, IKStatus
+from raven_bridge.robot.ik import IKOptions, IKStatus, TrajectoryIKResult
 from raven_bridge.robot.kinematics import RavenArm
 
 M_PER_MM = 1e-3
@@ -134,11 +137,15 @@ def changing_samples(poses: np.ndarray) -> np.ndarray:
 
 
 def check_arm(cell: RobotCell, arm_name: str, poses_mm: np.ndarray, grasping: np.ndarray,
-              roll: float = 0.0, stride: int = 1) -> ArmCheck:
+              roll: float = 0.0, stride: int = 1,
+              first_solves: dict[tuple[str, bytes], TrajectoryIKResult] | None = None
+              ) -> ArmCheck:
     """IK of ``arm_name`` along the grasp poses (N, 4, 4, mm, in raven_base) turned by ``roll``.
 
     With ``stride`` > 1 only every stride-th changing sample is solved (a screen: no joints
     returned). Joint steps are checked against the driver's tolerance on a full solve.
+    ``first_solves``: the first poses' iterative solves, kept by the caller over the checks of
+    one search (a screen and the full check of the same poses share their first pose).
     """
     arm = cell.arms[arm_name]
     targets = rolled(np.asarray(poses_mm, dtype=float), roll)
@@ -148,38 +155,70 @@ def check_arm(cell: RobotCell, arm_name: str, poses_mm: np.ndarray, grasping: np
     in_metres = targets[solved].copy()
     in_metres[:, :3, 3] *= M_PER_MM
     targets_in_arm = arm.to_arm_frame(in_metres @ cell._jaw_from_grasp)
-    q, failure = _solve_until_failure(arm, targets_in_arm, cell.options.solve_opening)
+    tolerance = np.asarray(cell.options.step_tolerance)[:6]  # the IK's joints: the chain
+    opening = cell.options.solve_opening
+    key = (arm_name, np.append(targets_in_arm[0].ravel(), opening).tobytes())
+    solves = {} if first_solves is None else first_solves
+    if key not in solves:
+        solves[key] = arm.ik_trajectory(targets_in_arm[:1], opening=opening,
+                                        frame="needle_grasp")
+    q, failure = _solve_until_failure(arm, targets_in_arm, solves[key], opening,
+                                      tolerance if stride == 1 else None)
     if failure is not None:
         index, reason = failure
         return ArmCheck(False, arm_name, roll, sample=int(solved[index]), reason=reason)
     if stride > 1:
         return ArmCheck(True, arm_name, roll)
     q = q[np.searchsorted(solved, np.arange(len(targets)), side="right") - 1]
-    yaw = joints.grasp_yaw(q[:, 5], q[:, 6])
-    # Steps of the IK's joints (the jaws' opening changes are commanded, not solved).
-    chain = np.column_stack((q[:, :5], yaw))
-    tolerance = np.append(np.asarray(cell.options.step_tolerance)[:5],
-                          cell.options.step_tolerance[5])
-    steps = np.abs(np.diff(chain, axis=0)) > tolerance
-    if steps.any():
-        sample, joint = np.argwhere(steps)[0]
+    chain = _chain(q)
+    jump = _first_jump(chain, tolerance)
+    if jump is not None:
+        sample, joint = jump
         name = arm.joint_names[joint] if joint < 5 else f"{arm.arm}_grasp_yaw"
-        jump = abs(chain[sample + 1, joint] - chain[sample, joint])
+        size = abs(chain[sample + 1, joint] - chain[sample, joint])
         return ArmCheck(False, arm_name, roll, sample=int(sample) + 1,
-                        reason=f"{name} jumps {jump:.3g} from sample {sample}, more than the "
+                        reason=f"{name} jumps {size:.3g} from sample {sample}, more than the "
                                f"driver's tolerance {tolerance[joint]:g}")
     opening = np.where(grasping, cell.options.grasp_opening, cell.options.release_opening)
-    q[:, 5], q[:, 6] = joints.jaws(yaw, opening)
+    q[:, 5], q[:, 6] = joints.jaws(chain[:, 5], opening)
     return ArmCheck(True, arm_name, roll, q=q)
 
 
-def _solve_until_failure(arm: RavenArm, targets: np.ndarray, opening: float
+def _chain(q: np.ndarray) -> np.ndarray:
+    """The IK's joints (N, 6) of software joints (N, 7): the first five and the grasp yaw
+    (the jaws' opening changes are commanded, not solved)."""
+    return np.column_stack((q[:, :5], joints.grasp_yaw(q[:, 5], q[:, 6])))
+
+
+def _first_jump(chain: np.ndarray, tolerance: np.ndarray) -> tuple[int, int] | None:
+    """(sample, joint) of the first step of ``chain`` larger than ``tolerance``, or None."""
+    steps = np.abs(np.diff(chain, axis=0)) > tolerance
+    if not steps.any():
+        return None
+    sample, joint = np.argwhere(steps)[0]
+    return int(sample), int(joint)
+
+
+def _solve_until_failure(arm: RavenArm, targets: np.ndarray, first: TrajectoryIKResult,
+                         opening: float, tolerance: np.ndarray | None
                          ) -> tuple[np.ndarray, tuple[int, str] | None]:
-    """Warm-started IK in chunks of 1, 2, 4, ... up to :data:`CHUNK` poses, stopping after the
-    chunk of the first failure: an unreachable start costs one solve, not the trajectory."""
-    solutions = []
-    seed = None
-    start, size = 0, 1
+    """IK of every target: ``first`` is the iterative solve of the first pose, then all of them
+    go along its closed-form branch at once
+    (:meth:`~raven_bridge.robot.kinematics.RavenArm.ik_branch`), taken if every pose is met
+    within the solver's tolerances and the limits and (given a ``tolerance``) no joint step
+    exceeds it. Otherwise warm-started IK from the last pose the branch met (from the first
+    if a step exceeds the tolerance) in chunks of 2, 4, ... up to :data:`CHUNK` poses,
+    stopping after the chunk of the first failure: an unreachable pose costs one chunk."""
+    if not first.ok:
+        return np.empty((0, 7)), (0, _failure_reason(arm, first, 0))
+    branch = arm.ik_branch(targets, first.q[0], opening, frame="needle_grasp")
+    if len(branch) == len(targets):
+        if tolerance is None or _first_jump(_chain(branch), tolerance) is None:
+            return branch, None
+        branch = branch[:1]
+    solutions = [branch if len(branch) else first.q]
+    start, size = len(solutions[0]), 2
+    seed = solutions[0][-1]
     while start < len(targets):
         result = arm.ik_trajectory(targets[start:start + size], q_seed=seed, opening=opening,
                                    frame="needle_grasp")
