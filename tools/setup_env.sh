@@ -79,6 +79,17 @@ build_inputs=(requirements.txt package.xml setup.py setup.cfg msg_defs/CMakeList
               urdf/* resource/*)
 build_stamp="$root/install/.suture_build.sha256"
 build_digest="$( (printf '%s\n' "${build_inputs[@]}" "crtk_msgs:$crtk_prefix"; digest "${build_inputs[@]}") | sha256sum | cut -d' ' -f1)"
+# rosidl keeps what it generated for an interface that is no longer there, and the interface
+# libraries then fail to load: when the list of interface files changes, they build anew.
+interface_list="$root/install/.suture_interfaces.list"
+interfaces="$(cd "$root" && find msg_defs -name '*.msg' -o -name '*.srv' -o -name '*.action' | sort)"
+if [ -d "$root/build/suture_msgs" ] &&
+   [ "$(cat "$interface_list" 2>/dev/null)" != "$interfaces" ]; then
+  say "the interface files changed: building suture_msgs and crtk_msgs anew"
+  rm -rf "$root/build/suture_msgs" "$root/build/crtk_msgs" "$root/install/suture_msgs" \
+    "$root/install/crtk_msgs"
+  rm -f "$build_stamp"
+fi
 if [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_digest" ]; then
   say "building ${package_paths[*]} with colcon"
   (
@@ -93,6 +104,7 @@ if [ "$(cat "$build_stamp" 2>/dev/null)" != "$build_digest" ]; then
       --cmake-args -DBUILD_TESTING=OFF -Wno-dev
   )
   echo "$build_digest" >"$build_stamp"
+  echo "$interfaces" >"$interface_list"
 fi
 
 # 5. Optional: ip and tcpdump for the two-host test (it skips, saying why, without them).

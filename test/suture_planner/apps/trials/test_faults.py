@@ -1,7 +1,8 @@
-"""suture_trials under faults, as OS processes, with both storages: the runner SIGKILLed
-mid-stitch (its bag recovered, nothing lost that was received a second before the kill, its
-children gone), the driver SIGKILLed mid-stitch (that trial failed, the run goes on), and a
-domain that already runs a planner_node (refused, or used when asked)."""
+"""suture_trials under faults, as OS processes: the runner SIGKILLed mid-stitch, with both
+storages (its bag recovered, nothing lost that was received a second before the kill, its
+children gone); an arm disabled mid-stitch and the driver SIGKILLed mid-stitch (those trials
+failed, the run goes on); and a domain that already runs a planner_node (refused, or used
+when asked)."""
 
 from __future__ import annotations
 
@@ -150,24 +151,37 @@ def test_sigkill_of_the_runner_mid_stitch_loses_nothing_received_a_second_before
     assert "(n = 1)" in analysis.stdout
 
 
-@pytest.mark.parametrize("storage", STORAGES)
-def test_sigkill_of_the_driver_mid_stitch_fails_that_trial_and_the_run_goes_on(
-        tmp_path, ros, storage):
+def test_a_disabled_arm_and_a_killed_driver_fail_their_trials_and_the_run_goes_on(
+        tmp_path, ros):
+    """Trial 1: the right arm is disabled mid-stitch (--executor crtk stops on DISABLED); trial
+    2: its driver is SIGKILLed mid-stitch; trial 3 runs as usual. (The bags of killed
+    processes, in both storages, are the runner-kill test's.)"""
+    from crtk_msgs.msg import StringStamped
+
     out = tmp_path / "run"
-    runner = Runner(out, "--trials", "2", "--storage", storage)
-    assert ros.spin_until(lambda: runner.saw("trial 1/2: suturing"), timeout=240.0), runner.stderr
-    ros.spin_until(lambda: False, timeout=1.0)
+    runner = Runner(out, "--trials", "3", "--no-noise", "--executor", "crtk")
+    disable = ros.node.create_publisher(StringStamped, "/right/state_command", 10)
+    assert ros.spin_until(lambda: runner.saw("trial 1/3: suturing"), timeout=240.0), (
+        runner.stderr)
+    ros.spin_until(lambda: False, timeout=0.5)  # part-way into the stitch
+    disable.publish(StringStamped(string="disable"))
+    assert ros.spin_until(lambda: runner.saw("trial 2/3: suturing"), timeout=240.0), (
+        runner.stderr)
+    ros.spin_until(lambda: False, timeout=1.0)  # part-way into the stitch
     (driver,) = [pid for pid, line in children(runner.process.pid).items()
                  if "mock_raven_node" in line]
     subprocess.run(["kill", "-KILL", str(driver)], check=True)
-    status, stdout, stderr = runner.finish()
+    status, stdout, stderr = runner.finish(timeout=400.0)
     assert status == 1, stderr
-    assert "trial 00 failed: mock_raven_node ended (signal 9) while stitch" in stderr
+    assert "trial 00 failed: stitch: the right arm became DISABLED" in stderr
+    assert "trial 01 failed: mock_raven_node ended (signal 9) while stitch" in stderr
     assert "(n = 1)" in stdout, stderr
-    assert "trial_01#1" in (out / "table1.json").read_text()
+    assert "trial_02#1" in (out / "table1.json").read_text()
     assert stdout.rstrip().splitlines()[-1] == (
-        "suture_trials: 1 of 2 trials completed, 0 retried, 1 failed")
-    assert "trial 00: failed: mock_raven_node ended" in (out / "run_report.md").read_text()
+        "suture_trials: 1 of 3 trials completed, 0 retried, 2 failed")
+    report = (out / "run_report.md").read_text()
+    assert "trial 00: failed: stitch: the right arm became DISABLED" in report
+    assert "trial 01: failed: mock_raven_node ended" in report
 
 
 def test_a_second_planner_node_on_the_domain_is_refused_by_name_or_used(
