@@ -25,6 +25,7 @@ class Progress:
     def start_trial(self, trial: int, trials: int) -> None:
         self.trial, self.trials = trial, trials
         self.done_fraction = 0.0
+        self.step_name = ""  # not the last step of the trial before
         self._draw(force=True)
 
     def step(self, name: str) -> None:

@@ -172,11 +172,12 @@ def test_a_disabled_arm_and_a_killed_driver_fail_their_trials_and_the_run_goes_o
                  if "mock_raven_node" in line]
     subprocess.run(["kill", "-KILL", str(driver)], check=True)
     status, stdout, stderr = runner.finish(timeout=400.0)
+    failures = [line.strip() for line in stderr.splitlines() if "failed" in line]
     assert status == 1, stderr
-    assert "trial 00 failed: stitch: the right arm became DISABLED" in stderr
-    assert "trial 01 failed: mock_raven_node ended (signal 9) while stitch" in stderr
+    assert "trial 00 failed: stitch: the right arm became DISABLED" in stderr, failures
+    assert "trial 01 failed: mock_raven_node ended (signal 9) while stitch" in stderr, failures
     assert "(n = 1)" in stdout, stderr
-    assert "trial_02#1" in (out / "table1.json").read_text()
+    assert "trial_02#2" in (out / "table1.json").read_text()  # bag name # trial index
     assert stdout.rstrip().splitlines()[-1] == (
         "suture_trials: 1 of 3 trials completed, 0 retried, 2 failed")
     report = (out / "run_report.md").read_text()
