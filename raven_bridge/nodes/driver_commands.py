@@ -111,6 +111,9 @@ class CrtkCommands:
         self._node = node
         self._moves: dict[str, str] = {}
         """Arm -> the command whose move runs (home, move_jp, ...)."""
+        self._started: set[str] = set()
+        """Arms whose move started since their operating state was last published: it is
+        published busy once however short the move (a client waits for that busy)."""
         self._ended: deque[tuple[str, str, str]] = deque(maxlen=100)
         """(arm, command, reason) of moves that ended short, for the status timer to report."""
         self._superseded_at = dict.fromkeys(node.arms, 0.0)
@@ -249,7 +252,14 @@ class CrtkCommands:
         arm.sim.start_path(joint_move(arm.sim.setpoint, goal, kinematics.velocity_limit,
                                       kinematics.acceleration_limit))
         self._moves[arm.name] = source
+        self._started.add(arm.name)
         self._node.states.write(arm.name, arm.sim)
+
+    def take_started(self, arm: str) -> bool:
+        """Whether a move of ``arm`` started since the last call (under the lock)."""
+        started = arm in self._started
+        self._started.discard(arm)
+        return started
 
     def _stop(self, arm: DriverArm, why: str) -> None:
         """Hold ``arm`` where it is; a running goal ends CANCELED with ``why`` (under the lock)."""

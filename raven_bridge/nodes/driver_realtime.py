@@ -61,7 +61,7 @@ JOINT_TOPICS = dict(zip(contract.ARM_STATE_TOPICS, (JointState, JointState, Pose
 SERVO_TOPIC = contract.SERVO_TOPIC
 GRASP_STATE_TOPICS = ("measured_js", "setpoint_js")
 """The grasp device's state topics: ``/<arm>/<grasp_namespace>/<topic>``."""
-STATUS_RATE = 100.0
+STATUS_RATE = 20.0
 """How often (Hz) the operating state is compared with the last one published (a move's end
 is seen within this period; state commands publish at once)."""
 STEADY_STATE_PERIOD = 1.0
@@ -286,11 +286,13 @@ class RealtimeNode(Node):
                                    DiagnosticStatus.ERROR)
 
     def publish_states(self, force: bool = False) -> None:
-        """Publish every arm's operating state that changed (all with ``force``)."""
+        """Publish every arm's operating state that changed (all with ``force``); a move
+        that started since the last one is published busy even if it has already ended."""
         with self._status_lock:
             with self._lock:
                 states = {name: (self.crtk[name].state.value, self.crtk[name].homed,
-                                 arm.sim.busy) for name, arm in self.arms.items()}
+                                 self.commands.take_started(name) or arm.sim.busy)
+                          for name, arm in self.arms.items()}
             for name, (state, homed, busy) in states.items():
                 self.status.update_arm(name, state, homed, busy, force)
 

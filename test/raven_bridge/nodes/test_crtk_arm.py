@@ -230,6 +230,13 @@ def test_move_jp_is_busy_until_it_arrives(crtk: Session) -> None:
     np.testing.assert_allclose(np.array(crtk.arm.measured.position), goal, atol=1e-3)
 
 
+def test_a_move_to_where_the_arm_is_is_busy_then_idle(crtk: Session) -> None:
+    """The move ends within a loop period, but a client still sees busy, then idle."""
+    crtk.ready()
+    for _ in range(3):
+        assert crtk.arm.move_jp(NAMES, crtk.setpoint(), TIMEOUT).ok
+
+
 def test_move_jr_moves_relative_to_the_setpoint(crtk: Session) -> None:
     crtk.ready()
     start = crtk.setpoint()
@@ -511,8 +518,9 @@ def test_the_grasp_device_moves_only_the_opening(crtk: Session) -> None:
     # servo_jp: a streamed opening, under the arm's step limit.
     count = len(crtk.refusals("jaw/servo_jp"))
     servo.publish(crtk.joint_msg([opening - 0.04], names=["left_grasp"]))
+    # (within the watchdog's hold, 0.1 s after it, which puts the setpoint where the arm is)
     assert crtk.spin_until(lambda: abs(grasp_opening(*crtk.setpoint()[5:]) - (opening - 0.04))
-                           < 1e-9, TIMEOUT)
+                           < 1e-4, TIMEOUT)
     servo.publish(crtk.joint_msg([opening + 1.0], names=["left_grasp"]))
     assert crtk.refused("jaw/servo_jp", count)[0] == "step"
     servo.publish(crtk.joint_msg([opening, 0.0], names=["left_grasp", "left_jaw1"]))

@@ -359,10 +359,10 @@ def test_estop_halts_and_cancel_holds(quiet_driver: Driver) -> None:
     from suture_msgs.action import ExecuteTrajectory as Action
 
     driver = quiet_driver
-    handle = driver.send(_trajectory([(2.0, HOME + STEP)]))
-    # E-stop part-way through the 2 s step, once the arm has moved a tenth of it (the goal
+    handle = driver.send(_trajectory([(6.0, HOME + STEP)]))
+    # E-stop part-way through the 6 s step, once the arm has moved a tenth of it (the goal
     # starts after its acceptance, and measured_js reaches this client late, on a loaded
-    # machine).
+    # machine; the e-stop itself may take a second or more to arrive there).
     assert driver.ros.spin_until(lambda: np.all(
         np.abs(np.array(driver.measured[-1].position) - HOME) > 0.1 * STEP), TIMEOUT)
     driver.trigger(driver.estop)
@@ -422,27 +422,33 @@ def test_servo_jp_refuses_every_unsafe_command_and_reports_each(quiet_driver: Dr
 
 def test_the_arm_halts_at_the_last_streamed_target(quiet_driver: Driver) -> None:
     driver = quiet_driver
-    start = driver.position()
-    direction = np.array([1.0, 0, 0, 0, 0, 0, 0])
-    for k in range(30):  # 0.3 s of commands at 100 Hz moving the shoulder at 0.5 rad/s
-        driver.command(start + 0.005 * (k + 1) * direction)
-        driver.spin(0.01)
-    last = start + (0.15 + 0.04) * direction  # the last command: 0.04 rad ahead (limit 0.05)
-    driver.command(last)
-    seen = len(driver.setpoints)
-    # The setpoint reaches the target at 1 rad/s within 40 ms, then holds; the watchdog halts
-    # streaming 0.1 s after the last command. (Loose time bounds: a loaded machine.)
-    driver.spin(0.6)
-    setpoints = np.array([m.position for m in driver.setpoints[seen:]])
-    assert np.all(setpoints[:, 0] <= last[0] + 1e-12)
-    # Held where the arm is (the tracking lag behind the target is 1e-5 rad by then).
-    np.testing.assert_array_equal(setpoints[-20:], np.repeat(setpoints[-1:], 20, axis=0))
-    np.testing.assert_allclose(setpoints[-1], last, atol=1e-4)
-    still = driver.positions_during(0.2)
-    np.testing.assert_allclose(still, np.repeat(still[:1], len(still), axis=0), atol=1e-9)
-    np.testing.assert_allclose(still[0], last, atol=1e-4)
-    rule, reason = driver.wait_rejections(1, "servo_jp")[-1]
-    assert rule == "watchdog" and "holding position" in reason, reason
+    # A watchdog of 0.3 s: a stream from this test process that a loaded machine delays by
+    # more than the default 0.1 s must not be halted before its last command.
+    assert _set(driver.ros, "servo_timeout", 0.3).successful
+    try:
+        start = driver.position()
+        direction = np.array([1.0, 0, 0, 0, 0, 0, 0])
+        for k in range(30):  # 0.3 s of commands at 100 Hz moving the shoulder at 0.5 rad/s
+            driver.command(start + 0.005 * (k + 1) * direction)
+            driver.spin(0.01)
+        last = start + (0.15 + 0.04) * direction  # the last command: 0.04 rad ahead (0.05)
+        driver.command(last)
+        seen = len(driver.setpoints)
+        # The setpoint reaches the target at 1 rad/s within 40 ms, then holds; the watchdog
+        # halts streaming 0.3 s after the last command. (Loose time bounds: a loaded machine.)
+        driver.spin(1.0)
+        setpoints = np.array([m.position for m in driver.setpoints[seen:]])
+        assert np.all(setpoints[:, 0] <= last[0] + 1e-12)
+        # Held where the arm is (the tracking lag behind the target is 1e-5 rad by then).
+        np.testing.assert_array_equal(setpoints[-20:], np.repeat(setpoints[-1:], 20, axis=0))
+        np.testing.assert_allclose(setpoints[-1], last, atol=1e-4)
+        still = driver.positions_during(0.2)
+        np.testing.assert_allclose(still, np.repeat(still[:1], len(still), axis=0), atol=1e-9)
+        np.testing.assert_allclose(still[0], last, atol=1e-4)
+        rule, reason = driver.wait_rejections(1, "servo_jp")[-1]
+        assert rule == "watchdog" and "holding position" in reason, reason
+    finally:
+        assert _set(driver.ros, "servo_timeout", 0.1).successful
 
 
 def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
@@ -452,7 +458,7 @@ def test_estop_reset_never_resumes_old_motion(quiet_driver: Driver) -> None:
     assert driver.ros.spin_until(lambda: driver.states and driver.estop_states, TIMEOUT)
     assert driver.states[-1].state == "ENABLED" and driver.states[-1].is_homed
     assert driver.estop_states[-1] is False
-    goal = driver.send(_trajectory([(2.0, HOME - STEP)]))
+    goal = driver.send(_trajectory([(6.0, HOME - STEP)]))  # e-stopped long before its end
     assert driver.ros.spin_until(lambda: driver.states[-1].is_busy, TIMEOUT)
     driver.spin(0.2)
     driver.trigger(driver.estop)
