@@ -108,7 +108,6 @@ SETTLE_S = 0.25  # recorded after the END: the driver succeeds within goal_toler
 FLUSH_INTERVAL_S = 0.25  # a SIGKILLed runner's bag holds all received up to this long before
 DRIVER_GONE_TIMEOUT_S = 60.0  # a killed driver's DDS lease (Fast DDS: 20 s by default)
 SERVER_NODES = ("planner_node", "raven_ik_node", "mock_raven_node")
-DRIVER_NODES = {"mock_raven_node", "mock_raven_node_loop"}  # a driver's node and its loop's
 STREAM_SERVO_TIMEOUT_S = 0.5  # the trial driver's servo_timeout
 STREAM_STEP_SCALE = 3.0  # the trial driver's servo_step_limit, in default step limits
 #: --executor crtk: the commands run at most this share of the driver's step limit ahead of
@@ -297,12 +296,10 @@ class TrialSession:
                     raise TrialFailedError(result.reason)
 
     def wait_for_no_driver(self, timeout: float = DRIVER_GONE_TIMEOUT_S) -> None:
-        """Wait until the domain holds no mock_raven_node nor its real-time loop's node: one
-        that died leaves its action server in the graph until its DDS lease ends, and goals
-        sent to it are lost; a loop still ending would answer the next driver's CRTK topics
-        (an enable it takes, and the new arm never gets)."""
+        """Wait until the domain holds no mock_raven_node: one that died leaves its action
+        server in the graph until its DDS lease ends, and goals sent to it are lost."""
         def gone() -> bool:
-            return not DRIVER_NODES & set(self.node.get_node_names())
+            return "mock_raven_node" not in self.node.get_node_names()
 
         self.spin_until(gone, timeout, "the previous driver to leave the domain")
 
